@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kinerr import codegen
+from kinerr.output import codegen
 
 
 def c_source(model) -> str:

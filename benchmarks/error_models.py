@@ -14,14 +14,14 @@ import sys
 import time
 
 from kinerr.errors import KinerrError
-from kinerr.model import derive_model
 from kinerr.robot import builtin_robot_names, load_robot
+from kinerr.symbolic import derive_model
 
 MODELS = ("parameters", "dh", "full")
 
 
 def first_derivation(name: str, model: str) -> float:
-    code = ("import time; from kinerr.robot import load_robot; from kinerr.model import derive_model; "
+    code = ("import time; from kinerr.robot import load_robot; from kinerr.symbolic.model import derive_model; "
             f"r = load_robot({name!r}, error_model={model!r}); t = time.perf_counter(); derive_model(r); "
             "print(time.perf_counter() - t)")
     return float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/monte_carlo.py [--samples 1000000] [--robot fanuc-lr-mate-100ib] [--repeat 3]
 
-Measures :func:`kinerr.tolerance.monte_carlo` end to end (sampling, argument
+Measures :func:`kinerr.analysis.tolerance.monte_carlo` end to end (sampling, argument
 rows, the compiled model through ``Evaluator.raw``, deltas, norms,
 percentiles, the first-order worst case), after the model is derived and
 compiled (those times are printed apart), and a breakdown of one run's
@@ -18,12 +18,17 @@ import time
 
 import numpy as np
 
-from kinerr.deltas import deltas, norms, outputs_from_rows
-from kinerr.evaluate import Evaluator, example_inputs
-from kinerr.model import derive_model
+from kinerr.analysis import (
+    CHUNK,
+    SensitivityEvaluator,
+    first_order_model,
+    model_tolerances,
+    monte_carlo,
+    sample_errors,
+)
+from kinerr.numeric import Evaluator, deltas, example_inputs, norms, outputs_from_rows
 from kinerr.robot import load_robot
-from kinerr.sensitivity import SensitivityEvaluator, first_order_model
-from kinerr.tolerance import CHUNK, model_tolerances, monte_carlo, sample_errors
+from kinerr.symbolic import derive_model
 
 
 def main() -> None:

@@ -45,11 +45,16 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 
 import c_reference  # noqa: E402
 import naive  # noqa: E402
-from kinerr import batch  # noqa: E402
-from kinerr.batch import BatchEvaluator, evaluate_batch  # noqa: E402
-from kinerr.evaluate import Evaluator, error_symbols  # noqa: E402
-from kinerr.model import derive_model  # noqa: E402
+
+from kinerr.numeric import (  # noqa: E402  # noqa: E402
+    BatchEvaluator,
+    Evaluator,
+    batch,  # noqa: E402
+    error_symbols,
+    evaluate_batch,
+)
 from kinerr.robot import load_robot  # noqa: E402
+from kinerr.symbolic import derive_model  # noqa: E402
 
 DEFAULT_ROBOTS = ("fanuc-lr-mate-100ib", "puma-560", "franka-panda")
 #: Also measured in the full mode: the Panda with six errors per link frame.
@@ -106,7 +111,7 @@ def load(spec: str):
 
 def cold_derivation(spec: str) -> float:
     name, _, error_model = spec.partition(":")
-    code = ("import time; from kinerr.robot import load_robot; from kinerr.model import derive_model; "
+    code = ("import time; from kinerr.robot import load_robot; from kinerr.symbolic.model import derive_model; "
             f"t = time.perf_counter(); derive_model(load_robot({name!r}, error_model={error_model or None!r})); "
             "print(time.perf_counter() - t)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -263,8 +268,8 @@ def peak_memory(name: str, n_rows: int) -> dict:
 import time, numpy as np
 from pathlib import Path
 from kinerr.robot import load_robot
-from kinerr.model import derive_model
-from kinerr.batch import evaluate_batch, iter_batches
+from kinerr.symbolic.model import derive_model
+from kinerr.numeric.batch import evaluate_batch, iter_batches
 def hwm():
     line = [l for l in Path("/proc/self/status").read_text().splitlines() if l.startswith("VmHWM")][0]
     return int(line.split()[1])

@@ -1,21 +1,62 @@
 """kinerr: symbolic kinematic models of serial robots with their geometric errors.
 
-The method, step by step (each a module of pure functions):
+The package is built in layers, lowest first; a layer imports only from the
+layers below it (``tests/test_layers.py`` checks it):
 
-* :mod:`kinerr.robot` -- the frozen robot description, read from TOML;
-* :mod:`kinerr.geometry` -- location matrices ``T(i-1,i)`` and the chain ``T(0,i)``;
-* :mod:`kinerr.kinematics` -- the base-to-tool propagation of ``w, v, wd, vd``;
-* :mod:`kinerr.model` -- :func:`derive_model`, the symbolic result object;
-* :mod:`kinerr.evaluate` -- nominal, real and delta at one configuration;
-* :mod:`kinerr.batch` -- the same over arrays of configurations, compiled.
+0. :mod:`kinerr.errors`, :mod:`kinerr._version` -- the error type and the version;
+1. :mod:`kinerr.robot` -- the frozen robot description, its file formats, the built-in robots;
+2. :mod:`kinerr.symbolic` -- location matrices, the forward chain, the kinematic recursion, the model;
+3. :mod:`kinerr.numeric` -- nominal, real and delta, at one configuration and in batches;
+4. :mod:`kinerr.display` -- the compact σ-form, printers, derivation documents;
+5. :mod:`kinerr.analysis` -- sensitivity, tolerance, trajectories;
+6. :mod:`kinerr.output` -- workspaces, generated code, URDF export, report, plots, tables;
+7. :mod:`kinerr.cli` -- the command line (argument parsing only).
+
+This module re-exports the user-facing API:
+
+>>> import kinerr
+>>> model = kinerr.derive_model(kinerr.load_robot("fanuc-lr-mate-100ib"))
+>>> result = kinerr.analyze(model, kinerr.example_inputs(model.robot))
+>>> [round(float(x), 6) for x in result.nominal["position"]]
+[-347.489366, 347.489366, 794.252816]
 """
 
+from ._version import __version__
+from .analysis import (
+    evaluate_trajectory,
+    model_tolerances,
+    monte_carlo,
+    read_trajectory_csv,
+    sensitivity_analysis,
+    waypoint_trajectory,
+)
+from .display import compact_form, derivation
 from .errors import KinerrError
-from .evaluate import Analysis, Inputs, analyze, example_inputs, with_overrides
-from .model import QUANTITIES, KinematicModel, derive_model
-from .robot import Robot, builtin_robot_names, load_robot
+from .numeric import (
+    Analysis,
+    BatchResult,
+    Inputs,
+    analyze,
+    evaluate_batch,
+    example_inputs,
+    iter_batches,
+    with_overrides,
+)
+from .output import (
+    generate,
+    load_workspace,
+    make_report,
+    report_html,
+    save_workspace,
+    urdf_from_robot,
+)
+from .robot import Robot, builtin_robot_names, load_robot, robot_text_from_urdf
+from .symbolic import QUANTITIES, KinematicModel, derive_model
 
-__version__ = "0.1.0"
-
-__all__ = ["KinerrError", "Analysis", "Inputs", "analyze", "example_inputs", "with_overrides",
-           "QUANTITIES", "KinematicModel", "derive_model", "Robot", "builtin_robot_names", "load_robot"]
+__all__ = [
+    "QUANTITIES", "Analysis", "BatchResult", "Inputs", "KinematicModel", "KinerrError", "Robot", "__version__",
+    "analyze", "builtin_robot_names", "compact_form", "derivation", "derive_model", "evaluate_batch",
+    "evaluate_trajectory", "example_inputs", "generate", "iter_batches", "load_robot", "load_workspace",
+    "make_report", "model_tolerances", "monte_carlo", "read_trajectory_csv", "report_html", "robot_text_from_urdf",
+    "save_workspace", "sensitivity_analysis", "urdf_from_robot", "waypoint_trajectory", "with_overrides",
+]

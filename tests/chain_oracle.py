@@ -2,13 +2,13 @@
 
 * :func:`numeric_placements`: the location ``Fixed_i`` (with every error of the
   robot's error model) of each link, multiplied out in plain NumPy from the
-  robot description and the error-model rules of kinerr.errormodels' docstring.
+  robot description and the error-model rules of kinerr.robot.errormodels' docstring.
 * :func:`pinocchio_from_chain`: a Pinocchio model built joint by joint from
   those placements (lengths in mm, Pinocchio's unit here).
 * :func:`pinocchio_from_urdf`: a Pinocchio model read by Pinocchio's own URDF
   reader (metres).
 * :func:`tool_state`: position, rotation, v, w, vd, wd of a frame in the world
-  (mm and deg, like kinerr.evaluate.analyze).
+  (mm and deg, like kinerr.numeric.evaluate.analyze).
 * :func:`dh_matrix_standard`, :func:`dh_matrix_modified`: textbook DH matrices.
 """
 
@@ -18,10 +18,9 @@ import math
 
 import numpy as np
 import symengine as se
+from oracles import rodrigues, rpy_matrix
 
 from kinerr.robot import JointType, Robot, StepKind
-
-from oracles import rodrigues, rpy_matrix
 
 FRAME_ERROR_PREFIXES = ("dtx", "dty", "dtz", "drx", "dry", "drz")
 

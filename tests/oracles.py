@@ -7,7 +7,7 @@
 * :func:`random_robot_data`: seeded random serial chains as robot-file data.
 
 All take interface units (mm, deg) and return mm, mm/s, mm/s^2 and deg/s,
-deg/s^2, like :func:`kinerr.evaluate.analyze`.
+deg/s^2, like :func:`kinerr.numeric.evaluate.analyze`.
 """
 
 from __future__ import annotations

@@ -5,14 +5,19 @@ import math
 import numpy as np
 import pytest
 import symengine as se
-
-from kinerr import batch as batch_module
-from kinerr.batch import BatchEvaluator, evaluate_batch, iter_batches
-from kinerr.errors import KinerrError
-from kinerr.evaluate import Evaluator, error_symbols
-from kinerr.model import QUANTITIES, derive_model
-from kinerr.robot import load_robot, robot_from_dict
 from oracles import numeric_recursion, random_robot_data, relative_difference
+
+from kinerr.errors import KinerrError
+from kinerr.numeric import (
+    BatchEvaluator,
+    Evaluator,
+    error_symbols,
+    evaluate_batch,
+    iter_batches,
+)
+from kinerr.numeric import batch as batch_module
+from kinerr.robot import load_robot, robot_from_dict
+from kinerr.symbolic import QUANTITIES, derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
 
@@ -196,7 +201,7 @@ def test_derivation_is_deterministic_across_processes():
     """No global state: two fresh processes print the same model."""
     import subprocess
     import sys
-    code = ("from kinerr.robot import load_robot; from kinerr.model import derive_model; "
+    code = ("from kinerr.robot import load_robot; from kinerr.symbolic.model import derive_model; "
             "m = derive_model(load_robot('fanuc-lr-mate-100ib')); print(m.frame0['v_dot'])")
     runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                            env={"PYTHONHASHSEED": str(seed), "PATH": ""}).stdout for seed in (1, 2)]
@@ -207,7 +212,7 @@ def test_derivation_is_deterministic_across_processes():
 
 def test_angle_parameters_are_converted_like_the_single_evaluator():
     """A DH robot with parameters in angle cells (deg outside, rad inside)."""
-    from kinerr.evaluate import analyze, example_inputs, with_overrides
+    from kinerr.numeric import analyze, example_inputs, with_overrides
     data = {"name": "angles", "parameters": {"th": 30.0, "al": -60.0, "l": 100.0},
             "dh": [{"theta": "th + 5", "d": "l", "a": 50, "alpha": "al"},
                    {"theta": 0, "d": 0, "a": "2*l", "alpha": 0}]}

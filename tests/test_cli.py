@@ -12,14 +12,18 @@ import sympy
 
 from kinerr.cli import main
 from kinerr.errors import KinerrError
-from kinerr.evaluate import analyze, example_inputs
-from kinerr.expr import parse_expression
-from kinerr.model import QUANTITIES, derive_model
-from kinerr.robot import load_robot, robot_from_dict, robot_from_toml_text
-from kinerr.workspace import load_workspace
+from kinerr.numeric import analyze, example_inputs
+from kinerr.output import load_workspace
+from kinerr.robot import (
+    load_robot,
+    parse_expression,
+    robot_from_dict,
+    robot_from_toml_text,
+)
+from kinerr.symbolic import QUANTITIES, derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
-FANUC_TOML = (Path(__file__).parent.parent / "kinerr" / "robots" / f"{FANUC}.toml").read_text()
+FANUC_TOML = (Path(__file__).parent.parent / "kinerr" / "robot" / "builtin" / f"{FANUC}.toml").read_text()
 
 
 def run(capsys, *argv):

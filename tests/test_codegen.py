@@ -4,18 +4,17 @@ import ctypes
 import os
 import shutil
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
+from oracles import random_robot_data
 
 from kinerr.cli import main
-from kinerr.codegen import generate, generate_c_header, operation_count, program
 from kinerr.errors import KinerrError
-from kinerr.evaluate import Evaluator
-from kinerr.model import QUANTITIES, derive_model
+from kinerr.numeric import Evaluator
+from kinerr.output import generate, generate_c_header, operation_count, program
 from kinerr.robot import load_robot, robot_from_dict
-from oracles import random_robot_data
+from kinerr.symbolic import QUANTITIES, derive_model
 
 SIZES = {"position": 3, "rotation": 9, "v": 3, "omega": 3, "v_dot": 3, "omega_dot": 3}
 

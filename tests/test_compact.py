@@ -10,13 +10,12 @@ import mpmath
 import numpy as np
 import pytest
 import sympy
-
-from kinerr import compact as compact_module
-from kinerr import trigpoly
-from kinerr.compact import compact_form
-from kinerr.model import QUANTITIES, derive_model
-from kinerr.robot import load_robot, robot_from_dict
 from oracles import random_robot_data
+
+from kinerr.display import compact as compact_module
+from kinerr.display import compact_form, trigpoly
+from kinerr.robot import load_robot, robot_from_dict
+from kinerr.symbolic import QUANTITIES, derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
 #: σ definitions the seed study needed for the FANUC end effector in {0} (SPEC.md section 5).
@@ -94,8 +93,8 @@ def test_text_shows_the_study_abbreviations(fanuc_forms):
 
 
 def test_the_same_input_gives_the_same_text_in_another_process(fanuc_forms):
-    code = ("from kinerr.model import derive_model; from kinerr.robot import load_robot;"
-            "from kinerr.compact import compact_form;"
+    code = ("from kinerr.symbolic.model import derive_model; from kinerr.robot import load_robot;"
+            "from kinerr.display.compact import compact_form;"
             f"print(compact_form(derive_model(load_robot('{FANUC}')).frame0['v_dot']).to_text('v_dot'))")
     outputs = set()
     for seed in ("1", "2"):

@@ -10,9 +10,9 @@ import pytest
 import sympy
 
 from kinerr.cli import main
-from kinerr.derivation import derivation
-from kinerr.model import QUANTITIES, derive_model
+from kinerr.display import derivation
 from kinerr.robot import load_robot
+from kinerr.symbolic import QUANTITIES, derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
 

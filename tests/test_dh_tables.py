@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 import symengine as se
-
-from kinerr.errors import KinerrError
-from kinerr.evaluate import analyze, error_symbols, example_inputs, with_overrides
-from kinerr.model import derive_model
-from kinerr.robot import load_robot, robot_from_dict, robot_from_toml_text
 from chain_oracle import dh_matrix_modified, dh_matrix_standard
 from oracles import rpy_matrix
+
+from kinerr.errors import KinerrError
+from kinerr.numeric import analyze, error_symbols, example_inputs, with_overrides
+from kinerr.robot import load_robot, robot_from_dict, robot_from_toml_text
+from kinerr.symbolic import derive_model
 
 DEG = math.pi / 180
 
@@ -164,9 +164,9 @@ def test_exclude_errors_removes_the_symbols():
 
 
 def load_text(name):
-    from kinerr.robot import resources
+    from importlib import resources
 
-    return resources.files("kinerr.robots").joinpath(name + ".toml").read_text("utf-8")
+    return resources.files("kinerr.robot.builtin").joinpath(name + ".toml").read_text("utf-8")
 
 
 @pytest.mark.parametrize("name,model", [("ur5", "dh"), ("franka-panda", "full"), ("stanford-arm", "parameters")])

@@ -12,11 +12,10 @@ from scipy.io import loadmat, savemat
 
 from kinerr.cli import main
 from kinerr.errors import KinerrError
-from kinerr.evaluate import analyze, example_inputs
-from kinerr.matfile import matlab_text
-from kinerr.model import QUANTITIES, derive_model
+from kinerr.numeric import analyze, example_inputs
+from kinerr.output import load_workspace, matlab_text
 from kinerr.robot import load_robot
-from kinerr.workspace import load_workspace
+from kinerr.symbolic import QUANTITIES, derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
 

@@ -3,12 +3,23 @@
 import numpy as np
 import pytest
 import symengine as se
-
-from kinerr.evaluate import Evaluator, analyze, example_inputs, outputs_from_raw, with_overrides
-from kinerr.geometry import forward_chain, inverse_location, matrix_from_axis_angle, skew_matrix
-from kinerr.model import QUANTITIES, derive_model
-from kinerr.robot import load_robot, robot_from_dict
 from oracles import numeric_recursion, random_robot_data
+
+from kinerr.numeric import (
+    Evaluator,
+    analyze,
+    example_inputs,
+    outputs_from_raw,
+    with_overrides,
+)
+from kinerr.robot import load_robot, robot_from_dict
+from kinerr.symbolic import (
+    QUANTITIES,
+    derive_model,
+    forward_chain,
+    matrix_from_axis_angle,
+    skew_matrix,
+)
 
 FANUC = "fanuc-lr-mate-100ib"
 

@@ -2,12 +2,17 @@
 
 import numpy as np
 import pytest
+from oracles import (
+    inputs_dict,
+    numeric_recursion,
+    pinocchio_tool_state,
+    random_robot_data,
+    relative_difference,
+)
 
-from kinerr.evaluate import Evaluator, analyze, example_inputs, with_overrides
-from kinerr.model import QUANTITIES, derive_model
+from kinerr.numeric import Evaluator, analyze, example_inputs, with_overrides
 from kinerr.robot import load_robot, robot_from_dict
-from oracles import (inputs_dict, numeric_recursion, pinocchio_tool_state, random_robot_data,
-                     relative_difference)
+from kinerr.symbolic import QUANTITIES, derive_model
 
 RTOL = 1e-9
 

@@ -12,13 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from analysis_fixtures import RPR_ROBOT, toml_text
 
 from kinerr.cli import main
-from kinerr.evaluate import analyze, example_inputs
-from kinerr.model import derive_model
-from kinerr.robot import load_robot
-from kinerr.report import compact_available
-from analysis_fixtures import RPR_ROBOT, toml_text
+from kinerr.numeric import analyze, example_inputs
+from kinerr.symbolic import derive_model
 
 
 class _Tags(HTMLParser):
@@ -44,8 +42,6 @@ def _robot_file(tmp_path) -> Path:
 
 @pytest.mark.parametrize("equations", ["full", "compact"])
 def test_report_is_self_contained_and_holds_the_numbers(tmp_path, capsys, equations):
-    if equations == "compact" and not compact_available():
-        pytest.skip("kinerr.compact is not installed")
     out = tmp_path / "r.html"
     assert main(["report", str(_robot_file(tmp_path)), "-o", str(out), "--samples", "3000",
                  "--equations", equations, "--format", "json"]) == 0
@@ -130,8 +126,6 @@ def _run(command: list[str]) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize("equations", ["compact", "full"])
 def test_report_renders_in_headless_chromium(tmp_path, capsys, equations):
     browser = _chromium()
-    if equations == "compact" and not compact_available():
-        pytest.skip("kinerr.compact is not installed")
     report = tmp_path / "report.html"
     assert main(["report", "-o", str(report), "--samples", "20000", "--equations", equations]) == 0
     capsys.readouterr()

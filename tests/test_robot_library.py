@@ -4,18 +4,26 @@ URDF reader. Position, rotation, v, w, vd, wd at seeded random configurations,
 with and without errors, to 1e-9 relative."""
 
 import math
+from importlib import resources
 
 import numpy as np
 import pytest
+from chain_oracle import (
+    joint_numbers,
+    numeric_placements,
+    pinocchio_from_chain,
+    pinocchio_from_urdf,
+    random_configuration,
+    random_errors,
+    tool_state,
+)
+from oracles import relative_difference
 
 from kinerr.cli import main
-from kinerr.evaluate import Evaluator, analyze, example_inputs, with_overrides
-from kinerr.model import QUANTITIES, derive_model
-from kinerr.robot import builtin_robot_names, load_robot, resources
-from kinerr.urdf import urdf_from_robot
-from chain_oracle import (joint_numbers, numeric_placements, pinocchio_from_chain, pinocchio_from_urdf,
-                          random_configuration, random_errors, tool_state)
-from oracles import relative_difference
+from kinerr.numeric import Evaluator, analyze, example_inputs, with_overrides
+from kinerr.output import urdf_from_robot
+from kinerr.robot import builtin_robot_names, load_robot
+from kinerr.symbolic import QUANTITIES, derive_model
 
 RTOL = 1e-9
 ROBOTS = builtin_robot_names()
@@ -42,7 +50,7 @@ def test_library_lists_at_least_seven_robots_with_sources(capsys):
     listed = capsys.readouterr().out.splitlines()
     assert len(listed) >= 7
     for name in ROBOTS:
-        text = resources.files("kinerr.robots").joinpath(name + ".toml").read_text("utf-8")
+        text = resources.files("kinerr.robot.builtin").joinpath(name + ".toml").read_text("utf-8")
         assert "Source" in text or "SPEC.md" in text, f"{name}: no source of its numbers"
         robot = load_robot(name)
         assert robot.example.qd != (0.0,) * robot.n, f"{name}: no [example]"

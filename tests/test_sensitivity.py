@@ -6,15 +6,28 @@ import math
 
 import numpy as np
 import pytest
-
-from kinerr.cli import main
-from kinerr.deltas import DELTA_QUANTITIES, deltas, outputs_from_rows, rotation_vector
-from kinerr.evaluate import Evaluator, analyze, example_inputs, with_overrides
-from kinerr.model import derive_model
-from kinerr.robot import load_robot, robot_from_dict
-from kinerr.sensitivity import SensitivityEvaluator, first_order_model, sensitivity_analysis
 from analysis_fixtures import RPR_ROBOT, toml_text
 from oracles import random_robot_data
+
+from kinerr.analysis import (
+    SensitivityEvaluator,
+    first_order_model,
+    sensitivity_analysis,
+)
+from kinerr.cli import main
+from kinerr.numeric import (
+    DELTA_QUANTITIES,
+    Evaluator,
+    analyze,
+    deltas,
+    example_inputs,
+    outputs_from_rows,
+    rotation_vector,
+    with_overrides,
+)
+from kinerr.robot import load_robot, robot_from_dict
+from kinerr.symbolic import derive_model
+
 
 def _robots():
     yield load_robot("fanuc-lr-mate-100ib")

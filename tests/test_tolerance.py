@@ -6,15 +6,15 @@ import math
 
 import numpy as np
 import pytest
-
-from kinerr.cli import main
-from kinerr.errors import KinerrError
-from kinerr.evaluate import error_symbols, example_inputs
-from kinerr.model import derive_model
-from kinerr.robot import load_robot, robot_from_dict
-from kinerr.tolerance import (Distribution, model_tolerances, monte_carlo, sample_errors)
 from analysis_fixtures import RPR_ROBOT, toml_text
 from oracles import random_robot_data
+
+from kinerr.analysis import Distribution, model_tolerances, monte_carlo, sample_errors
+from kinerr.cli import main
+from kinerr.errors import KinerrError
+from kinerr.numeric import error_symbols, example_inputs
+from kinerr.robot import load_robot, robot_from_dict
+from kinerr.symbolic import derive_model
 
 #: Three prismatic joints along x, y, z: delta position = -(dl_i + dq_i) on each axis, exactly.
 XYZ_ROBOT = {

@@ -7,16 +7,24 @@ import json
 
 import numpy as np
 import pytest
+from analysis_fixtures import RPR_ROBOT, toml_text
 
+from kinerr.analysis import (
+    JointTrajectory,
+    Profile,
+    evaluate_trajectory,
+    results_csv,
+    sensitivity_analysis,
+    spline_derivatives,
+    trajectory_from_csv_text,
+    waypoint_trajectory,
+    waypoints_from_text,
+)
 from kinerr.cli import main
 from kinerr.errors import KinerrError
-from kinerr.evaluate import analyze, example_inputs, with_overrides
-from kinerr.model import derive_model
+from kinerr.numeric import analyze, example_inputs, with_overrides
 from kinerr.robot import load_robot, robot_from_dict
-from kinerr.sensitivity import sensitivity_analysis
-from kinerr.trajectory import (JointTrajectory, Profile, evaluate_trajectory, results_csv, spline_derivatives,
-                               trajectory_from_csv_text, waypoint_trajectory, waypoints_from_text)
-from analysis_fixtures import RPR_ROBOT, toml_text
+from kinerr.symbolic import derive_model
 
 FANUC = load_robot("fanuc-lr-mate-100ib")
 RPR = robot_from_dict(RPR_ROBOT, "rpr")

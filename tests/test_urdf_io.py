@@ -8,15 +8,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from chain_oracle import pinocchio_from_urdf, random_configuration, tool_state
+from oracles import relative_difference, rpy_matrix
 
 from kinerr.cli import main
 from kinerr.errors import KinerrError
-from kinerr.evaluate import analyze, example_inputs, with_overrides
-from kinerr.model import QUANTITIES, derive_model
-from kinerr.robot import load_robot, robot_from_toml_text
-from kinerr.urdf import robot_text_from_urdf, rpy_from_matrix, urdf_from_robot
-from chain_oracle import pinocchio_from_urdf, random_configuration, tool_state
-from oracles import relative_difference, rpy_matrix
+from kinerr.numeric import analyze, example_inputs, with_overrides
+from kinerr.output import urdf_from_robot
+from kinerr.robot import (
+    load_robot,
+    robot_from_toml_text,
+    robot_text_from_urdf,
+    rpy_from_matrix,
+)
+from kinerr.symbolic import QUANTITIES, derive_model
 
 RTOL = 1e-9
 ROBOTS_DIR = Path(metadata.distribution("example-robot-data").locate_file(

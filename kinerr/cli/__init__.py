@@ -11,9 +11,21 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..errors import KinerrError
-from . import (analyze, codegen, derive, export_urdf, import_urdf, report, robots, sensitivity, show, tolerance,
-               trajectory)
+from kinerr.errors import KinerrError
+
+from . import (
+    analyze,
+    codegen,
+    derive,
+    export_urdf,
+    import_urdf,
+    report,
+    robots,
+    sensitivity,
+    show,
+    tolerance,
+    trajectory,
+)
 
 #: Subcommand modules, in the order ``kinerr --help`` lists them.
 COMMANDS = (robots, analyze, derive, show, codegen, sensitivity, tolerance, trajectory, report, import_urdf,

@@ -6,10 +6,17 @@ from __future__ import annotations
 import sys
 from dataclasses import replace
 
-from ..errors import KinerrError
-from ..evaluate import Inputs, example_inputs, with_overrides
-from ..robot import Robot
-from ..trajectory import JointTrajectory, Profile, read_trajectory_csv, waypoint_trajectory, waypoints_from_text
+from kinerr.analysis import (
+    JointTrajectory,
+    Profile,
+    read_trajectory_csv,
+    waypoint_trajectory,
+    waypoints_from_text,
+)
+from kinerr.errors import KinerrError
+from kinerr.numeric import Inputs, example_inputs, with_overrides
+from kinerr.robot import Robot
+
 from ._common import assignments, number, vector
 
 

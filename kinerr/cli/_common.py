@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
-from ..errors import KinerrError
-from ..expr import number_from_text
-from ..robot import Robot, load_robot
+from kinerr.errors import KinerrError
+from kinerr.robot import Robot, load_robot, number_from_text
 
 DEFAULT_ROBOT = "fanuc-lr-mate-100ib"
 

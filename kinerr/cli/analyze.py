@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from ..evaluate import analyze
-from ..model import derive_model
-from ..tables import analysis_table
-from ..workspace import check_workspace_path, save_workspace
+from kinerr.numeric import analyze
+from kinerr.output import analysis_table, check_workspace_path, save_workspace
+from kinerr.symbolic import derive_model
+
 from ._analysis_args import add_configuration_arguments, inputs_from_args
 from ._common import add_robot_argument, print_json, robot_from_args
 

@@ -5,9 +5,16 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..codegen import LANGUAGES, function_name, generate, generate_c_header, program
-from ..model import derive_model
-from ..workspace import write_atomically
+from kinerr.output import (
+    LANGUAGES,
+    function_name,
+    generate,
+    generate_c_header,
+    program,
+    write_atomically,
+)
+from kinerr.symbolic import derive_model
+
 from ._common import add_robot_argument, robot_from_args
 
 

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from ..derivation import derivation, parse_quantities
-from ..errors import KinerrError
-from ..model import derive_model
-from ..workspace import check_workspace_path, frame0_strings, save_workspace
+from kinerr.display import derivation, parse_quantities
+from kinerr.errors import KinerrError
+from kinerr.output import check_workspace_path, frame0_strings, save_workspace
+from kinerr.symbolic import derive_model
+
 from ._common import add_robot_argument, print_json, robot_from_args
 
 FORMATS = ("text", "latex", "markdown", "json")

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from ..evaluate import example_inputs, with_overrides
-from ..urdf import urdf_from_robot
-from ..workspace import write_atomically
+from kinerr.numeric import example_inputs, with_overrides
+from kinerr.output import urdf_from_robot, write_atomically
+
 from ._common import add_robot_argument, assignments, robot_from_args, vector
 
 

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from ..robot import robot_from_toml_text
-from ..urdf import robot_text_from_urdf
-from ..workspace import write_atomically
+from kinerr.output import write_atomically
+from kinerr.robot import robot_from_toml_text, robot_text_from_urdf
 
 
 def register(sub) -> None:

@@ -4,13 +4,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import KinerrError
-from ..model import derive_model
-from ..report import compact_available, make_report, report_html
-from ..tolerance import model_tolerances
-from ..workspace import write_atomically
-from ._analysis_args import (add_configuration_arguments, add_tolerance_arguments, add_trajectory_arguments,
-                             inputs_from_args, integer, progress_bar, tolerance_overrides, trajectory_from_args)
+from kinerr.analysis import model_tolerances
+from kinerr.errors import KinerrError
+from kinerr.output import make_report, report_html, write_atomically
+from kinerr.symbolic import derive_model
+
+from ._analysis_args import (
+    add_configuration_arguments,
+    add_tolerance_arguments,
+    add_trajectory_arguments,
+    inputs_from_args,
+    integer,
+    progress_bar,
+    tolerance_overrides,
+    trajectory_from_args,
+)
 from ._common import add_robot_argument, print_json, robot_from_args
 
 
@@ -23,7 +31,7 @@ def register(sub) -> None:
     add_robot_argument(parser)
     parser.add_argument("-o", "--out", default="report.html", help="the HTML file to write (default report.html)")
     parser.add_argument("--equations", choices=("compact", "full"), default=None,
-                        help="compact sigma form (the default where kinerr.compact is installed; it can take "
+                        help="compact sigma form (the default; it can take "
                         "minutes for 6-joint robots) or full expressions")
     add_configuration_arguments(parser)
     add_tolerance_arguments(parser, default_samples=100_000)
@@ -37,10 +45,7 @@ def run(args) -> int:
     robot = robot_from_args(args)
     inputs = inputs_from_args(robot, args)
     samples, seed = integer(args.samples, "--samples"), integer(args.seed, "--seed")
-    equations = args.equations or ("compact" if compact_available() else "full")
-    if equations == "compact" and not compact_available():
-        raise KinerrError("--equations compact: the compact form (kinerr.compact) is not installed; "
-                          "use --equations full")
+    equations = args.equations or "compact"
     out = Path(args.out)
     if out.is_dir():
         raise KinerrError(f"-o: {args.out!r} is a folder; give the path of the HTML file")

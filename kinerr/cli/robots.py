@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ..robot import builtin_robot_names, load_robot
-from ..tables import robots_table
+from kinerr.output import robots_table
+from kinerr.robot import builtin_robot_names, load_robot
 
 
 def register(sub) -> None:

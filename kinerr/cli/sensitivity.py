@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from ..analysis_tables import sensitivity_table
-from ..errors import KinerrError
-from ..model import derive_model
-from ..sensitivity import sensitivity_analysis
+from kinerr.analysis import sensitivity_analysis
+from kinerr.errors import KinerrError
+from kinerr.output import sensitivity_table
+from kinerr.symbolic import derive_model
+
 from ._analysis_args import add_configuration_arguments, inputs_from_args, integer
 from ._common import add_robot_argument, print_json, robot_from_args
 

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from ..model import QUANTITIES
-from ..tables import analysis_table
-from ..workspace import analysis_from_dict, load_workspace
+from kinerr.output import analysis_from_dict, analysis_table, load_workspace
+from kinerr.symbolic import QUANTITIES
 
 
 def register(sub) -> None:

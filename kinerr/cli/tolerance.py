@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
-from ..analysis_tables import tolerance_table
-from ..model import derive_model
-from ..tolerance import model_tolerances, monte_carlo
-from ._analysis_args import (add_configuration_arguments, add_tolerance_arguments, inputs_from_args, integer,
-                             progress_bar, tolerance_overrides)
+from kinerr.analysis import model_tolerances, monte_carlo
+from kinerr.output import tolerance_table
+from kinerr.symbolic import derive_model
+
+from ._analysis_args import (
+    add_configuration_arguments,
+    add_tolerance_arguments,
+    inputs_from_args,
+    integer,
+    progress_bar,
+    tolerance_overrides,
+)
 from ._common import add_robot_argument, print_json, robot_from_args
 
 

@@ -4,13 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..analysis_tables import trajectory_table
-from ..errors import KinerrError
-from ..model import derive_model
-from ..trajectory import contributions_csv, evaluate_trajectory, results_csv
-from ..workspace import write_atomically
-from ._analysis_args import (add_configuration_arguments, add_trajectory_arguments, inputs_from_args, integer,
-                             trajectory_from_args)
+from kinerr.analysis import contributions_csv, evaluate_trajectory, results_csv
+from kinerr.errors import KinerrError
+from kinerr.output import trajectory_table, write_atomically
+from kinerr.symbolic import derive_model
+
+from ._analysis_args import (
+    add_configuration_arguments,
+    add_trajectory_arguments,
+    inputs_from_args,
+    integer,
+    trajectory_from_args,
+)
 from ._common import add_robot_argument, print_json, robot_from_args
 
 #: Files written to the output folder.
@@ -43,7 +48,10 @@ def prepare_out_dir(path: str) -> Path:
 
 
 def run(args) -> int:
-    from ..plots import contributions_png, delta_norms_png  # matplotlib: imported only when plotting
+    from kinerr.output.plots import (  # matplotlib: imported only when plotting
+        contributions_png,
+        delta_norms_png,
+    )
 
     robot = robot_from_args(args)
     inputs = inputs_from_args(robot, args)

@@ -1,0 +1,300 @@
+"""Tolerance analysis: how large the end-effector error gets for given tolerances.
+
+Each error ``e_j`` of the model (:func:`kinerr.numeric.evaluate.error_symbols`: joint
+errors in deg or mm, dimensional errors in mm) may carry a tolerance, either a
+symmetric bound ``+-t`` (sampled uniformly in ``[-t, t]``) or a normal
+distribution of standard deviation ``sigma`` (mean 0). Errors without a
+tolerance are 0. Tolerances come from the robot file's ``[tolerances]`` table
+and may be overridden on the command line::
+
+    [tolerances]
+    dq1 = 0.05                # +-0.05 deg (joint 1 is revolute)
+    dl1 = { bound = 0.1 }     # +-0.1 mm, the same as dl1 = 0.1
+    dl2 = { sigma = 0.03 }    # normal, sigma 0.03 mm
+
+The Monte Carlo analysis draws ``N`` error vectors (seeded NumPy generator,
+reproducible), evaluates the exact model for all of them in batches, and
+gives statistics of ``|delta|`` (:mod:`kinerr.numeric.deltas`: delta = nominal -
+real, frame ``{0}``) for position (mm), orientation (deg), v (mm/s), w
+(deg/s), vd (mm/s^2) and wd (deg/s^2).
+
+The worst-case bound comes from the first-order model
+(:mod:`kinerr.analysis.sensitivity`), component by component:
+
+.. math::
+
+    |\\Delta f_i| \\le b_i = \\sum_j |S_{ij}|\\, h_j, \\qquad |\\Delta f| \\le \\|b\\|_2
+
+with ``h_j = t_j`` for a bound and ``h_j = 3 sigma_j`` for a normal
+tolerance (then the "bound" covers 99.7 % of each error only, and samples may
+exceed it). For a model linear in its errors the bound with only ``+-t``
+tolerances is never below any sample.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from kinerr.errors import KinerrError
+from kinerr.numeric import (
+    DELTA_QUANTITIES,
+    DELTA_UNITS,
+    ErrorSymbol,
+    Evaluator,
+    Inputs,
+    deltas,
+    error_symbols,
+    norms,
+    outputs_from_rows,
+)
+from kinerr.symbolic import KinematicModel
+
+from .sensitivity import SensitivityEvaluator, first_order_model
+
+#: Half-width of a normal tolerance in the worst-case bound, in sigmas.
+NORMAL_BOUND_SIGMAS = 3.0
+
+#: Samples evaluated per batch (fixed, so a seed gives the same numbers always).
+CHUNK = 65536
+
+#: Largest number of samples (every |delta| is kept for the percentiles: 48 bytes a sample).
+MAX_SAMPLES = 100_000_000
+
+
+class Distribution(enum.Enum):
+    """How an error is distributed within its tolerance."""
+
+    UNIFORM = "uniform"  # +-bound
+    NORMAL = "normal"    # sigma
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """The tolerance of one error, in its interface unit (deg or mm).
+
+    ``value`` is the bound ``t`` (uniform in ``[-t, t]``) or ``sigma``.
+    ``origin`` says where it came from: ``"robot file"``, ``"command line"`` or ``"none"``.
+    """
+
+    name: str
+    distribution: Distribution
+    value: float
+    origin: str = "none"
+
+    def half_width(self, sigmas: float = NORMAL_BOUND_SIGMAS) -> float:
+        """``h`` of the worst-case bound: ``t``, or ``sigmas * sigma``."""
+        return self.value if self.distribution is Distribution.UNIFORM else sigmas * self.value
+
+    def describe(self, unit: str) -> str:
+        """``+-0.05 deg`` or ``sigma 0.03 mm``."""
+        if self.distribution is Distribution.UNIFORM:
+            return f"+-{self.value:g} {unit}"
+        return f"sigma {self.value:g} {unit}"
+
+
+def _tolerance_number(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise KinerrError(f"{where}: {value!r} is not a number")
+    if not math.isfinite(value):
+        raise KinerrError(f"{where}: {value!r} is not a finite number")
+    if value < 0:
+        raise KinerrError(f"{where}: a tolerance cannot be negative (got {value:g})")
+    return float(value)
+
+
+def tolerance_from_entry(name: str, value, where: str, origin: str = "robot file") -> Tolerance:
+    """Read one ``[tolerances]`` entry: a number (``+-t``), ``{bound = t}`` or ``{sigma = s}``."""
+    if isinstance(value, Mapping):
+        keys = sorted(value)
+        if keys not in (["bound"], ["sigma"]):
+            raise KinerrError(f"{where}: expected {{ bound = T }} or {{ sigma = S }}, got keys {keys}")
+        key = keys[0]
+        distribution = Distribution.UNIFORM if key == "bound" else Distribution.NORMAL
+        return Tolerance(name, distribution, _tolerance_number(value[key], f"{where}.{key}"), origin)
+    return Tolerance(name, Distribution.UNIFORM, _tolerance_number(value, where), origin)
+
+
+def _unknown_error(name: str, errors, parameters, where: str) -> KinerrError:
+    known = ", ".join(e.name for e in errors)
+    hint = f"; {name!r} is a parameter, its error is {'d' + name!r}" if name in parameters else ""
+    return KinerrError(f"{where}: tolerance for unknown error {name!r}{hint} (errors: {known})")
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """One :class:`Tolerance` for every error of a model, in the order of ``errors``."""
+
+    errors: tuple
+    entries: tuple
+
+    def half_widths(self, sigmas: float = NORMAL_BOUND_SIGMAS) -> np.ndarray:
+        return np.array([t.half_width(sigmas) for t in self.entries])
+
+    @property
+    def any(self) -> bool:
+        """True when at least one error has a tolerance above zero."""
+        return any(t.value > 0 for t in self.entries)
+
+    @property
+    def strict(self) -> bool:
+        """True when every tolerance is a bound (the worst case is then a true bound)."""
+        return all(t.distribution is Distribution.UNIFORM or t.value == 0 for t in self.entries)
+
+    def to_dict(self) -> list:
+        return [{"error": e.name, "unit": e.unit, "distribution": t.distribution.value,
+                 "value": t.value, "origin": t.origin} for e, t in zip(self.errors, self.entries)]
+
+
+def model_tolerances(model: KinematicModel, errors: tuple[ErrorSymbol, ...] | None = None,
+                     bounds: Mapping[str, float] | None = None,
+                     sigmas: Mapping[str, float] | None = None, strict_file: bool = True) -> Tolerances:
+    """The tolerances of every error: the robot file's ``[tolerances]``, then
+    the overrides ``bounds`` (``+-t``) and ``sigmas`` (normal) by error name.
+
+    Raises :class:`KinerrError` for an unknown error name, a negative or
+    non-numeric tolerance, or one error given both a bound and a sigma. With
+    ``strict_file`` False (the robot loaded with another error model than its
+    file's), file entries for errors the model does not have are dropped.
+    """
+    errors = errors if errors is not None else error_symbols(model)
+    robot = model.robot
+    names = {e.name for e in errors}
+    parameters = set(robot.parameter_names)
+    chosen: dict[str, Tolerance] = {}
+    for name, value in robot.tolerances:
+        where = f"{robot.source}: tolerances.{name}"
+        if name not in names:
+            if not strict_file:
+                continue
+            raise _unknown_error(name, errors, parameters, f"{robot.source}: tolerances")
+        chosen[name] = tolerance_from_entry(name, value, where)
+    bounds, sigmas = dict(bounds or {}), dict(sigmas or {})
+    both = sorted(set(bounds) & set(sigmas))
+    if both:
+        raise KinerrError(f"--tol and --sigma both given for {both[0]!r}; give one")
+    for option, table, distribution in (("--tol", bounds, Distribution.UNIFORM),
+                                        ("--sigma", sigmas, Distribution.NORMAL)):
+        for name, value in table.items():
+            if name not in names:
+                raise _unknown_error(name, errors, parameters, option)
+            chosen[name] = Tolerance(name, distribution, _tolerance_number(value, f"{option} {name}"),
+                                     "command line")
+    entries = tuple(chosen.get(e.name, Tolerance(e.name, Distribution.UNIFORM, 0.0)) for e in errors)
+    return Tolerances(errors=tuple(errors), entries=entries)
+
+
+def sample_errors(tolerances: Tolerances, size: int, rng: np.random.Generator) -> np.ndarray:
+    """``size`` error vectors, shape (size, m), interface units: ``t (2u - 1)``
+    with ``u`` uniform in [0, 1) for a bound, ``sigma z`` with ``z`` standard normal."""
+    entries = tolerances.entries
+    uniform = np.array([t.distribution is Distribution.UNIFORM for t in entries])
+    values = np.array([t.value for t in entries])
+    out = np.zeros((size, len(entries)))
+    if uniform.any():
+        out[:, uniform] = rng.uniform(-1.0, 1.0, (size, int(uniform.sum()))) * values[uniform]
+    if (~uniform).any():
+        out[:, ~uniform] = rng.standard_normal((size, int((~uniform).sum()))) * values[~uniform]
+    return out
+
+
+@dataclass(frozen=True)
+class Statistics:
+    """Statistics of ``|delta|`` over the samples, in the quantity's unit."""
+
+    mean: float
+    std: float
+    p95: float
+    p99: float
+    max: float
+
+    @classmethod
+    def of(cls, values: np.ndarray) -> "Statistics":
+        p95, p99 = np.percentile(values, [95.0, 99.0])
+        return cls(mean=float(values.mean()), std=float(values.std()), p95=float(p95),
+                   p99=float(p99), max=float(values.max()))
+
+    def to_dict(self) -> dict:
+        return {"mean": self.mean, "std": self.std, "p95": self.p95, "p99": self.p99, "max": self.max}
+
+
+@dataclass(frozen=True)
+class ToleranceAnalysis:
+    """Monte Carlo statistics and the first-order worst case at one configuration.
+
+    Attributes
+    ----------
+    statistics : dict of str to Statistics
+        ``|delta|`` of each quantity of :data:`kinerr.numeric.deltas.DELTA_QUANTITIES`.
+    worst_case : dict of str to float
+        ``||b||_2`` of each quantity (see the module docstring).
+    """
+
+    robot: str
+    inputs: Inputs
+    tolerances: Tolerances
+    samples: int
+    seed: int
+    statistics: dict
+    worst_case: dict
+
+    def to_dict(self) -> dict:
+        quantities = {}
+        for name in DELTA_QUANTITIES:
+            stats, bound = self.statistics[name], self.worst_case[name]
+            quantities[name] = dict(stats.to_dict(), unit=DELTA_UNITS[name], worst_case=bound,
+                                    worst_case_over_max=(bound / stats.max) if stats.max > 0 else None)
+        inputs = self.inputs.to_dict()
+        for key in ("dq", "errors"):
+            inputs.pop(key)  # the errors are sampled, not taken from the inputs
+        return {"robot": self.robot, "samples": self.samples, "seed": self.seed, "inputs": inputs,
+                "tolerances": self.tolerances.to_dict(), "normal_bound_sigmas": NORMAL_BOUND_SIGMAS,
+                "worst_case_is_strict": self.tolerances.strict, "quantities": quantities}
+
+
+def worst_case_bounds(sensitivity: dict, half_widths: np.ndarray) -> dict:
+    """``||sum_j |S_j| h_j||_2`` for each quantity; ``sensitivity[name]`` has shape (3, m)."""
+    return {name: float(np.linalg.norm(np.abs(S) @ half_widths)) for name, S in sensitivity.items()}
+
+
+def monte_carlo(model: KinematicModel, inputs: Inputs, tolerances: Tolerances, samples: int,
+                seed: int = 0, evaluator: Evaluator | None = None,
+                sensitivity_evaluator: SensitivityEvaluator | None = None,
+                progress: Callable[[int], None] | None = None) -> ToleranceAnalysis:
+    """Monte Carlo tolerance analysis at the configuration of ``inputs``.
+
+    The errors of ``inputs`` are not used: each sample draws every error from
+    ``tolerances`` (:func:`sample_errors`, ``np.random.default_rng(seed)``,
+    batches of :data:`CHUNK`). ``progress``, if given, is called with the
+    number of samples done after each batch.
+    """
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_SAMPLES:
+        raise KinerrError(f"the number of samples must be an integer from 1 to {MAX_SAMPLES}, got {samples!r}")
+    if not tolerances.any:
+        raise KinerrError(f"{model.robot.name}: every tolerance is zero, nothing to sample (add a [tolerances] "
+                          "table to the robot file, or give --tol ERROR=T or --sigma ERROR=S)")
+    evaluator = evaluator or Evaluator(model)
+    sensitivity_evaluator = sensitivity_evaluator or SensitivityEvaluator(first_order_model(model), evaluator)
+    nominal_row = evaluator.argument_vector(inputs, with_errors=False)
+    nominal = outputs_from_rows(evaluator.raw(nominal_row[None, :]))
+    parameters = [v for _, v in inputs.parameters]
+    rng = np.random.default_rng(seed)
+    sizes = {name: np.empty(samples) for name in DELTA_QUANTITIES}
+    for start in range(0, samples, CHUNK):
+        count = min(CHUNK, samples - start)
+        errors = sample_errors(tolerances, count, rng)
+        rows = evaluator.arguments(inputs.q, inputs.qd, inputs.qdd, errors, parameters, inputs.g)
+        real = outputs_from_rows(evaluator.raw(rows))
+        for name, value in norms(deltas(nominal, real)).items():
+            sizes[name][start:start + count] = value
+        if progress is not None:
+            progress(count)
+    S = sensitivity_evaluator.sensitivities(nominal_row)
+    bounds = worst_case_bounds({name: S[name][0] for name in DELTA_QUANTITIES}, tolerances.half_widths())
+    return ToleranceAnalysis(robot=model.robot.name, inputs=inputs, tolerances=tolerances, samples=samples,
+                             seed=seed, statistics={name: Statistics.of(v) for name, v in sizes.items()},
+                             worst_case=bounds)

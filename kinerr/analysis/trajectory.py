@@ -1,0 +1,472 @@
+"""Trajectories: nominal, real and delta along a joint-space motion.
+
+A :class:`JointTrajectory` holds sample times ``t`` (s) and, at each, the
+joint coordinates ``q`` (deg for revolute joints, mm for prismatic ones), the
+velocities ``qd`` (per s) and the accelerations ``qdd`` (per s^2). It comes
+from a CSV file (:func:`read_trajectory_csv`) or from joint-space waypoints
+with a motion profile (:func:`waypoint_trajectory`).
+
+Derivatives not given in a CSV file come from the interpolating cubic spline
+of each joint's ``q(t)`` with not-a-knot ends (the same spline as SciPy's
+``CubicSpline`` default): ``qd = s'(t_k)``, ``qdd = s''(t_k)``. It is exact for
+motions that are polynomials of degree 3 or less in ``t``; it needs at least 4
+samples.
+
+Profiles between consecutive waypoints ``q_a -> q_b`` (rest to rest, every
+joint synchronized over the segment's duration ``T``; ``s = tau / T``):
+
+.. math::
+
+    \\text{quintic: } q = q_a + (q_b - q_a)(10 s^3 - 15 s^4 + 6 s^5)
+
+    \\text{trapezoidal: } \\ddot q = \\pm a \\text{ for } \\tau < t_a, \\tau > T - t_a,
+    \\text{ else } 0;\\quad t_a = f T,\\; V = \\frac{q_b - q_a}{T - t_a},\\; a = V / t_a
+
+(quintic: zero velocity and acceleration at both ends; trapezoidal: zero
+velocity at both ends, ``f = 1/3`` by default so the peak velocity is
+``1.5 (q_b - q_a) / T``).
+
+:func:`evaluate_trajectory` evaluates the exact model for every sample in
+batches (the same numbers as :func:`kinerr.numeric.evaluate.analyze` at each sample),
+and the contribution ``|S_j e_j|`` of every error (:mod:`kinerr.analysis.sensitivity`)
+along the motion. Units of the results as in :mod:`kinerr.numeric.deltas`.
+"""
+
+from __future__ import annotations
+
+import csv
+import enum
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from kinerr.errors import KinerrError
+from kinerr.numeric import (
+    DELTA_QUANTITIES,
+    Evaluator,
+    Inputs,
+    deltas,
+    norms,
+    outputs_from_rows,
+)
+from kinerr.robot import number_from_text
+from kinerr.symbolic import KinematicModel
+
+from .sensitivity import SensitivityEvaluator, error_values, first_order_model
+
+#: Fewest samples for the spline derivatives.
+SPLINE_MIN_SAMPLES = 4
+
+#: Rows evaluated per batch.
+CHUNK = 8192
+
+_VECTOR_QUANTITIES = ("position", "v", "omega", "v_dot", "omega_dot")
+
+
+class Profile(enum.Enum):
+    """Motion profile between two waypoints."""
+
+    QUINTIC = "quintic"
+    TRAPEZOIDAL = "trapezoidal"
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """Sample times (s) and joint values, interface units, arrays of shape (N,) and (N, n).
+
+    ``source`` says where the derivatives came from, for display.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    source: str = ""
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+# ------------------------------------------------------------------ spline
+
+def _thomas(sub: np.ndarray, diag: np.ndarray, sup: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve a diagonally dominant tridiagonal system for every column of ``rhs`` (K, k)."""
+    size = len(diag)
+    c = np.empty(size)
+    d = np.empty_like(rhs)
+    c[0] = sup[0] / diag[0]
+    d[0] = rhs[0] / diag[0]
+    for i in range(1, size):
+        denom = diag[i] - sub[i] * c[i - 1]
+        c[i] = sup[i] / denom if i < size - 1 else 0.0
+        d[i] = (rhs[i] - sub[i] * d[i - 1]) / denom
+    x = np.empty_like(rhs)
+    x[-1] = d[-1]
+    for i in range(size - 2, -1, -1):
+        x[i] = d[i] - c[i] * x[i + 1]
+    return x
+
+
+def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and second derivatives at the knots of the not-a-knot cubic spline.
+
+    Parameters
+    ----------
+    t : array, shape (N,), strictly increasing, N >= 4
+    y : array, shape (N, k)
+        One column per interpolated function.
+
+    With ``h_i = t_{i+1} - t_i`` and secant slopes ``m_i``, the knot slopes
+    ``s_i`` solve ``h_i s_{i-1} + 2 (h_{i-1} + h_i) s_i + h_{i-1} s_{i+1} =
+    3 (h_i m_{i-1} + h_{i-1} m_i)`` inside, with the not-a-knot conditions at
+    both ends (third derivative continuous at the second and last-but-one
+    knots). The end rows are combined with their neighbours so that the
+    remaining system is diagonally dominant, then solved by the Thomas
+    algorithm.
+
+    >>> t = np.array([0.0, 0.5, 1.5, 2.0, 3.0])
+    >>> qd, qdd = spline_derivatives(t, (t**3 - 2 * t)[:, None])
+    >>> bool(np.allclose(qd[:, 0], 3 * t**2 - 2)), bool(np.allclose(qdd[:, 0], 6 * t))
+    (True, True)
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    N = len(t)
+    if N < SPLINE_MIN_SAMPLES:
+        raise KinerrError(f"need at least {SPLINE_MIN_SAMPLES} samples to compute qd and qdd from a spline, "
+                          f"got {N} (give qd and qdd columns)")
+    h = np.diff(t)
+    m = np.diff(y, axis=0) / h[:, None]
+    # the not-a-knot end rows: a0 s0 + b0 s1 = r0, and a_end s_{N-1} + b_end s_{N-2} = r_end
+    d0, d1 = h[0] + h[1], h[-1] + h[-2]
+    r0 = ((h[0] + 2 * d0) * h[1] * m[0] + h[0] ** 2 * m[1]) / d0
+    r_end = (h[-1] ** 2 * m[-2] + (2 * d1 + h[-1]) * h[-2] * m[-1]) / d1
+    # interior rows i = 1..N-2 for the unknowns s_1..s_{N-2}
+    sub = h[1:].copy()            # coefficient of s_{i-1}
+    diag = 2 * (h[:-1] + h[1:])    # coefficient of s_i
+    sup = h[:-1].copy()            # coefficient of s_{i+1}
+    rhs = 3 * (h[1:, None] * m[:-1] + h[:-1, None] * m[1:])
+    # row 1 minus row 0 removes s_0 (both have the coefficient h_1 for it)
+    diag[0] -= d0
+    rhs[0] -= r0
+    # row N-2 minus row N-1 removes s_{N-1} (coefficient h_{N-3} in both)
+    diag[-1] -= d1
+    rhs[-1] -= r_end
+    sub[0] = 0.0
+    sup[-1] = 0.0
+    inner = _thomas(sub, diag, sup, rhs)
+    s = np.empty_like(y)
+    s[1:-1] = inner
+    s[0] = (r0 - d0 * s[1]) / h[1]
+    s[-1] = (r_end - d1 * s[-2]) / h[-2]
+    second = np.empty_like(y)
+    second[:-1] = (6 * m - 4 * s[:-1] - 2 * s[1:]) / h[:, None]
+    second[-1] = (-6 * m[-1] + 2 * s[-2] + 4 * s[-1]) / h[-1]
+    return s, second
+
+
+# ------------------------------------------------------------------ CSV input
+
+def _cell(text: str, where: str) -> float:
+    return number_from_text(text, where)
+
+
+def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointTrajectory:
+    """Read a joint trajectory: a header row, then one row per sample.
+
+    Columns: ``t`` (s, strictly increasing), ``q1..qn`` (deg or mm), and
+    optionally all of ``qd1..qdn`` (per s) and all of ``qdd1..qddn`` (per
+    s^2), in any order. A missing group is computed from the spline (module
+    docstring). Error messages name the line of the file.
+    """
+    reader = csv.reader(io.StringIO(text))
+    rows = [(number, row) for number, row in enumerate(reader, start=1) if any(c.strip() for c in row)]
+    if not rows:
+        raise KinerrError(f"{source}: the file is empty (expected a header row t, q1..q{n})")
+    header_line, header = rows[0]
+    names = [c.strip() for c in header]
+    groups = {"q": [f"q{i}" for i in range(1, n + 1)], "qd": [f"qd{i}" for i in range(1, n + 1)],
+              "qdd": [f"qdd{i}" for i in range(1, n + 1)]}
+    allowed = {"t", *groups["q"], *groups["qd"], *groups["qdd"]}
+    for name in names:
+        if name not in allowed:
+            raise KinerrError(f"{source}, line {header_line}: unknown column {name!r} "
+                              f"(columns: t, q1..q{n}, optional qd1..qd{n} and qdd1..qdd{n})")
+        if names.count(name) > 1:
+            raise KinerrError(f"{source}, line {header_line}: column {name!r} appears twice")
+    missing = [c for c in ["t"] + groups["q"] if c not in names]
+    for key in ("qd", "qdd"):
+        present = [c for c in groups[key] if c in names]
+        if present:
+            missing += [c for c in groups[key] if c not in names]
+    if missing:
+        raise KinerrError(f"{source}: missing columns {', '.join(missing)} (need t, q1..q{n}; "
+                          f"qd and qdd columns are optional, but all or none of each)")
+    data = np.empty((len(rows) - 1, len(names)))
+    previous_t = None
+    for k, (line, row) in enumerate(rows[1:]):
+        if len(row) != len(names):
+            raise KinerrError(f"{source}, line {line}: expected {len(names)} cells, got {len(row)}")
+        data[k] = [_cell(c, f"{source}, line {line}, column {name}") for c, name in zip(row, names)]
+        t = data[k, names.index("t")]
+        if previous_t is not None and not t > previous_t:
+            raise KinerrError(f"{source}, line {line}: time {t:g} s is not after the previous row's "
+                              f"{previous_t:g} s (t must increase strictly)")
+        previous_t = t
+    if len(data) < 2:
+        raise KinerrError(f"{source}: a trajectory needs at least 2 rows of samples, got {len(data)}")
+    column = {name: data[:, k] for k, name in enumerate(names)}
+    t = column["t"]
+    q = np.column_stack([column[c] for c in groups["q"]])
+    given = {key: np.column_stack([column[c] for c in groups[key]]) for key in ("qd", "qdd")
+             if groups[key][0] in column}
+    if len(given) < 2:
+        qd_fit, qdd_fit = spline_derivatives(t, q)
+    qd = given["qd"] if "qd" in given else qd_fit
+    qdd = given["qdd"] if "qdd" in given else qdd_fit
+    fitted = [key for key in ("qd", "qdd") if key not in given]
+    how = f"{', '.join(fitted)} from a cubic spline of q" if fitted else "qd and qdd given"
+    return JointTrajectory(t=t, q=q, qd=qd, qdd=qdd, source=f"{source} ({how})")
+
+
+def read_trajectory_csv(path: str | Path, n: int) -> JointTrajectory:
+    """Read a trajectory CSV file (see :func:`trajectory_from_csv_text`)."""
+    try:
+        text = Path(path).read_text("utf-8")
+    except FileNotFoundError:
+        raise KinerrError(f"trajectory file {str(path)!r} not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise KinerrError(f"cannot read trajectory file {str(path)!r}: {exc}") from None
+    return trajectory_from_csv_text(text, n, str(path))
+
+
+# ------------------------------------------------------------------ waypoints
+
+def _profile_segment(profile: Profile, q_a: np.ndarray, q_b: np.ndarray, T: float, tau: np.ndarray,
+                     accel_fraction: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q, qd, qdd at times ``tau`` (0..T) of one rest-to-rest segment, shape (len(tau), n)."""
+    delta = (q_b - q_a)[None, :]
+    s = (tau / T)[:, None]
+    if profile is Profile.QUINTIC:
+        shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+        rate = (30 * s**2 - 60 * s**3 + 30 * s**4) / T
+        curve = (60 * s - 180 * s**2 + 120 * s**3) / T**2
+        return q_a + delta * shape, delta * rate, delta * curve
+    ta = accel_fraction * T
+    V = delta / (T - ta)
+    a = V / ta
+    tau = tau[:, None]
+    accel, decel = tau < ta, tau > T - ta
+    q = np.where(accel, q_a + 0.5 * a * tau**2,
+                 np.where(decel, q_b - 0.5 * a * (T - tau) ** 2, q_a + 0.5 * a * ta**2 + V * (tau - ta)))
+    qd = np.where(accel, a * tau, np.where(decel, a * (T - tau), V))
+    qdd = np.where(accel, a, np.where(decel, -a, 0.0 * a))
+    return q, qd, qdd
+
+
+def waypoint_trajectory(waypoints, profile: Profile, segment_times, dt: float,
+                        accel_fraction: float = 1.0 / 3.0) -> JointTrajectory:
+    """A stop-at-every-waypoint motion through joint-space ``waypoints``.
+
+    Parameters
+    ----------
+    waypoints : array-like, shape (K, n), K >= 2
+        Joint coordinates (deg or mm) to pass through, at rest.
+    profile : Profile
+    segment_times : float or sequence of K-1 floats
+        Duration of each segment, s.
+    dt : float
+        Sample spacing, s; each segment gets ``ceil(T / dt)`` equal steps, so the
+        waypoints are sampled exactly.
+    accel_fraction : float
+        Trapezoidal profile only: acceleration time over segment time, in (0, 1/2].
+    """
+    points = np.asarray(waypoints, dtype=float)
+    if points.ndim != 2:
+        raise KinerrError("waypoints: expected a list of joint vectors of equal length")
+    if len(points) < 2:
+        raise KinerrError(f"too few waypoints: need at least 2, got {len(points)}")
+    if not np.all(np.isfinite(points)):
+        raise KinerrError("waypoints: every value must be a finite number")
+    times = np.atleast_1d(np.asarray(segment_times, dtype=float))
+    if len(times) == 1:
+        times = np.repeat(times, len(points) - 1)
+    if len(times) != len(points) - 1:
+        raise KinerrError(f"segment times: expected 1 or {len(points) - 1} values (one per segment), "
+                          f"got {len(times)}")
+    if not np.all(np.isfinite(times)) or np.any(times <= 0):
+        raise KinerrError(f"segment times must be positive, got {', '.join(f'{x:g}' for x in times)}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise KinerrError(f"the time step must be positive, got {dt:g}")
+    if not 0 < accel_fraction <= 0.5:
+        raise KinerrError(f"the acceleration fraction must be in (0, 0.5], got {accel_fraction:g}")
+    t_parts, q_parts, qd_parts, qdd_parts = [], [], [], []
+    start = 0.0
+    for k, T in enumerate(times):
+        steps = max(1, math.ceil(T / dt - 1e-9))
+        tau = np.linspace(0.0, T, steps + 1)
+        if k > 0:
+            tau = tau[1:]  # the waypoint was the previous segment's last sample
+        q, qd, qdd = _profile_segment(profile, points[k], points[k + 1], T, tau, accel_fraction)
+        t_parts.append(start + tau)
+        q_parts.append(q)
+        qd_parts.append(qd)
+        qdd_parts.append(qdd)
+        start += T
+    return JointTrajectory(t=np.concatenate(t_parts), q=np.vstack(q_parts), qd=np.vstack(qd_parts),
+                           qdd=np.vstack(qdd_parts),
+                           source=f"{profile.value} profile through {len(points)} waypoints")
+
+
+def waypoints_from_text(text: str, n: int) -> list[list[float]]:
+    """``"0,0,0; 45,12,22.5"`` -> ``[[0, 0, 0], [45, 12, 22.5]]``: joint vectors
+    separated by ``;``, values by ``,``; each must have ``n`` values."""
+    points = []
+    for k, part in enumerate(text.split(";"), start=1):
+        if not part.strip():
+            continue
+        point = []
+        for item in part.split(","):
+            point.append(_cell(item, f"--waypoints, waypoint {k}"))
+        if len(point) != n:
+            raise KinerrError(f"--waypoints, waypoint {k}: expected {n} values (one per joint), got {len(point)}")
+        points.append(point)
+    if len(points) < 2:
+        raise KinerrError(f"too few waypoints: need at least 2, got {len(points)} "
+                          "(separate joint vectors with ';')")
+    return points
+
+
+# ------------------------------------------------------------------ evaluation
+
+@dataclass(frozen=True)
+class TrajectoryResult:
+    """Nominal, real and delta at every sample, and the contribution of every error.
+
+    Attributes
+    ----------
+    trajectory : JointTrajectory
+    errors : tuple of ErrorSymbol
+    values : array, shape (m,)
+        The (constant) errors, interface units.
+    nominal, real : dict
+        ``position, v, omega, v_dot, omega_dot`` (N, 3) and ``rotation`` (N, 3, 3).
+    delta : dict
+        Each name of :data:`kinerr.numeric.deltas.DELTA_QUANTITIES`, (N, 3).
+    contributions : dict
+        ``|S_j e_j|`` of each quantity, (N, m).
+    """
+
+    robot: str
+    title: str
+    trajectory: JointTrajectory
+    errors: tuple
+    values: np.ndarray
+    nominal: dict
+    real: dict
+    delta: dict
+    contributions: dict
+
+    @property
+    def delta_norms(self) -> dict:
+        return norms(self.delta)
+
+    def top_sources(self, name: str, count: int = 3) -> list[int]:
+        """Indices of the errors with the largest ``max_t |S_j e_j|`` of ``name``."""
+        peak = self.contributions[name].max(axis=0)
+        return [int(j) for j in np.argsort(-peak, kind="stable")[:count]]
+
+    def summary(self, count: int = 3) -> dict:
+        """Per quantity: max and RMS of ``|delta|``, time of the max, top error sources."""
+        t = self.trajectory.t
+        out = {}
+        for name, size in self.delta_norms.items():
+            k = int(np.argmax(size))
+            out[name] = {"max": float(size[k]), "t_at_max": float(t[k]),
+                         "rms": float(np.sqrt(np.mean(size**2))),
+                         "top_sources": [{"error": self.errors[j].name,
+                                          "max_contribution": float(self.contributions[name][:, j].max())}
+                                         for j in self.top_sources(name, count)]}
+        return out
+
+
+def evaluate_trajectory(model: KinematicModel, trajectory: JointTrajectory, inputs: Inputs,
+                        evaluator: Evaluator | None = None,
+                        sensitivity_evaluator: SensitivityEvaluator | None = None) -> TrajectoryResult:
+    """Evaluate the model along ``trajectory`` with the parameters and errors of ``inputs``
+    (its q, qd, qdd are not used)."""
+    evaluator = evaluator or Evaluator(model)
+    sensitivity_evaluator = sensitivity_evaluator or SensitivityEvaluator(first_order_model(model), evaluator)
+    values = error_values(evaluator, inputs)
+    parameters = [v for _, v in inputs.parameters]
+    nominal_parts, real_parts, contribution_parts = [], [], []
+    tr = trajectory
+    for start in range(0, len(tr), CHUNK):
+        part = slice(start, start + CHUNK)
+        nominal_rows = evaluator.arguments(tr.q[part], tr.qd[part], tr.qdd[part],
+                                           np.zeros(len(values)), parameters, inputs.g)
+        real_rows = evaluator.arguments(tr.q[part], tr.qd[part], tr.qdd[part], values, parameters, inputs.g)
+        nominal_parts.append(outputs_from_rows(evaluator.raw(nominal_rows)))
+        real_parts.append(outputs_from_rows(evaluator.raw(real_rows)))
+        S = sensitivity_evaluator.sensitivities(nominal_rows)
+        contribution_parts.append({name: np.linalg.norm(S[name] * values, axis=1) for name in S})
+
+    def joined(parts):
+        return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+
+    nominal, real = joined(nominal_parts), joined(real_parts)
+    return TrajectoryResult(robot=model.robot.name, title=model.robot.title, trajectory=trajectory,
+                            errors=evaluator.errors, values=values, nominal=nominal, real=real,
+                            delta=deltas(nominal, real), contributions=joined(contribution_parts))
+
+
+# ------------------------------------------------------------------ CSV output
+
+def _csv_text(header: list[str], columns: list[np.ndarray]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    table = np.column_stack(columns)
+    for row in table:
+        writer.writerow([f"{x:.12g}" for x in row])
+    return buffer.getvalue()
+
+
+def _joint_columns(trajectory: JointTrajectory) -> tuple[list[str], list[np.ndarray]]:
+    n = trajectory.q.shape[1]
+    header = ["t"] + [f"{key}{i}" for key in ("q", "qd", "qdd") for i in range(1, n + 1)]
+    columns = [trajectory.t] + [getattr(trajectory, key)[:, i] for key in ("q", "qd", "qdd") for i in range(n)]
+    return header, columns
+
+
+def results_csv(result: TrajectoryResult) -> str:
+    """One row per sample: ``t, q.., qd.., qdd..``, then ``nominal_<quantity>_<x|y|z>``,
+    ``real_...`` (position, v, omega, v_dot, omega_dot), ``delta_...`` (also
+    orientation, the rotation vector) and ``abs_delta_<quantity>``."""
+    header, columns = _joint_columns(result.trajectory)
+    for prefix, table in (("nominal", result.nominal), ("real", result.real)):
+        for name in _VECTOR_QUANTITIES:
+            for k, axis in enumerate("xyz"):
+                header.append(f"{prefix}_{name}_{axis}")
+                columns.append(table[name][:, k])
+    for name in DELTA_QUANTITIES:
+        for k, axis in enumerate("xyz"):
+            header.append(f"delta_{name}_{axis}")
+            columns.append(result.delta[name][:, k])
+    for name, size in result.delta_norms.items():
+        header.append(f"abs_delta_{name}")
+        columns.append(size)
+    return _csv_text(header, columns)
+
+
+def contributions_csv(result: TrajectoryResult) -> str:
+    """One row per sample: ``t``, then ``<quantity>_<error>`` = ``|S_j e_j|``."""
+    header, columns = ["t"], [result.trajectory.t]
+    for name in DELTA_QUANTITIES:
+        for j, e in enumerate(result.errors):
+            header.append(f"{name}_{e.name}")
+            columns.append(result.contributions[name][:, j])
+    return _csv_text(header, columns)

@@ -1,0 +1,458 @@
+"""The compact sigma-form of a symbolic vector or matrix (SPEC.md section 5).
+
+The full expressions of a kinerr model are long. :func:`compact_form` rewrites
+a matrix exactly into a short top-level expression plus a list of named
+subexpressions ``sigma1, sigma2, ...`` ("where:"), the presentation of the
+seed study:
+
+1. Every pair of symbols ``x`` and ``dx`` (a joint coordinate and its error,
+   a length and its error) is read as one real value ``x + dx``, which is
+   printed as ``(dx + x)``.
+2. The trigonometric part is brought to its exact canonical (Fourier) form
+   (:mod:`kinerr.display.trigpoly`) and the angles are changed to the integer
+   combinations in which it is shortest: parallel revolute joints come out as
+   one angle sum, ``sigma1 = dq2 + dq3 + dq4 + q2 + q3 + q4`` for the FANUC.
+3. The resulting polynomial is factored greedily (pull out the monomial that
+   saves most multiplications, recursively).
+4. Every factored subexpression that occurs more than once, in any component,
+   and is not trivially short, becomes a ``sigma``; every angle sum too.
+
+Each step is an identity, so :meth:`CompactForm.expand` gives back an
+expression equal to the input (the tests check this at many random points).
+The numbering is deterministic: angle sums first, then the subexpressions in
+the order they are first met, components in row-major order, inner before
+outer.
+
+>>> import sympy
+>>> q2, q3, dq2, dq3 = sympy.symbols("q2 q3 dq2 dq3")
+>>> a, b = q2 + dq2, q3 + dq3
+>>> form = compact_form(sympy.Matrix([sympy.cos(a) * sympy.cos(b) - sympy.sin(a) * sympy.sin(b)]))
+>>> print(form.to_text("x"))
+x = c(σ1)
+where:
+  σ1 = dq2 + dq3 + q2 + q3
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+from fractions import Fraction
+from math import gcd
+
+import symengine as se
+import sympy
+
+from . import trigpoly
+from .printing import latex_of, matlab_of, text_of
+
+#: A subexpression is named only if it has at least this many operations.
+MIN_SIGMA_OPERATIONS = 3
+
+SIGMA = "σ"
+
+
+def sigma_symbol(k: int) -> sympy.Symbol:
+    """The symbol ``σk``."""
+    return sympy.Symbol(f"{SIGMA}{k}")
+
+
+@dataclass(frozen=True)
+class CompactForm:
+    """A matrix written as a short expression in ``σ`` symbols plus their definitions.
+
+    Attributes
+    ----------
+    expr : sympy.Matrix
+        The matrix, same shape as the input, in the symbols of the input and
+        ``σ1, σ2, ...``.
+    where : tuple of (str, sympy.Expr)
+        ``(name, definition)`` in order; a definition uses only the input's
+        symbols and earlier ``σ``.
+    """
+
+    expr: sympy.Matrix
+    where: tuple
+
+    @property
+    def sigmas(self) -> int:
+        """Number of ``σ`` definitions."""
+        return len(self.where)
+
+    def expand(self) -> sympy.Matrix:
+        """The full matrix back: every ``σ`` replaced by its definition."""
+        out = self.expr
+        for name, definition in reversed(self.where):
+            out = out.xreplace({sympy.Symbol(name): definition})
+        return out
+
+    def components(self, name: str) -> list[tuple[str, sympy.Expr]]:
+        """``(label, expression)`` per component: ``name_x..z`` for a 3-vector,
+        ``name_ab`` for a matrix, ``name_k`` otherwise."""
+        return [(f"{name}_{index}" if index else name, e)
+                for index, e in zip(component_indices(self.expr.shape), self.expr)]
+
+    def to_text(self, name: str = "M") -> str:
+        """Unicode text for a terminal: ``s(x)``, ``c(x)``, ``q̇1``, ``σ1``."""
+        lines = [f"{label} = {text_of(e)}" for label, e in self.components(name)]
+        if self.where:
+            lines.append("where:")
+            lines.extend(f"  {sigma} = {text_of(d)}" for sigma, d in self.where)
+        return "\n".join(lines)
+
+    def latex_rows(self, name: str = "M") -> list[str]:
+        """The rows of an ``align*`` environment (without ``\\\\``): the
+        components, ``\\intertext{where:}``, then the definitions."""
+        rows = [f"{latex_component_label(name, index)} &= {latex_of(e, wrap=True)}"
+                for index, e in zip(component_indices(self.expr.shape), self.expr)]
+        if self.where:
+            rows.append(r"\intertext{where:}")
+            rows.extend(f"{latex_of(sympy.Symbol(s))} &= {latex_of(d, wrap=True)}" for s, d in self.where)
+        return rows
+
+    def to_latex(self, name: str = "M") -> str:
+        """A LaTeX fragment (needs amsmath): one ``align*`` environment."""
+        return align_environment(self.latex_rows(name))
+
+    def to_markdown(self, name: str = "M") -> str:
+        """Markdown with ``$$...$$`` display blocks (one per component and definition)."""
+        parts = [f"$$\n{latex_component_label(name, index)} = {latex_of(e)}\n$$"
+                 for index, e in zip(component_indices(self.expr.shape), self.expr)]
+        if self.where:
+            parts.append("where:")
+            parts.extend(f"$$\n{latex_of(sympy.Symbol(s))} = {latex_of(d)}\n$$" for s, d in self.where)
+        return "\n\n".join(parts)
+
+    def to_strings(self) -> dict:
+        """JSON-ready: ``{"expr": [...] (nested for a matrix), "where": {"σ1": "...", ...}}``,
+        expressions in SymPy's syntax (``sin``, ``cos``, ``**``)."""
+        rows = [[str(e) for e in row] for row in self.expr.tolist()]
+        expr = [row[0] for row in rows] if self.expr.cols == 1 else rows
+        return {"expr": expr, "where": {s: str(d) for s, d in self.where}}
+
+    def to_matlab(self) -> dict:
+        """MATLAB syntax (``^``, ``sigma1``): ``{"expr": "[..; ..]", "where": {"sigma1": "..."}}``."""
+        return {"expr": matlab_of(self.expr), "where": {s.replace(SIGMA, "sigma"): matlab_of(d)
+                                                        for s, d in self.where}}
+
+    def _repr_latex_(self) -> str:
+        """Jupyter: one ``align*`` environment (MathJax has no ``\\intertext``)."""
+        rows = [r"&\text{where:}" if r == r"\intertext{where:}" else r for r in self.latex_rows("M")]
+        return align_environment(rows)
+
+
+def component_indices(shape: tuple) -> list[str]:
+    rows, cols = shape
+    if rows == cols == 1:
+        return [""]
+    if cols == 1 and rows == 3:
+        return ["x", "y", "z"]
+    if cols == 1:
+        return [str(a + 1) for a in range(rows)]
+    return [f"{a + 1}{b + 1}" for a in range(rows) for b in range(cols)]
+
+
+def latex_component_label(name: str, index: str) -> str:
+    """``name`` (LaTeX) with the component index as a subscript."""
+    return f"{{{name}}}_{{{index}}}" if index else name
+
+
+def align_environment(rows: list[str]) -> str:
+    body = []
+    for k, row in enumerate(rows):
+        last = k == len(rows) - 1 or rows[k + 1].startswith(r"\intertext")
+        body.append(row if last or row.startswith(r"\intertext") else row + r" \\")
+    return "\\begin{align*}\n" + "\n".join(body) + "\n\\end{align*}"
+
+
+# ---------------------------------------------------------------- reading in
+
+def _real_value_pairs(symbols) -> list[tuple[sympy.Symbol, sympy.Symbol]]:
+    """``(x, dx)`` for every symbol ``x`` whose error ``dx`` is also present."""
+    names = {s.name: s for s in symbols}
+    return [(names[n], names["d" + n]) for n in sorted(names) if "d" + n in names]
+
+
+#: Above this bound on the number of expanded terms of one entry, the
+#: trigonometric canonical form is skipped and only common subexpressions are
+#: named (the result is still exact, just less compact).
+MAX_EXPANDED_TERMS = 20000
+
+
+def expanded_size_bound(expr, memo: dict | None = None, cap: int = 10 ** 9) -> int:
+    """An upper bound on the number of terms of ``expand(expr)`` (SymEngine),
+    from the tree alone: sums add, products multiply, powers raise."""
+    memo = {} if memo is None else memo
+    if expr in memo:
+        return memo[expr]
+    if isinstance(expr, se.Add):
+        out = min(cap, sum(expanded_size_bound(a, memo, cap) for a in expr.args))
+    elif isinstance(expr, se.Mul):
+        out = 1
+        for a in expr.args:
+            out = min(cap, out * expanded_size_bound(a, memo, cap))
+    elif isinstance(expr, se.Pow) and expr.args[1].is_Integer and int(expr.args[1]) > 0:
+        out = min(cap, expanded_size_bound(expr.args[0], memo, cap) ** int(expr.args[1]))
+    else:
+        out = 1
+    memo[expr] = out
+    return out
+
+
+def _substituted(entries: list, substitution: dict) -> list:
+    """Entries (SymEngine) with ``substitution`` applied."""
+    se_sub = {se.sympify(k): se.sympify(v) for k, v in substitution.items()}
+    return [se.sympify(e).subs(se_sub) for e in entries]
+
+
+# ---------------------------------------------------------------- factoring
+
+def _content(poly: dict) -> Fraction:
+    """Positive gcd of the coefficients, signed like the leading term."""
+    numerators = 0
+    denominators = 1
+    for c in poly.values():
+        numerators = gcd(numerators, c.numerator)
+        denominators = denominators * c.denominator // gcd(denominators, c.denominator)
+    lead = poly[max(poly)]
+    value = Fraction(numerators, denominators)
+    return value if lead > 0 else -value
+
+
+def _gcd_monomial(monos) -> tuple:
+    monos = list(monos)
+    return tuple(min(m[j] for m in monos) for j in range(len(monos[0])))
+
+
+def _divide(mono: tuple, by: tuple) -> tuple:
+    return tuple(a - b for a, b in zip(mono, by))
+
+
+def _key(poly: dict) -> frozenset:
+    return frozenset(poly.items())
+
+
+@dataclass
+class _Factoring:
+    """Greedy factoring of primitive polynomials, memoized by polynomial."""
+
+    n_vars: int
+
+    def __post_init__(self):
+        self.structure = {}  # key -> list of (Fraction, monomial, child key or None)
+
+    def normalize(self, poly: dict) -> tuple[Fraction, tuple, dict]:
+        """``poly = c * m * primitive`` with ``primitive``'s gcd monomial 1 and
+        content 1 (leading coefficient positive)."""
+        m = _gcd_monomial(poly)
+        c = _content(poly)
+        return c, m, {_divide(k, m): v / c for k, v in poly.items()}
+
+    def factor(self, primitive: dict) -> frozenset:
+        """Factor a primitive polynomial; returns its key (structure stored)."""
+        key = _key(primitive)
+        if key in self.structure:
+            return key
+        if len(primitive) == 1:
+            self.structure[key] = [(c, m, None) for m, c in primitive.items()]
+            return key
+        best = None
+        for v in range(self.n_vars):
+            having = [m for m in primitive if m[v] > 0]
+            if len(having) < 2:
+                continue
+            g = _gcd_monomial(having)
+            saving = (len(having) - 1) * sum(g)
+            rank = (saving, len(having), -v)
+            if best is None or rank > best[0]:
+                best = (rank, g, having)
+        if best is None:
+            self.structure[key] = [(c, m, None) for m, c in sorted(primitive.items())]
+            return key
+        _, g, having = best
+        inner = {_divide(m, g): primitive[m] for m in having}
+        rest = {m: c for m, c in primitive.items() if m not in having}
+        items = [self._scaled_child(inner, g)]
+        if rest:
+            c, m, rest_primitive = self.normalize(rest)
+            if c == 1 and sum(m) == 0 and len(rest_primitive) > 1:
+                items.extend(self.structure[self.factor(rest_primitive)])  # flatten the sum
+            else:
+                items.append(self._scaled_child(rest, None))
+        self.structure[key] = items
+        return key
+
+    def _scaled_child(self, poly: dict, outer) -> tuple:
+        c, m, primitive = self.normalize(poly)
+        if outer is not None:
+            m = tuple(a + b for a, b in zip(m, outer))
+        if len(primitive) == 1:
+            (pm, pc), = primitive.items()
+            return (c * pc, tuple(a + b for a, b in zip(m, pm)), None)
+        return (c, m, self.factor(primitive))
+
+
+def _operations(structure: dict, key, memo: dict) -> int:
+    """Operation count of a factored polynomial (children counted fully)."""
+    if key in memo:
+        return memo[key]
+    total = len(structure[key]) - 1
+    for c, m, child in structure[key]:
+        factors = sum(m) + (child is not None) + (abs(c) != 1)
+        total += max(factors - 1, 0) + (_operations(structure, child, memo) if child is not None else 0)
+    memo[key] = total
+    return total
+
+
+# ---------------------------------------------------------------- the form
+
+def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> CompactForm:
+    """The compact ``σ``-form of a SymPy or SymEngine matrix (or vector).
+
+    Parameters
+    ----------
+    matrix : sympy.Matrix or symengine.Matrix
+        Any shape; entries polynomial in symbols and in ``sin``/``cos`` of
+        integer combinations of symbols (other parts are kept as they are).
+    min_sigma_operations : int
+        A repeated subexpression is named only if it has at least this many
+        arithmetic operations.
+
+    Returns
+    -------
+    CompactForm
+        Exactly equal to ``matrix`` once the ``σ`` are substituted back.
+    """
+    rows, cols = matrix.shape
+    entries = [se.sympify(e) for row in matrix.tolist() for e in row]
+    free = {sympy.sympify(s) for e in entries for s in e.free_symbols}
+    pairs = _real_value_pairs(free)
+    real = {x: sympy.Symbol(f"_kinerr_real_{x.name}") for x, _ in pairs}
+    substitution = {x: real[x] - dx for x, dx in pairs}
+    shown = {real[x]: dx + x for x, dx in pairs}  # how a real value is printed
+
+    substituted = _substituted(entries, substitution)
+    memo = {}
+    if any(expanded_size_bound(e, memo) > MAX_EXPANDED_TERMS for e in substituted):
+        return _cse_form(rows, cols, entries)
+    expanded = [sympy.sympify(se.expand(e)) for e in substituted]
+    variables = trigpoly.trig_variables(expanded, preferred=[real[x] for x, _ in pairs])
+    forms = [trigpoly.fourier_form(e, variables) for e in expanded]
+    n_gens, n_angles = len(variables.gens), len(variables.angles)
+    A = trigpoly.choose_angle_basis(forms, n_angles)
+    pairs_opaque = trigpoly.pythagorean_pairs(variables.gens)
+    polys = [trigpoly.pythagorean_reduce(trigpoly.product_form(trigpoly.change_angles(f, A), n_gens, n_angles),
+                                         pairs_opaque) for f in forms]
+
+    # the display of each variable: generators, then cos(psi_j), then sin(psi_j)
+    angle_exprs = [sum((k * variables.angles[l] for l, k in enumerate(row) if k), sympy.Integer(0)).xreplace(shown)
+                   for row in A]
+    n_vars = n_gens + 2 * n_angles
+    var_symbols = [sympy.Symbol(f"_kinerr_v{j}") for j in range(n_vars)]
+
+    factoring = _Factoring(n_vars)
+    tops = []
+    for poly in polys:
+        tops.append(factoring._scaled_child(poly, None) if poly else None)
+
+    # count occurrences: a repeated polynomial is defined once, so its
+    # children are counted on its first visit only
+    counts = defaultdict(int)
+    order = []
+
+    def visit(key):
+        counts[key] += 1
+        if counts[key] == 1:
+            for _, _, child in factoring.structure[key]:
+                if child is not None:
+                    visit(child)
+            order.append(key)  # post-order: inner first
+
+    for top in tops:
+        if top is not None and top[2] is not None:
+            visit(top[2])
+    memo = {}
+    named = [k for k in order if counts[k] > 1 and _operations(factoring.structure, k, memo) >= min_sigma_operations]
+
+    # angle sums used anywhere become sigmas first
+    used_angles = set()
+    for poly in polys:
+        for mono in poly:
+            for j in range(n_angles):
+                if mono[n_gens + j] or mono[n_gens + n_angles + j]:
+                    used_angles.add(j)
+    angle_sigmas = [j for j in range(n_angles) if j in used_angles
+                    and sum(abs(k) for k in A[j]) > 1]
+    angle_sigmas.sort(key=lambda j: _first_use(polys, n_gens, n_angles, j))
+
+    where = []
+    angle_shown = list(angle_exprs)
+    for j in angle_sigmas:
+        symbol = sigma_symbol(len(where) + 1)
+        where.append((symbol.name, angle_exprs[j]))
+        angle_shown[j] = symbol
+    display = {}
+    for j, g in enumerate(variables.gens):
+        display[var_symbols[j]] = g.xreplace(shown)
+    for j in range(n_angles):
+        display[var_symbols[n_gens + j]] = sympy.cos(angle_shown[j])
+        display[var_symbols[n_gens + n_angles + j]] = sympy.sin(angle_shown[j])
+
+    def monomial(m):
+        out = sympy.Integer(1)
+        for j, e in enumerate(m):
+            if e:
+                out *= var_symbols[j] ** e
+        return out
+
+    built = {}
+    sigma_of = {}
+
+    def build(key):
+        if key in sigma_of:
+            return sigma_of[key]
+        if key not in built:
+            built[key] = sympy.Add(*[_coefficient(c) * monomial(m) * (build(child) if child is not None else 1)
+                                     for c, m, child in factoring.structure[key]])
+        return built[key]
+
+    for key in named:
+        definition = build(key).xreplace(display)
+        symbol = sigma_symbol(len(where) + 1)
+        where.append((symbol.name, definition))
+        sigma_of[key] = symbol
+
+    out = []
+    for top in tops:
+        if top is None:
+            out.append(sympy.Integer(0))
+            continue
+        c, m, child = top
+        e = _coefficient(c) * monomial(m) * (build(child) if child is not None else 1)
+        out.append(e.xreplace(display))
+    return CompactForm(expr=sympy.Matrix(rows, cols, out), where=tuple(where))
+
+
+def _cse_form(rows: int, cols: int, entries: list) -> CompactForm:
+    """Fallback for very large entries: common subexpressions only (SymEngine's cse)."""
+    replacements, reduced = se.cse(entries)
+    rename = {}
+    where = []
+    for k, (symbol, definition) in enumerate(replacements, start=1):
+        sigma = sigma_symbol(k)
+        where.append((sigma.name, sympy.sympify(definition).xreplace(rename)))
+        rename[sympy.sympify(symbol)] = sigma
+    out = [sympy.sympify(e).xreplace(rename) for e in reduced]
+    return CompactForm(expr=sympy.Matrix(rows, cols, out), where=tuple(where))
+
+
+def _coefficient(c: Fraction) -> sympy.Rational:
+    return sympy.Rational(c.numerator, c.denominator)
+
+
+def _first_use(polys, n_gens, n_angles, j) -> tuple:
+    for k, poly in enumerate(polys):
+        for mono in sorted(poly):
+            if mono[n_gens + j] or mono[n_gens + n_angles + j]:
+                return (k,)
+    return (len(polys),)

@@ -1,0 +1,471 @@
+"""Batched evaluation: nominal, real and delta over many configurations.
+
+:func:`evaluate_batch` takes arrays of joint values (shape ``(N, n)``) and
+errors (shared, shape ``(m,)``, or one set per row, ``(N, m)``) and returns every
+requested output for the nominal geometry (errors 0), the real one, and delta
+= nominal - real, as arrays. It runs the model compiled once
+(:class:`kinerr.numeric.evaluate.Evaluator`: SymEngine's LLVM JIT with the common
+subexpressions of all outputs shared) over chunks of rows, so the work space
+stays bounded whatever N is, and on large batches it splits the rows between
+the machine's cores (forked worker processes writing into shared arrays).
+
+Units as in :mod:`kinerr.numeric.evaluate`: deg and mm in; mm, mm/s, mm/s^2, deg/s,
+deg/s^2 out; every vector in frame ``{0}``.
+
+Memory: the outputs asked for are allocated in full, 8 bytes per number
+(``N x 24`` for nominal or real with all quantities, ``N x 25`` for delta),
+plus ``chunk_size`` rows of work space. For N = 10 million ask only for what
+you need (``quantities``, ``results``), or stream with :func:`iter_batches`.
+Pass ``out=`` a previous result of the same shape to reuse its memory.
+
+Non-finite input (NaN or inf) is not rejected: it propagates to NaN in the
+outputs of its own row only, and :attr:`BatchResult.invalid` marks those rows.
+"""
+
+from __future__ import annotations
+
+import math
+import mmap
+import multiprocessing
+import os
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import symengine as se
+
+from kinerr.errors import KinerrError
+from kinerr.symbolic import QUANTITIES, KinematicModel
+
+from .evaluate import STANDARD_GRAVITY, Evaluator, numpy_function
+
+RESULTS = ("nominal", "real", "delta")
+_SIZES = {"position": 3, "rotation": 9, "v": 3, "omega": 3, "v_dot": 3, "omega_dot": 3}
+_ANGULAR = ("omega", "omega_dot")
+#: Rows per chunk: small enough for the work space to stay in cache.
+DEFAULT_CHUNK = 4096
+#: Below this many rows one process does all the work.
+PARALLEL_THRESHOLD = 100_000
+#: Worker processes pay for mapping the shared result memory (page faults,
+#: costly on virtual machines); they are used only when evaluating one row
+#: takes at least this long (nanoseconds, measured on a probe chunk).
+PARALLEL_MIN_NS_PER_ROW = 400.0
+_MADV_POPULATE_WRITE = getattr(mmap, "MADV_POPULATE_WRITE", 23)  # Linux 5.14+
+
+
+def _raw_columns() -> dict:
+    """Columns of each quantity in the compiled function's 24 outputs."""
+    columns, k = {}, 0
+    for name in QUANTITIES:
+        columns[name] = (k, k + _SIZES[name])
+        k += _SIZES[name]
+    return columns
+
+
+_RAW_COLUMNS = _raw_columns()
+_RAW_WIDTH = 24
+_ROTATION = slice(*_RAW_COLUMNS["rotation"])
+
+
+def _layout(quantities, results) -> dict:
+    """Columns of each (result, name) in its result's block, and the block widths.
+
+    With every quantity selected the nominal and real blocks are the compiled
+    function's 24 outputs as they come, and the delta block is the 24
+    differences (the rotation's 9 are not shown) followed by the rotation angle;
+    otherwise each block holds only the selected columns."""
+    full = quantities == QUANTITIES
+    columns, widths = {}, {}
+    for result in results:
+        k = 0
+        names = [q for q in quantities if not (result == "delta" and q == "rotation")]
+        for name in (QUANTITIES if full else names):
+            width = _SIZES[name]
+            if name in names:
+                columns[result, name] = (k, k + width)
+            k += width
+        if result == "delta" and "rotation" in quantities:
+            columns[result, "rotation_angle"] = (k, k + 1)
+            k += 1
+        widths[result] = k
+    return {"columns": columns, "widths": widths, "full": full}
+
+
+class BatchEvaluator:
+    """The model compiled for batches, outputs in interface units.
+
+    Built from an :class:`~kinerr.numeric.evaluate.Evaluator` (same arguments:
+    internal units, errors in one block), it is one SymEngine LLVM function
+    with the common subexpressions of all outputs shared (``cse=True``):
+    position (mm), rotation (row by row), v (mm/s), omega (deg/s), v_dot
+    (mm/s^2), omega_dot (deg/s^2), 24 numbers per row. A chunk of rows is
+    evaluated with its errors (real), then by the same function with the
+    errors set to 0 (nominal), so that the nominal model is exactly the real
+    one with zero errors; then ``delta = nominal - real`` and the rotation angle
+
+    .. math:: \\theta = \\operatorname{atan2}\\left(\\tfrac12 \\lVert \\operatorname{vee}(M - M^T) \\rVert,
+              \\tfrac12 (\\operatorname{tr} M - 1)\\right), \\quad M = R_{nom}^T R_{real}
+
+    (degrees) follow with NumPy.
+    """
+
+    def __init__(self, evaluator: Evaluator):
+        self.evaluator = evaluator
+        self.args = evaluator.args
+        model = evaluator.model
+        degrees = 180 / se.pi
+        outputs = []
+        for name in QUANTITIES:
+            factor = degrees if name in _ANGULAR else 1
+            outputs.extend(factor * e for e in model.frame0[name])
+        self._ns_per_row = None
+        if evaluator.backend == "numpy":
+            self._function = numpy_function(self.args, outputs)
+        else:
+            self._function = se.Lambdify(self.args, outputs, backend=evaluator.backend, cse=True)
+
+    def __call__(self, args: np.ndarray, out: np.ndarray) -> None:
+        """Evaluate argument rows (rows, n_args) into ``out`` (rows, 24)."""
+        self._function(args, out=out)
+
+    def ns_per_row(self, batch: "_Batch", rows: int = 2048) -> float:
+        """Time (ns) to evaluate one row, measured once on the first rows of
+        ``batch`` and kept on this evaluator."""
+        if self._ns_per_row is None:
+            rows = min(rows, batch.n_rows)
+            part = _Batch(tuple(b[:rows] for b in batch.blocks), batch.g, rows)
+            probe = _new_result(QUANTITIES, RESULTS, rows, shared=False)
+            worker = _Worker(self, part, probe, rows)
+            worker.run(0, rows)  # warm up
+            start = time.perf_counter()
+            worker.run(0, rows)
+            self._ns_per_row = (time.perf_counter() - start) / max(rows, 1) * 1e9
+        return self._ns_per_row
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Outputs of :func:`evaluate_batch`, every vector in frame ``{0}``.
+
+    ``nominal[name]`` and ``real[name]`` are arrays of shape ``(N, 3)``
+    (``(N, 3, 3)`` for rotation); ``delta[name]`` is nominal - real for the
+    vector quantities and ``delta["rotation_angle"]`` the angle (deg) of
+    ``R_nominal^T R_real``, shape ``(N,)``. All are views of the dense blocks
+    ``blocks[result]`` (one per result, shape ``(N, width)``).
+    """
+
+    quantities: tuple
+    results: tuple
+    blocks: dict
+    columns: dict
+
+    @property
+    def n_rows(self) -> int:
+        return next(iter(self.blocks.values())).shape[0]
+
+    @property
+    def invalid(self) -> np.ndarray:
+        """True on rows whose outputs are not finite (NaN or inf in that row's input)."""
+        bad = np.zeros(self.n_rows, dtype=bool)
+        for block in self.blocks.values():
+            bad |= ~np.isfinite(block).all(axis=1)
+        return bad
+
+    def _views(self, result: str) -> dict:
+        views = {}
+        for (res, name), (a, b) in self.columns.items():
+            if res == result:
+                block = self.blocks[res]
+                view = block[:, a] if name == "rotation_angle" else block[:, a:b]
+                views[name] = view.reshape(-1, 3, 3) if name == "rotation" else view
+        return views
+
+    @property
+    def nominal(self) -> dict:
+        return self._views("nominal")
+
+    @property
+    def real(self) -> dict:
+        return self._views("real")
+
+    @property
+    def delta(self) -> dict:
+        return self._views("delta")
+
+
+def _as_rows(value, name: str, n_columns: int) -> np.ndarray:
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise KinerrError(f"{name}: not an array of numbers ({exc})") from None
+    if array.dtype == bool or not (np.issubdtype(array.dtype, np.integer)
+                                   or np.issubdtype(array.dtype, np.floating)):
+        raise KinerrError(f"{name}: expected real numbers, got dtype {array.dtype}")
+    if array.ndim == 1:
+        array = array[np.newaxis, :]
+    if array.ndim != 2 or array.shape[1] != n_columns:
+        raise KinerrError(f"{name}: expected shape (N, {n_columns}) or ({n_columns},), got {np.shape(value)}")
+    return array.astype(float, copy=False)
+
+
+@dataclass(frozen=True)
+class _Batch:
+    """Validated inputs: each a (1, k) row shared by all, or (N, k)."""
+
+    blocks: tuple  # q, qd, qdd, errors, parameters
+    g: float
+    n_rows: int
+
+    def fill_arguments(self, evaluator: Evaluator, start: int, stop: int, args: np.ndarray) -> None:
+        """Write rows ``start:stop`` of the argument matrix into ``args`` (internal units).
+
+        Column by column: NumPy copies one long strided column far faster than
+        many short rows."""
+        k = 0
+        for block, scale in zip(self.blocks, evaluator.block_scales):
+            shared = block.shape[0] == 1
+            for c in range(block.shape[1]):
+                if shared:
+                    args[:, k] = block[0, c] * scale[c]
+                else:
+                    np.multiply(block[start:stop, c], scale[c], out=args[:, k])
+                k += 1
+        if evaluator.model.gravity:
+            args[:, k] = self.g
+
+
+def _validate(evaluator: Evaluator, q, qd, qdd, errors, parameters, g) -> _Batch:
+    robot = evaluator.model.robot
+    n, m = robot.n, len(evaluator.errors)
+    if parameters is None:
+        parameters = [value for _, value in robot.parameters]
+    blocks = (_as_rows(q, "q", n), _as_rows(np.zeros(n) if qd is None else qd, "qd", n),
+              _as_rows(np.zeros(n) if qdd is None else qdd, "qdd", n),
+              _as_rows(np.zeros(m) if errors is None else errors, "errors", m),
+              _as_rows(parameters, "parameters", len(robot.parameters)))
+    names = ("q", "qd", "qdd", "errors", "parameters")
+    n_rows = blocks[0].shape[0] if np.ndim(q) == 2 else max(b.shape[0] for b in blocks)
+    for name, block in zip(names, blocks):
+        if block.shape[0] not in (1, n_rows):
+            raise KinerrError(f"{name}: has {block.shape[0]} rows where the batch has {n_rows}")
+    if isinstance(g, bool) or not isinstance(g, (int, float)) or not math.isfinite(g):
+        raise KinerrError(f"g: {g!r} is not a finite number")
+    return _Batch(blocks, float(g), n_rows)
+
+
+def _check_selection(quantities, results):
+    quantities, results = tuple(quantities), tuple(results)
+    for name in quantities:
+        if name not in QUANTITIES:
+            raise KinerrError(f"unknown quantity {name!r} (use {', '.join(QUANTITIES)})")
+    for name in results:
+        if name not in RESULTS:
+            raise KinerrError(f"unknown result {name!r} (use nominal, real, delta)")
+    if not quantities or not results:
+        raise KinerrError("ask for at least one quantity and one result")
+    return tuple(q for q in QUANTITIES if q in quantities), tuple(r for r in RESULTS if r in results)
+
+
+class _Worker:
+    """Evaluates chunks of one batch into a result's blocks."""
+
+    def __init__(self, compiled: BatchEvaluator, batch: _Batch, result: BatchResult, chunk_size: int):
+        self.compiled, self.batch, self.result, self.chunk = compiled, batch, result, chunk_size
+        rows = min(chunk_size, max(batch.n_rows, 1))
+        self.args = np.empty((rows, len(compiled.args)))
+        self.scratch = {"real": np.empty((rows, _RAW_WIDTH)), "nominal": np.empty((rows, _RAW_WIDTH))}
+        self.error_columns = compiled.evaluator.error_columns
+        wanted = set(result.results)
+        self.need_real = bool(wanted & {"real", "delta"})
+        self.need_nominal = bool(wanted & {"nominal", "delta"})
+        self.full = result.quantities == QUANTITIES
+
+    def run(self, start: int, stop: int) -> None:
+        for a in range(start, stop, self.chunk):
+            self._chunk(a, min(a + self.chunk, stop))
+
+    def run_in_child(self, start: int, stop: int) -> None:
+        """``run`` in a forked process: map its rows of the shared blocks in one
+        call each first (far cheaper than a page fault per page), then compute."""
+        for block in self.result.blocks.values():
+            buffer = _shared_buffer(block)
+            row_bytes = block.shape[1] * 8
+            first = (start * row_bytes) // mmap.PAGESIZE * mmap.PAGESIZE
+            try:
+                buffer.madvise(_MADV_POPULATE_WRITE, first, stop * row_bytes - first)
+            except (OSError, ValueError):  # older kernels: fault page by page
+                pass
+        self.run(start, stop)
+
+    def _target(self, result: str, a: int, b: int) -> np.ndarray:
+        """Where the compiled function writes: straight into the result's block
+        when it holds all 24 outputs, else into scratch space."""
+        block = self.result.blocks.get(result)
+        if self.full and block is not None:
+            return block[a:b]
+        return self.scratch[result][: b - a]
+
+    def _chunk(self, a: int, b: int) -> None:
+        args = self.args[: b - a]
+        self.batch.fill_arguments(self.compiled.evaluator, a, b, args)
+        real = nominal = None
+        if self.need_real:
+            real = self._target("real", a, b)
+            self.compiled(args, real)
+        if self.need_nominal:
+            args[:, self.error_columns] = 0.0
+            nominal = self._target("nominal", a, b)
+            self.compiled(args, nominal)
+        blocks = self.result.blocks
+        if "delta" in blocks:
+            delta = blocks["delta"][a:b]
+            if self.full:
+                np.subtract(nominal, real, out=delta[:, :_RAW_WIDTH])
+        for (result, name), (c0, c1) in self.result.columns.items():
+            if name == "rotation_angle":
+                _rotation_angles(nominal[:, _ROTATION], real[:, _ROTATION], blocks[result][a:b, c0])
+            elif not self.full:
+                o0, o1 = _RAW_COLUMNS[name]
+                if result == "delta":
+                    np.subtract(nominal[:, o0:o1], real[:, o0:o1], out=blocks[result][a:b, c0:c1])
+                else:
+                    blocks[result][a:b, c0:c1] = (nominal if result == "nominal" else real)[:, o0:o1]
+
+
+def _rotation_angles(R_nom: np.ndarray, R_real: np.ndarray, out: np.ndarray) -> None:
+    """Angle (deg) of ``R_nom^T R_real`` per row, robust near 0 and 180 deg.
+    ``R_nom``, ``R_real``: (rows, 9), row-major 3x3 blocks."""
+    a, b = R_nom, R_real
+
+    def m(i, k):  # (a^T b)_ik = sum_j a_ji b_jk
+        return a[:, i] * b[:, k] + a[:, 3 + i] * b[:, 3 + k] + a[:, 6 + i] * b[:, 6 + k]
+    sx, sy, sz = m(2, 1) - m(1, 2), m(0, 2) - m(2, 0), m(1, 0) - m(0, 1)
+    trace = np.einsum("ij,ij->i", a, b)
+    np.degrees(np.arctan2(0.5 * np.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (trace - 1.0)), out=out)
+
+
+def _allocate(shape: tuple, shared: bool) -> np.ndarray:
+    if not shared:
+        return np.empty(shape)
+    count = int(np.prod(shape))
+    flags = mmap.MAP_SHARED | mmap.MAP_ANONYMOUS | getattr(mmap, "MAP_POPULATE", 0)
+    buffer = mmap.mmap(-1, max(count * 8, 8), flags=flags)
+    return np.frombuffer(buffer, dtype=float, count=count).reshape(shape)
+
+
+def _shared_buffer(array: np.ndarray):
+    """The shared memory map under ``array``, or None for private memory."""
+    base = array
+    while isinstance(base, (np.ndarray, memoryview)):
+        base = base.obj if isinstance(base, memoryview) else base.base
+    return base if isinstance(base, mmap.mmap) else None
+
+
+def _default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _new_result(quantities, results, n_rows: int, shared: bool) -> BatchResult:
+    layout = _layout(quantities, results)
+    blocks = {r: _allocate((n_rows, layout["widths"][r]), shared) for r in results}
+    return BatchResult(quantities=quantities, results=results, blocks=blocks, columns=layout["columns"])
+
+
+def evaluate_batch(model: KinematicModel, q, qd=None, qdd=None, errors=None, parameters=None, *,
+                   g: float = STANDARD_GRAVITY, quantities: Sequence[str] = QUANTITIES,
+                   results: Sequence[str] = RESULTS, chunk_size: int = DEFAULT_CHUNK,
+                   workers: int | None = None, evaluator: BatchEvaluator | None = None,
+                   out: BatchResult | None = None) -> BatchResult:
+    """Nominal, real and delta of the end effector for a batch of configurations.
+
+    Parameters
+    ----------
+    model : KinematicModel
+    q, qd, qdd : array-like, shape (N, n) or (n,)
+        Joint coordinates (deg or mm), velocities (per s), accelerations
+        (per s^2); a single row is shared by all rows. ``qd``, ``qdd`` default 0.
+    errors : array-like, shape (N, m) or (m,), optional
+        Every error of :func:`kinerr.numeric.evaluate.error_symbols` (``dq`` first),
+        in deg or mm; default zero. Shared, or one set per row.
+    parameters : array-like, shape (N, p) or (p,), optional
+        Nominal parameters (mm), in the robot's order; default the robot's.
+    g : float
+        Gravity (mm/s^2), for models derived with gravity.
+    quantities, results :
+        Outputs to compute and keep (default all).
+    chunk_size : int
+        Rows evaluated at once.
+    workers : int, optional
+        Processes for batches of 100 000 rows or more (default: the cores this
+        process may use).
+    evaluator : BatchEvaluator, optional
+        The compiled model (``BatchEvaluator(Evaluator(model))``), to reuse
+        between calls.
+    out : BatchResult, optional
+        A previous result with the same rows and selection, overwritten.
+
+    Returns
+    -------
+    BatchResult
+    """
+    quantities, results = _check_selection(quantities, results)
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise KinerrError("chunk_size must be a whole number of at least 1")
+    compiled = evaluator or BatchEvaluator(Evaluator(model))
+    if compiled.evaluator.model is not model:
+        raise KinerrError("the evaluator was built for another model")
+    batch = _validate(compiled.evaluator, q, qd, qdd, errors, parameters, g)
+    workers = _default_workers() if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise KinerrError("workers must be a whole number of at least 1")
+    parallel = (workers > 1 and batch.n_rows >= PARALLEL_THRESHOLD
+                and "fork" in multiprocessing.get_all_start_methods()
+                and compiled.ns_per_row(batch) >= PARALLEL_MIN_NS_PER_ROW)
+    if out is not None:
+        if (out.quantities, out.results, out.n_rows) != (quantities, results, batch.n_rows):
+            raise KinerrError("out= holds another selection or number of rows")
+        parallel = parallel and all(_shared_buffer(b) is not None for b in out.blocks.values())
+        result = out
+    else:
+        result = _new_result(quantities, results, batch.n_rows, parallel)
+    worker = _Worker(compiled, batch, result, chunk_size)
+    if parallel:
+        bounds = np.linspace(0, batch.n_rows, workers + 1).astype(int)
+        context = multiprocessing.get_context("fork")
+        processes = [context.Process(target=worker.run_in_child, args=(int(a), int(b)))
+                     for a, b in zip(bounds[1:-1], bounds[2:])]
+        for process in processes:
+            process.start()
+        worker.run(0, int(bounds[1]))  # this process takes the first share
+        for process in processes:
+            process.join()
+        failed = [p.exitcode for p in processes if p.exitcode != 0]
+        if failed:
+            raise RuntimeError(f"a batch worker process failed (exit codes {failed})")
+    else:
+        worker.run(0, batch.n_rows)
+    return result
+
+
+def iter_batches(model: KinematicModel, q, qd=None, qdd=None, errors=None, parameters=None, *,
+                 g: float = STANDARD_GRAVITY, quantities: Sequence[str] = QUANTITIES,
+                 results: Sequence[str] = RESULTS, chunk_size: int = 65536,
+                 evaluator: BatchEvaluator | None = None) -> Iterator[tuple[slice, BatchResult]]:
+    """Stream the outputs: yields ``(rows, result)`` for consecutive row slices,
+    ``result`` a :class:`BatchResult` of those rows only. Memory stays bounded
+    by ``chunk_size`` rows, so any N fits."""
+    quantities, results = _check_selection(quantities, results)
+    compiled = evaluator or BatchEvaluator(Evaluator(model))
+    batch = _validate(compiled.evaluator, q, qd, qdd, errors, parameters, g)
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise KinerrError("chunk_size must be a whole number of at least 1")
+    for start in range(0, batch.n_rows, chunk_size):
+        stop = min(start + chunk_size, batch.n_rows)
+        part = _Batch(tuple(b if b.shape[0] == 1 else b[start:stop] for b in batch.blocks), batch.g, stop - start)
+        result = _new_result(quantities, results, stop - start, shared=False)
+        _Worker(compiled, part, result, min(chunk_size, DEFAULT_CHUNK)).run(0, stop - start)
+        yield slice(start, stop), result

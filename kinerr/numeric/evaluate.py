@@ -1,0 +1,219 @@
+"""Numbers from the symbolic model: nominal, real and delta (SPEC.md section 3).
+
+The derived model is compiled once into a single function of every symbol
+(SymEngine ``Lambdify`` with common-subexpression elimination, LLVM backend
+where the installed SymEngine has it) and then called twice: with the errors
+as given (**real**) and with every error at zero (**nominal**), so the nominal
+model is exactly the real model with zero errors. ``delta = nominal - real``.
+
+Units at this interface: lengths mm; revolute joint values in deg, deg/s,
+deg/s^2; prismatic joint values in mm, mm/s, mm/s^2; results in mm, mm/s,
+mm/s^2 for linear quantities and deg/s, deg/s^2 for angular ones. Inside, angles
+are radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import symengine as se
+
+from kinerr.errors import KinerrError
+from kinerr.symbolic import QUANTITIES, KinematicModel
+
+from .inputs import STANDARD_GRAVITY, Inputs
+
+_SHAPES = {"position": (3,), "rotation": (3, 3), "v": (3,), "omega": (3,),
+           "v_dot": (3,), "omega_dot": (3,)}
+_ANGULAR = ("omega", "omega_dot")
+UNITS = {"length": "mm", "angle": "deg", "position": "mm", "rotation": "1", "v": "mm/s",
+         "omega": "deg/s", "v_dot": "mm/s^2", "omega_dot": "deg/s^2", "rotation_angle": "deg",
+         "q": "deg (revolute) or mm (prismatic)", "qd": "deg/s or mm/s", "qdd": "deg/s^2 or mm/s^2"}
+
+
+@dataclass(frozen=True)
+class ErrorSymbol:
+    """One error of the model: its symbol, its interface unit and the factor
+    that turns a value in that unit into the model's internal unit."""
+
+    symbol: se.Symbol
+    unit: str
+    to_internal: float
+
+    @property
+    def name(self) -> str:
+        return str(self.symbol)
+
+
+def error_symbols(model: KinematicModel) -> tuple[ErrorSymbol, ...]:
+    """Every error of ``model`` in the order of ``model.symbols.errors``:
+    the joint errors ``dq_i`` (deg for revolute joints, mm for prismatic ones),
+    then the geometric errors of the robot's error model (mm for lengths, deg
+    for angles; radians inside the model)."""
+    out = []
+    for symbol, revolute in zip(model.symbols.dq, model.robot.joint_is_revolute()):
+        out.append(ErrorSymbol(symbol, "deg" if revolute else "mm", math.pi / 180 if revolute else 1.0))
+    for symbol, (name, unit) in zip(model.symbols.dparams, model.robot.error_units):
+        out.append(ErrorSymbol(symbol, unit, math.pi / 180 if unit == "deg" else 1.0))
+    return tuple(out)
+
+
+def numpy_function(args, outputs):
+    """The NumPy fallback of SymEngine's ``Lambdify``: SymPy ``lambdify`` with
+    ``cse=True``, called like a Lambdify on rows of arguments, shape
+    ``(len(args),)`` or ``(N, len(args))``, with an optional ``out`` of shape
+    ``(N, len(outputs))``."""
+    import sympy
+
+    function = sympy.lambdify([sympy.sympify(a) for a in args], [sympy.sympify(e) for e in outputs],
+                              "numpy", cse=True)
+
+    def call(arguments, out=None):
+        rows = np.atleast_2d(arguments)
+        if out is None:
+            out = np.empty((rows.shape[0], len(outputs)))
+        for k, column in enumerate(function(*rows.T)):
+            out[:, k] = column
+        return out if np.ndim(arguments) == 2 else out[0]
+    return call
+
+
+class Evaluator:
+    """The model compiled to one function of all its symbols.
+
+    Its argument vector is ``q, qd, qdd`` (n each), every error of
+    :func:`error_symbols` (``dq`` first), the parameters, and ``g`` with
+    gravity, in internal units (rad, mm); its output is the flattened
+    ``position (3), rotation (9, row by row), v, omega, v_dot, omega_dot (3 each)``.
+
+    ``backend`` is ``"llvm"`` (SymEngine's LLVM JIT, the default where the
+    installed SymEngine has it), ``"numpy"`` (SymPy ``lambdify`` on NumPy
+    arrays, the fallback) or ``"lambda"`` (SymEngine's interpreter); all three
+    share the common subexpressions of all outputs (``cse=True``).
+    """
+
+    def __init__(self, model: KinematicModel, backend: str | None = None):
+        s = model.symbols
+        self.model = model
+        self.errors = error_symbols(model)
+        self.args = list(s.q + s.qd + s.qdd) + [e.symbol for e in self.errors] + list(s.params)
+        if model.gravity:
+            self.args.append(s.g)
+        n = model.robot.n
+        self.error_columns = slice(3 * n, 3 * n + len(self.errors))
+        outputs = model.flat_outputs()
+        self.n_outputs = len(outputs)
+        if backend is None:
+            backend = "llvm" if getattr(se, "have_llvm", False) else "numpy"
+        if backend not in ("llvm", "numpy", "lambda"):
+            raise KinerrError(f"unknown evaluation backend {backend!r} (use llvm, numpy or lambda)")
+        self.backend = backend
+        if backend == "numpy":
+            self._function = numpy_function(self.args, outputs)
+        else:
+            self._function = se.Lambdify(self.args, outputs, backend=backend, cse=True)
+        revolute = np.array(model.robot.joint_is_revolute(), dtype=bool)
+        self._joint_scale = np.where(revolute, math.pi / 180.0, 1.0)
+        angles = model.robot.angle_parameters
+        self._parameter_scale = np.array([math.pi / 180.0 if p in angles else 1.0
+                                          for p in model.robot.parameter_names])
+        self._error_scale = np.array([e.to_internal for e in self.errors])
+
+    @property
+    def block_scales(self) -> tuple:
+        """Factors from interface to internal units of the argument blocks
+        ``q, qd, qdd, errors, parameters``, one per column."""
+        return (self._joint_scale,) * 3 + (self._error_scale, self._parameter_scale)
+
+    def arguments(self, q, qd, qdd, errors, parameters, g: float = STANDARD_GRAVITY) -> np.ndarray:
+        """Argument rows, shape (N, len(args)), from interface units.
+
+        Parameters
+        ----------
+        q, qd, qdd : array-like, shape (N, n) or (n,)
+            Joint coordinates (deg or mm), velocities, accelerations.
+        errors : array-like, shape (N, m) or (m,)
+            Every error of :func:`error_symbols`, in its unit (deg or mm).
+        parameters : array-like, shape (N, p) or (p,)
+            Nominal parameters (mm; deg for angle parameters), in the robot's order.
+        """
+        blocks = [np.atleast_2d(values) * scale
+                  for values, scale in zip((q, qd, qdd, errors, parameters), self.block_scales)]
+        if self.model.gravity:
+            blocks.append(np.full((1, 1), float(g)))
+        rows = max(b.shape[0] for b in blocks)
+        return np.hstack([np.broadcast_to(b, (rows, b.shape[1])) for b in blocks]).astype(float, copy=False)
+
+    def argument_vector(self, inputs: Inputs, with_errors: bool) -> np.ndarray:
+        """The argument vector for ``inputs``, with its errors or with zeros."""
+        if with_errors:
+            named = dict(inputs.errors)
+            errors = list(inputs.dq) + [named[e.name] for e in self.errors[self.model.robot.n:]]
+        else:
+            errors = np.zeros(len(self.errors))
+        return self.arguments(inputs.q, inputs.qd, inputs.qdd, errors,
+                              [v for _, v in inputs.parameters], inputs.g)[0]
+
+    def raw(self, arguments: np.ndarray) -> np.ndarray:
+        """Evaluate at argument vectors, shape (len(args),) or (N, len(args))."""
+        return np.asarray(self._function(np.asarray(arguments, dtype=float)))
+
+
+def outputs_from_raw(raw: np.ndarray) -> dict:
+    """Split a flat output vector into named quantities in interface units."""
+    out, k = {}, 0
+    for name in QUANTITIES:
+        size = int(np.prod(_SHAPES[name]))
+        value = np.array(raw[k:k + size], dtype=float).reshape(_SHAPES[name])
+        out[name] = np.degrees(value) if name in _ANGULAR else value
+        k += size
+    return out
+
+
+def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
+    """Angle (deg) of the rotation ``R_a^T R_b``, robust near 0 and 180 degrees."""
+    R = R_a.T @ R_b
+    sin_term = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    cos_term = 0.5 * (np.trace(R) - 1.0)
+    return math.degrees(math.atan2(sin_term, cos_term))
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Nominal, real and delta of the end effector in ``{0}``, interface units.
+
+    ``nominal`` and ``real`` map each name of :data:`kinerr.symbolic.model.QUANTITIES`
+    to an array; ``delta`` holds ``nominal - real`` for ``position, v, omega,
+    v_dot, omega_dot`` and ``rotation_angle``, the angle (deg) of
+    ``R_nominal^T R_real``.
+    """
+
+    robot: str
+    inputs: Inputs
+    gravity: bool
+    nominal: dict
+    real: dict
+    delta: dict
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready form (lists of float at full double precision)."""
+        def plain(d):
+            return {k: (v.tolist() if isinstance(v, np.ndarray) else float(v)) for k, v in d.items()}
+        return {"robot": self.robot, "units": dict(UNITS), "inputs": self.inputs.to_dict(),
+                "gravity": self.gravity, "nominal": plain(self.nominal), "real": plain(self.real),
+                "delta": plain(self.delta)}
+
+
+def analyze(model: KinematicModel, inputs: Inputs, evaluator: Evaluator | None = None) -> Analysis:
+    """Evaluate ``model`` at ``inputs``: nominal (errors 0), real, delta = nominal - real."""
+    evaluator = evaluator or Evaluator(model)
+    args = np.stack([evaluator.argument_vector(inputs, with_errors=False),
+                     evaluator.argument_vector(inputs, with_errors=True)])
+    raw = evaluator.raw(args)
+    nominal, real = outputs_from_raw(raw[0]), outputs_from_raw(raw[1])
+    delta = {name: nominal[name] - real[name] for name in QUANTITIES if name != "rotation"}
+    delta["rotation_angle"] = rotation_angle(nominal["rotation"], real["rotation"])
+    return Analysis(robot=model.robot.name, inputs=inputs, gravity=model.gravity,
+                    nominal=nominal, real=real, delta=delta)

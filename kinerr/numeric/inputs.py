@@ -1,0 +1,93 @@
+"""The numbers put into a model: one configuration with its errors.
+
+An :class:`Inputs` holds the joint coordinates, velocities and accelerations,
+the joint errors, the nominal parameters and the geometric errors, all in
+interface units: lengths mm; revolute joint values deg, deg/s, deg/s^2;
+prismatic joint values mm, mm/s, mm/s^2; gravity mm/s^2.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+from kinerr.errors import KinerrError
+from kinerr.robot import Robot
+
+#: Standard gravity, mm/s^2, the value of ``g`` unless told otherwise.
+STANDARD_GRAVITY = 9806.65
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """One configuration with its errors, in interface units.
+
+    Attributes
+    ----------
+    q, qd, qdd, dq : tuple of float, length n
+        Joint coordinates, velocities, accelerations and errors (deg for
+        revolute joints, mm for prismatic ones; per s, per s^2).
+    parameters : tuple of (str, float)
+        Nominal geometric parameters, mm (deg for angle parameters).
+    errors : tuple of (str, float)
+        Every geometric (non-joint) error of the robot's error model, in model
+        order: ``d<p>`` in the ``"parameters"`` model; mm for lengths, deg for angles.
+    g : float
+        Gravity, mm/s^2 (used only by models derived with gravity).
+    """
+
+    q: tuple
+    qd: tuple
+    qdd: tuple
+    dq: tuple
+    parameters: tuple
+    errors: tuple
+    g: float = STANDARD_GRAVITY
+
+    def to_dict(self) -> dict:
+        return {"q": list(self.q), "qd": list(self.qd), "qdd": list(self.qdd), "dq": list(self.dq),
+                "parameters": dict(self.parameters), "errors": dict(self.errors), "g": self.g}
+
+
+def example_inputs(robot: Robot) -> Inputs:
+    """The robot file's ``[example]``, with the nominal parameters."""
+    ex = robot.example
+    return Inputs(q=ex.q, qd=ex.qd, qdd=ex.qdd, dq=ex.dq, parameters=robot.parameters, errors=ex.errors)
+
+
+def _checked_vector(values, n: int, label: str) -> tuple:
+    values = tuple(values)
+    if len(values) != n:
+        raise KinerrError(f"{label}: expected {n} values (one per joint), got {len(values)}")
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise KinerrError(f"{label}: {v!r} is not a finite number")
+    return tuple(float(v) for v in values)
+
+
+def with_overrides(robot: Robot, inputs: Inputs, q=None, qd=None, qdd=None, dq=None,
+                   values: Mapping[str, float] | None = None) -> Inputs:
+    """``inputs`` with joint vectors replaced and parameters or errors set by name.
+
+    ``values`` maps a parameter name (``l1``) or an error name (``dl1``) to mm.
+    """
+    n = robot.n
+    changes = {}
+    for label, vector in (("q", q), ("qd", qd), ("qdd", qdd), ("dq", dq)):
+        if vector is not None:
+            changes[label] = _checked_vector(vector, n, label)
+    if values:
+        params, errors = dict(inputs.parameters), dict(inputs.errors)
+        for name, value in values.items():
+            (value,) = _checked_vector([value], 1, name)
+            if name in params:
+                params[name] = value
+            elif name in errors:
+                errors[name] = value
+            else:
+                known = ", ".join(list(params) + list(errors)) or "none"
+                raise KinerrError(f"unknown parameter or error {name!r} (known: {known})")
+        changes["parameters"] = tuple(params.items())
+        changes["errors"] = tuple(errors.items())
+    return replace(inputs, **changes)

@@ -1,0 +1,39 @@
+"""Layer 6, outputs: what kinerr writes for people and other programs.
+
+Atomic file writes, workspaces (JSON and MATLAB ``.mat``), generated code
+(Python, C, MATLAB), URDF export, the HTML report, plots (matplotlib, Agg)
+and the text tables the commands print.
+
+Imports: every layer below (:mod:`kinerr.errors` up to :mod:`kinerr.analysis`).
+Matplotlib is imported only where a plot is made (:mod:`kinerr.output.plots`).
+"""
+
+from .analysis_tables import sensitivity_table, tolerance_table, trajectory_table
+from .codegen import (
+    LANGUAGES,
+    function_name,
+    generate,
+    generate_c_header,
+    operation_count,
+    program,
+)
+from .files import write_atomically
+from .matfile import matlab_text
+from .report import make_report, report_html
+from .tables import analysis_table, derivation_text, robots_table
+from .urdf import fixed_locations, urdf_from_robot
+from .workspace import (
+    Workspace,
+    analysis_from_dict,
+    check_workspace_path,
+    frame0_strings,
+    load_workspace,
+    save_workspace,
+)
+
+__all__ = [
+    "LANGUAGES", "Workspace", "analysis_from_dict", "analysis_table", "check_workspace_path", "derivation_text",
+    "fixed_locations", "frame0_strings", "function_name", "generate", "generate_c_header", "load_workspace",
+    "make_report", "matlab_text", "operation_count", "program", "report_html", "robots_table", "save_workspace",
+    "sensitivity_table", "tolerance_table", "trajectory_table", "urdf_from_robot", "write_atomically",
+]

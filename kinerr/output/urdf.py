@@ -1,0 +1,99 @@
+"""URDF out: a kinerr robot (nominal or real) as URDF.
+
+URDF lengths are metres, kinerr's millimetres; angles radians. The reader of
+URDF files (and the unit conventions) is :mod:`kinerr.robot.urdf`.
+
+Export (:func:`urdf_from_robot`): links ``link0`` (the base) .. ``link<n>``
+and ``tool``, joints ``joint1`` .. ``joint<n>`` and the fixed ``tool_joint``.
+Each joint origin is the numeric ``Fixed_i`` of the model (its DH steps,
+origin and rpy, and with ``real`` every error of the error model, the joint
+error ``dq_i`` folded in as ``Fixed_i Motion_i(dq_i)``, so that URDF joint
+value ``q`` is kinerr's real coordinate ``q + dq``). Joint limits are
+placeholders (``±pi`` rad, ``±1`` m, effort and velocity 0): kinerr does not
+know them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from kinerr.numeric import Inputs, example_inputs
+from kinerr.robot import MM_PER_M, JointType, Robot, yourdfpy_module
+from kinerr.symbolic import (
+    fixed_location,
+    make_symbols,
+    matrix_from_axis_angle,
+    model_terms,
+)
+
+
+def _motion(joint, dq: float) -> np.ndarray:
+    """``Motion_i(dq)``: rotation by ``dq`` rad about, or translation by ``dq`` mm along, ``k_i``."""
+    axis = [float(c) for c in joint.axis]
+    T = np.eye(4)
+    if joint.type is JointType.REVOLUTE:
+        T[:3, :3] = np.array(matrix_from_axis_angle(axis, dq).tolist(), dtype=float)
+    else:
+        T[:3, 3] = np.array(axis) * dq
+    return T
+
+
+def fixed_locations(robot: Robot, inputs: Inputs, real: bool) -> list[np.ndarray]:
+    """``Fixed_1 .. Fixed_n`` and the tool's, numeric (mm), nominal or with
+    every error of ``inputs`` (joint errors folded in when ``real``)."""
+    symbols = make_symbols(robot.n, robot.parameter_names, robot.error_names)
+    real_subs, cell_errors, frame_errors = model_terms(robot, symbols)
+    values = dict(zip(symbols.params, (v * (math.pi / 180 if p in robot.angle_parameters else 1.0)
+                                       for p, v in inputs.parameters)))
+    named = dict(inputs.errors)
+    units = dict(robot.error_units)
+    for symbol in symbols.dparams:
+        name = str(symbol)
+        scale = math.pi / 180 if units[name] == "deg" else 1.0
+        values[symbol] = named.get(name, 0.0) * scale if real else 0.0
+    fixed = [joint.fixed for joint in robot.joints] + [robot.tool]
+    out = []
+    for i, (transform, frame_error) in enumerate(zip(fixed, frame_errors)):
+        T = fixed_location(transform, real_subs, cell_errors)
+        if frame_error is not None:
+            T = T * frame_error
+        M = np.array(T.subs(values).tolist(), dtype=float)
+        if real and i < robot.n:
+            joint = robot.joints[i]
+            dq = inputs.dq[i] * (math.pi / 180 if joint.type is JointType.REVOLUTE else 1.0)
+            M = M @ _motion(joint, dq)
+        out.append(M)
+    return out
+
+
+def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = False) -> str:
+    """The robot's chain as URDF text (metres, radians), nominal or real."""
+    yourdfpy = yourdfpy_module()
+    inputs = inputs or example_inputs(robot)
+    locations = fixed_locations(robot, inputs, real)
+    links = [yourdfpy.Link(name=f"link{i}") for i in range(robot.n + 1)] + [yourdfpy.Link(name="tool")]
+    joints = []
+    for i, (M, joint) in enumerate(zip(locations, list(robot.joints) + [None]), start=1):
+        origin = M.copy()
+        origin[:3, 3] /= MM_PER_M
+        parent = f"link{i - 1}"
+        if joint is None:
+            joints.append(yourdfpy.Joint(name="tool_joint", type="fixed", parent=parent, child="tool",
+                                         origin=origin))
+            continue
+        revolute = joint.type is JointType.REVOLUTE
+        limit = yourdfpy.Limit(effort=0.0, velocity=0.0, lower=-math.pi if revolute else -1.0,
+                               upper=math.pi if revolute else 1.0)
+        joints.append(yourdfpy.Joint(name=f"joint{i}", type="revolute" if revolute else "prismatic",
+                                     parent=parent, child=f"link{i}", origin=origin,
+                                     axis=np.array([float(c) for c in joint.axis]), limit=limit))
+    model = yourdfpy.URDF(robot=yourdfpy.Robot(name=robot.name + ("-real" if real else ""), links=links,
+                                               joints=joints),
+                          build_scene_graph=False, load_meshes=False)
+    text = model.write_xml_string()
+    return text.decode("utf-8") if isinstance(text, bytes) else text
+
+
+__all__ = ["urdf_from_robot", "fixed_locations"]

@@ -1,0 +1,174 @@
+"""The frozen description of a serial robot.
+
+A :class:`Robot` is data only: the joints from the base to the last link, the
+fixed tool frame, the named geometric parameters with their nominal values, and
+an example configuration. It is read from a robot file by
+:mod:`kinerr.robot.schema`; the models are derived from it by pure functions
+(:mod:`kinerr.symbolic`).
+
+Units at this interface: lengths in mm, angles in degrees; inside the
+description the fixed rotations are kept in radians, exactly (``90`` degrees
+becomes ``pi/2``).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import symengine as se
+
+from .names import error_name
+
+
+class JointType(enum.Enum):
+    """Kind of joint motion: rotation about, or translation along, the axis."""
+
+    REVOLUTE = "revolute"
+    PRISMATIC = "prismatic"
+
+
+class StepKind(enum.Enum):
+    """An elementary transform: translation along, or rotation about, a unit axis."""
+
+    TRANSLATION = "translation"
+    ROTATION = "rotation"
+
+
+@dataclass(frozen=True)
+class Step:
+    """One elementary transform ``Trans(axis, value)`` or ``Rot(axis, value)``.
+
+    Attributes
+    ----------
+    kind : StepKind
+    axis : tuple of 3 numbers
+        Unit axis in the frame the step starts from (x, y or z for DH cells).
+    value : symengine expression
+        mm (translation) or rad (rotation), in the nominal parameter symbols.
+    error : str or None
+        Name of the error that the ``"dh"`` error model adds to ``value``
+        (``da2``, ``dalpha2``, ...); None where the cell has no error of its
+        own (the joint variable's cell, whose error is ``dq_i``).
+    """
+
+    kind: StepKind
+    axis: tuple
+    value: se.Basic
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class FixedTransform:
+    """A fixed transform: the elementary ``steps`` (from a DH table; none in
+    the origin/rpy form), then a shift by ``origin``, then a rotation by ``rpy``:
+    ``T = S_1 ... S_k Trans(origin) Rot(rpy)``.
+
+    Attributes
+    ----------
+    origin : tuple of 3 symengine expressions
+        Origin of the child frame in the parent frame, mm, in the nominal
+        parameter symbols (the errors are added when the model is built).
+    rpy : tuple of 3 symengine expressions
+        Roll, pitch, yaw in radians; ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+    steps : tuple of Step
+        Elementary transforms applied first (a DH row's); empty for the
+        origin/rpy form.
+    """
+
+    origin: tuple
+    rpy: tuple
+    steps: tuple = ()
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint and the fixed transform that precedes its motion.
+
+    ``T(i-1,i) = Trans(origin) Rot(rpy) Motion(k, q_i + dq_i)``.
+    """
+
+    type: JointType
+    axis: tuple
+    fixed: FixedTransform
+
+
+@dataclass(frozen=True)
+class Example:
+    """A configuration and a set of errors, in interface units (deg or mm)."""
+
+    q: tuple
+    qd: tuple
+    qdd: tuple
+    dq: tuple
+    errors: tuple  # (name, value) pairs of geometric errors, mm or deg
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A serial robot with revolute and prismatic joints.
+
+    Attributes
+    ----------
+    name, title : str
+    parameters : tuple of (str, float)
+        Geometric parameters and their nominal values, mm, in file order.
+    joints : tuple of Joint
+        Joint 1 (nearest the base) to joint n.
+    tool : FixedTransform
+        Frame {n+1} in frame {n}.
+    example : Example
+    source : str
+        Where the description came from (a path, or ``builtin:<name>``).
+    error_model : str
+        ``"parameters"``, ``"dh"`` or ``"full"`` (:mod:`kinerr.robot.errormodels`).
+    geometric_errors : tuple of (str, str) or None
+        (name, unit) of every non-joint error, in model order; None means
+        ``d<p>`` for every parameter.
+    angle_parameters : frozenset of str
+        Parameters used in DH angle cells: degrees at the interface, radians
+        inside; all others are lengths in mm.
+    tolerances : tuple of (str, value)
+        The raw ``[tolerances]`` entries in file order; their meaning and
+        checks are in :mod:`kinerr.analysis.tolerance`.
+    """
+
+    name: str
+    title: str
+    parameters: tuple
+    joints: tuple
+    tool: FixedTransform
+    example: Example
+    source: str = "<memory>"
+    tolerances: tuple = field(default=(), hash=False)
+    error_model: str = "parameters"
+    geometric_errors: tuple | None = None
+    angle_parameters: frozenset = frozenset()
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.joints)
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.parameters)
+
+    @property
+    def error_units(self) -> tuple[tuple[str, str], ...]:
+        """(name, unit) of every geometric error of the error model, in model
+        order; unit ``"mm"`` or ``"deg"``. Without an explicit list: ``d<p>``
+        for each parameter ``p`` (the ``"parameters"`` model)."""
+        if self.geometric_errors is not None:
+            return self.geometric_errors
+        return tuple((error_name(name), "deg" if name in self.angle_parameters else "mm")
+                     for name, _ in self.parameters)
+
+    @property
+    def error_names(self) -> tuple[str, ...]:
+        """Names of the geometric errors of the error model (``d<p>`` for each
+        parameter ``p`` in the ``"parameters"`` model)."""
+        return tuple(name for name, _ in self.error_units)
+
+    def joint_is_revolute(self) -> tuple[bool, ...]:
+        return tuple(j.type is JointType.REVOLUTE for j in self.joints)

@@ -1,0 +1,42 @@
+"""The robots shipped with kinerr, and :func:`load_robot` for a name or a path.
+
+The built-in robot files are package data in :mod:`kinerr.robot.builtin`.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from ..errors import KinerrError
+from .description import Robot
+from .schema import robot_from_toml_text
+
+
+def builtin_robot_names() -> tuple[str, ...]:
+    """Names of the robots shipped with kinerr, sorted."""
+    folder = resources.files("kinerr.robot.builtin")
+    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
+
+
+def load_robot(spec: str | Path, error_model: str | None = None) -> Robot:
+    """A built-in robot by name, or a robot file by path.
+
+    >>> load_robot("fanuc-lr-mate-100ib").n
+    5
+    """
+    spec_text = str(spec)
+    if spec_text in builtin_robot_names():
+        text = resources.files("kinerr.robot.builtin").joinpath(spec_text + ".toml").read_text("utf-8")
+        return robot_from_toml_text(text, f"builtin:{spec_text}", error_model)
+    path = Path(spec_text)
+    if path.suffix.lower() == ".toml" or path.exists() or "/" in spec_text:
+        try:
+            text = path.read_text("utf-8")
+        except FileNotFoundError:
+            raise KinerrError(f"robot file {spec_text!r} not found") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise KinerrError(f"cannot read robot file {spec_text!r}: {exc}") from None
+        return robot_from_toml_text(text, spec_text, error_model)
+    raise KinerrError(f"unknown robot {spec_text!r}; built-in robots: {', '.join(builtin_robot_names())} "
+                      "(or give the path of a .toml robot file)")

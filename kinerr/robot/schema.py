@@ -1,0 +1,249 @@
+"""The robot file: its TOML schema and the reader that builds a :class:`Robot`.
+
+Units at this interface: lengths in mm, angles in degrees (``rpy`` in the file);
+inside the description the fixed rotations are kept in radians, exactly
+(``90`` degrees becomes ``pi/2``).
+
+The TOML schema (every key is checked; unknown keys are rejected)::
+
+    name = "fanuc-lr-mate-100ib"     # identifier used on the command line
+    title = "FANUC LR Mate 100iB"    # optional, for display
+    [parameters]                     # nominal values (mm); each p gets an error dp
+    l1 = 150.0
+    [[joints]]                       # from the base outwards, one table per joint
+    type = "revolute"                # or "prismatic"
+    axis = "x"                       # x, y, z, -x, -y, -z or [ax, ay, az], unit, in {i}
+    origin = [0, "l1", 0]            # origin of {i} in {i-1}: numbers or expressions
+    rpy = [0, 0, 0]                  # optional fixed rotation, degrees,
+                                     # R = Rz(yaw) Ry(pitch) Rx(roll)
+    # instead of [[joints]]: [[dh]] or [[modified_dh]] rows with theta, d, a,
+    # alpha (deg, mm; numbers or expressions) and an optional type; see kinerr.robot.dh
+    errors = "parameters"            # optional: "parameters", "dh" or "full" (kinerr.robot.errormodels)
+    exclude_errors = ["dl0"]         # optional: errors left out of the model
+    [tool]                           # fixed frame {n+1} in {n}; optional
+    origin = [0, "l4", 0]
+    rpy = [0, 0, 0]
+    [example]                        # default numbers for `kinerr analyze`; optional
+    q = [...]                        # deg (revolute) or mm (prismatic)
+    qd = [...]                       # per second
+    qdd = [...]                      # per second squared
+    dq = [...]                       # joint errors, same units as q
+    [example.errors]                 # errors of the error model, mm or deg; missing ones are 0
+    dl1 = 0.1
+    [tolerances]                     # optional; read by kinerr.analysis.tolerance
+    dl1 = 0.05                       # +-0.05 mm, or { sigma = 0.02 } for a normal law
+"""
+
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+
+import symengine as se
+
+from ..errors import KinerrError
+from . import dh, errormodels
+from .description import Example, FixedTransform, Joint, JointType, Robot
+from .expr import exact_number, parse_expression
+from .names import error_name, reserved_names
+
+_TOP_KEYS = {"name", "title", "parameters", "joints", "tool", "example", "tolerances",
+             "dh", "modified_dh", "errors", "exclude_errors"}
+_JOINT_KEYS = {"type", "axis", "origin", "rpy", "name"}
+_TOOL_KEYS = {"origin", "rpy"}
+_EXAMPLE_KEYS = {"q", "qd", "qdd", "dq", "errors"}
+_NAMED_AXES = {
+    "x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1),
+    "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1),
+}
+_AXIS_TOLERANCE = 1e-9
+
+
+def _finite_number(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise KinerrError(f"{where}: {value!r} is not a number")
+    if not math.isfinite(value):
+        raise KinerrError(f"{where}: {value!r} is not a finite number")
+    return float(value)
+
+
+def _check_keys(table, allowed: set[str], where: str) -> None:
+    if not isinstance(table, Mapping):
+        raise KinerrError(f"{where}: expected a table")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise KinerrError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
+
+
+def _vector(value, length: int, where: str) -> list:
+    if not isinstance(value, list):
+        raise KinerrError(f"{where}: expected a list of {length} values")
+    if len(value) != length:
+        raise KinerrError(f"{where}: expected {length} values, got {len(value)}")
+    return value
+
+
+def _axis(value, where: str) -> tuple:
+    if isinstance(value, str):
+        if value not in _NAMED_AXES:
+            raise KinerrError(f"{where}: unknown axis {value!r} (use x, y, z, -x, -y, -z or [ax, ay, az])")
+        return tuple(se.Integer(c) for c in _NAMED_AXES[value])
+    components = [_finite_number(c, where) for c in _vector(value, 3, where)]
+    norm = math.sqrt(sum(c * c for c in components))
+    if norm == 0.0:
+        raise KinerrError(f"{where}: the axis vector is zero")
+    if abs(norm - 1.0) > _AXIS_TOLERANCE:
+        raise KinerrError(f"{where}: the axis vector {components} is not a unit vector (norm {norm:.12g})")
+    return tuple(exact_number(c) for c in components)
+
+
+def _origin(value, names: Mapping[str, se.Symbol], where: str) -> tuple:
+    out = []
+    for k, item in enumerate(_vector(value, 3, where)):
+        if isinstance(item, str):
+            try:
+                out.append(parse_expression(item, names))
+            except KinerrError as exc:
+                raise KinerrError(f"{where}[{k}]: {exc}") from None
+        else:
+            out.append(exact_number(_finite_number(item, f"{where}[{k}]")))
+    return tuple(out)
+
+
+def _rpy(value, where: str) -> tuple:
+    if value is None:
+        return (se.Integer(0),) * 3
+    degrees = [_finite_number(c, where) for c in _vector(value, 3, where)]
+    return tuple(exact_number(d) * se.pi / 180 for d in degrees)
+
+
+def _fixed(table, names, where: str) -> FixedTransform:
+    origin = _origin(table.get("origin", [0, 0, 0]), names, f"{where}.origin")
+    return FixedTransform(origin=origin, rpy=_rpy(table.get("rpy"), f"{where}.rpy"))
+
+
+def _number_list(value, length: int, where: str) -> tuple:
+    return tuple(_finite_number(v, f"{where}[{k}]") for k, v in enumerate(_vector(value, length, where)))
+
+
+def _example(table, n: int, error_names: tuple[str, ...], where: str) -> Example:
+    if table is None:
+        table = {}
+    _check_keys(table, _EXAMPLE_KEYS, where)
+    vectors = {key: _number_list(table[key], n, f"{where}.{key}") if key in table else (0.0,) * n
+               for key in ("q", "qd", "qdd", "dq")}
+    errors_table = table.get("errors", {})
+    _check_keys(errors_table, set(error_names), f"{where}.errors")
+    errors = tuple((name, _finite_number(errors_table.get(name, 0.0), f"{where}.errors.{name}"))
+                   for name in error_names)
+    return Example(errors=errors, **vectors)
+
+
+def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | None = None) -> Robot:
+    """Build a :class:`Robot` from the parsed contents of a robot file.
+
+    ``source`` names the file in error messages. Raises :class:`KinerrError`
+    for anything that does not follow the schema in this module's docstring.
+    ``error_model`` replaces the file's ``errors`` choice; with another model
+    than the file's, its ``exclude_errors`` are dropped and its example errors
+    kept only where the chosen model has errors of those names.
+    """
+    _check_keys(data, _TOP_KEYS, source)
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str) or not name:
+        raise KinerrError(f"{source}: name: expected a non-empty string")
+    title = data.get("title", name)
+    if not isinstance(title, str):
+        raise KinerrError(f"{source}: title: expected a string")
+
+    dh_data = dh.table_in(data, source)
+    joints_data = data.get("joints") if dh_data is None else dh_data[1]
+    if not isinstance(joints_data, list) or not joints_data:
+        raise KinerrError(f"{source}: joints: expected at least one [[joints]] table "
+                          "(or a [[dh]] or [[modified_dh]] table)")
+    n = len(joints_data)
+    file_model = errormodels.read_error_model(data, source)
+    error_model, excluded = errormodels.chosen_model(file_model, error_model, source)
+
+    params_table = data.get("parameters", {})
+    if not isinstance(params_table, Mapping):
+        raise KinerrError(f"{source}: parameters: expected a table")
+    reserved = reserved_names(n)
+    parameters = []
+    for pname, value in params_table.items():
+        where = f"{source}: parameters.{pname}"
+        if not pname.isidentifier() or not pname.isascii():
+            raise KinerrError(f"{where}: a parameter name must be a plain identifier")
+        if pname in reserved:
+            raise KinerrError(f"{where}: the name is reserved for a joint symbol, gravity or pi")
+        parameters.append((pname, _finite_number(value, where)))
+    names = dict(parameters)
+    clashes = sorted(set(names) & {error_name(p) for p in names})
+    if clashes:
+        raise KinerrError(f"{source}: parameters.{clashes[0]}: the name is the error of parameter "
+                          f"{clashes[0][1:]!r}")
+    symbols = {pname: se.Symbol(pname) for pname in names}
+
+    joints = []
+    for i, jtable in enumerate(joints_data if dh_data is None else [], start=1):
+        where = f"{source}: joint {i}"
+        _check_keys(jtable, _JOINT_KEYS, where)
+        jtype_text = jtable.get("type")
+        try:
+            jtype = JointType(jtype_text)
+        except ValueError:
+            raise KinerrError(f"{where}: unknown joint type {jtype_text!r} (use revolute or prismatic)") from None
+        if "axis" not in jtable:
+            raise KinerrError(f"{where}: axis is missing")
+        joints.append(Joint(type=jtype, axis=_axis(jtable["axis"], f"{where}: axis"),
+                            fixed=_fixed(jtable, symbols, where)))
+
+    tool_table = data.get("tool", {})
+    _check_keys(tool_table, _TOOL_KEYS, f"{source}: tool")
+    tool = _fixed(tool_table, symbols, f"{source}: tool")
+    angle_parameters, dh_errors = frozenset(), None
+    if dh_data is not None:
+        table, angle_names, length_names = dh.read_table(*dh_data, symbols, source)
+        length_names |= {str(s) for c in tool.origin for s in c.free_symbols}
+        both = sorted(angle_names & length_names)
+        if both:
+            raise KinerrError(f"{source}: parameters.{both[0]}: used both as an angle and as a length")
+        angle_parameters = frozenset(angle_names)
+        nominal = {symbols[p]: math.radians(v) if p in angle_parameters else v for p, v in names.items()}
+        joints = [Joint(type=JointType.REVOLUTE if row.revolute else JointType.PRISMATIC,
+                        axis=(se.Integer(0), se.Integer(0), se.Integer(1)),
+                        fixed=FixedTransform(origin=(se.Integer(0),) * 3, rpy=(se.Integer(0),) * 3,
+                                             steps=dh.fixed_steps(table, i, nominal)))
+                  for i, row in enumerate(table.rows, start=1)]
+        tool = FixedTransform(origin=tool.origin, rpy=tool.rpy, steps=dh.tool_steps(table))
+        dh_errors = dh.error_units(table, nominal)
+    parameter_units = [(p, "deg" if p in angle_parameters else "mm") for p in names]
+    geometric_errors = errormodels.model_errors(error_model, excluded, n, parameter_units, dh_errors, source)
+    if error_model is not errormodels.ErrorModel.PARAMETERS:
+        errormodels.check_names(geometric_errors, list(names), reserved, source)
+    error_names = tuple(e for e, _ in geometric_errors)
+    example_table = data.get("example")
+    if error_model is not file_model[0] and isinstance(example_table, Mapping):
+        kept = {k: v for k, v in example_table.get("errors", {}).items() if k in error_names}
+        example_table = dict(example_table, errors=kept)
+    example = _example(example_table, n, error_names, f"{source}: example")
+    tolerances = data.get("tolerances", {})
+    if not isinstance(tolerances, Mapping):
+        raise KinerrError(f"{source}: tolerances: expected a table")
+    return Robot(name=name, title=title, parameters=tuple(parameters), joints=tuple(joints),
+                 tool=tool, example=example, source=source, tolerances=tuple(tolerances.items()),
+                 error_model=error_model.value, geometric_errors=geometric_errors,
+                 angle_parameters=angle_parameters)
+
+
+def robot_from_toml_text(text: str, source: str = "<memory>", error_model: str | None = None) -> Robot:
+    """Parse TOML text and build the robot; syntax errors name the line.
+    ``error_model`` as for :func:`robot_from_dict`."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise KinerrError(f"{source}: malformed TOML: {exc}") from None
+    return robot_from_dict(data, source, error_model)

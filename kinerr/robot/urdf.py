@@ -1,0 +1,211 @@
+"""URDF in: a serial chain of a URDF as a kinerr robot file.
+
+URDF files are read and written with yourdfpy (a maintained, light URDF
+library: it parses into plain dataclasses and writes them back, with full
+float precision, without loading meshes); kinerr adds the chain extraction
+and the unit change. URDF lengths are metres, kinerr's millimetres: every
+length is multiplied by 1000 on import and divided by 1000 on export. Angles
+are radians in URDF and degrees in robot files.
+
+A URDF joint's location is ``Trans(xyz) Rot(rpy)`` with ``Rot(rpy) =
+Rz(yaw) Ry(pitch) Rx(roll)``, then the motion about or along ``axis``: the
+very form of a kinerr ``[[joints]]`` table, so the import is exact.
+
+Import (:func:`robot_text_from_urdf`): the chain from ``base`` to ``tip``;
+``revolute`` and ``continuous`` joints become revolute, ``prismatic`` stays;
+``fixed`` joints are folded into the origin of the next moving joint (or,
+after the last one, into the ``[tool]``). Every origin coordinate becomes a
+parameter ``x<i>, y<i>, z<i>`` (mm; frame ``{i}``, the tool being ``{n+1}``),
+so the file's ``"parameters"`` error model has an error for each.
+
+Export, which needs the symbolic model, is in :mod:`kinerr.output.urdf`.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import KinerrError
+
+MM_PER_M = 1000.0
+_MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
+_NAMED_AXES = {(1, 0, 0): "x", (0, 1, 0): "y", (0, 0, 1): "z", (-1, 0, 0): "-x", (0, -1, 0): "-y", (0, 0, -1): "-z"}
+#: Rounding of imported numbers (mm, deg): far below any tolerance of interest,
+#: it turns 89.99999999999999 into 90.
+_DIGITS = 10
+
+
+def yourdfpy_module():
+    """yourdfpy, imported on first use, with its logging quietened."""
+    import yourdfpy
+
+    logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
+    return yourdfpy
+
+
+def _load(path: str | Path):
+    """Parse strictly (lxml), then read with yourdfpy, without meshes."""
+    from lxml import etree
+
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise KinerrError(f"URDF file {str(path)!r} not found") from None
+    except OSError as exc:
+        raise KinerrError(f"cannot read URDF file {str(path)!r}: {exc.strerror or exc}") from None
+    try:
+        root = etree.fromstring(data)
+    except etree.XMLSyntaxError as exc:
+        raise KinerrError(f"{path}: malformed URDF (not well-formed XML): {exc}") from None
+    if root.tag != "robot":
+        raise KinerrError(f"{path}: malformed URDF: the root element is <{root.tag}>, not <robot>")
+    yourdfpy = yourdfpy_module()
+    try:
+        return yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False, load_meshes=False,
+                                  build_collision_scene_graph=False, load_collision_meshes=False)
+    except Exception as exc:  # yourdfpy raises KeyError, AttributeError, ... on bad elements
+        raise KinerrError(f"{path}: malformed URDF: {type(exc).__name__}: {exc}") from None
+
+
+def _chain(urdf, base: str | None, tip: str | None, path) -> list:
+    """The joints from ``base`` to ``tip``, in order from the base."""
+    joints = urdf.robot.joints
+    links = [link.name for link in urdf.robot.links]
+    for j in joints:
+        if j.parent is None or j.child is None:
+            raise KinerrError(f"{path}: malformed URDF: joint {j.name!r} lacks a parent or a child link")
+    parent_joint, children = {}, {}
+    for j in joints:
+        if j.child in parent_joint:
+            raise KinerrError(f"{path}: link {j.child!r} is the child of two joints "
+                              f"({parent_joint[j.child].name!r}, {j.name!r}): not a tree")
+        parent_joint[j.child] = j
+        children.setdefault(j.parent, []).append(j)
+    known = set(links) | set(parent_joint) | set(children)
+    for label, name in (("--base", base), ("--tip", tip)):
+        if name is not None and name not in known:
+            raise KinerrError(f"{path}: {label}: no link {name!r} (links: {', '.join(links)})")
+    if base is None:
+        roots = [name for name in links if name not in parent_joint]
+        if len(roots) != 1:
+            raise KinerrError(f"{path}: the URDF has {len(roots)} root links ({', '.join(roots)}); give --base")
+        base = roots[0]
+    if tip is None:
+        tip, seen = base, []
+        while children.get(tip):
+            below = children[tip]
+            if len(below) > 1:
+                raise KinerrError(f"{path}: link {tip!r} branches into "
+                                  f"{', '.join(repr(j.child) for j in below)}; a serial chain is required "
+                                  "(give --tip to choose one branch)")
+            seen.append(below[0])
+            tip = below[0].child
+        return seen
+    chain, link = [], tip
+    while link != base:
+        if link not in parent_joint:
+            raise KinerrError(f"{path}: no path from link {base!r} to link {tip!r} "
+                              f"({tip!r} is not below {base!r})")
+        chain.append(parent_joint[link])
+        link = parent_joint[link].parent
+    return chain[::-1]
+
+
+def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad) with ``R = Rz(yaw) Ry(pitch) Rx(roll)``;
+    at ``pitch = ±pi/2`` the roll is taken as 0.
+
+    >>> [round(a, 12) for a in rpy_from_matrix(np.array([[0., -1, 0], [1, 0, 0], [0, 0, 1]]))]
+    [0.0, -0.0, 1.570796326795]
+    """
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if math.hypot(R[0, 0], R[1, 0]) < 1e-12:
+        return 0.0, pitch, math.atan2(-R[0, 1], R[1, 1])
+    return math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])
+
+
+def _clean(value: float) -> float:
+    return round(float(value), _DIGITS) + 0.0
+
+
+def _number(value: float) -> str:
+    return repr(_clean(value))
+
+
+def _identifier(text: str) -> str:
+    name = re.sub(r"[^A-Za-z0-9_-]+", "-", text).strip("-")
+    return name or "robot"
+
+
+def _quote(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | None = None) -> str:
+    """The robot-file (TOML) text of the chain from link ``base`` to ``tip``.
+
+    Without ``base``, the URDF's root link; without ``tip``, follow the
+    chain from ``base`` while it does not branch.
+    """
+    urdf = _load(path)
+    chain = _chain(urdf, base, tip, path)
+    for j in chain:
+        if j.type not in _MOVING and j.type != "fixed":
+            raise KinerrError(f"{path}: joint {j.name!r} is {j.type!r}; the chain may hold only revolute, "
+                              "continuous, prismatic and fixed joints")
+    moving = [j for j in chain if j.type in _MOVING]
+    if not moving:
+        raise KinerrError(f"{path}: the chain from {chain[0].parent if chain else base!r} to "
+                          f"{chain[-1].child if chain else tip!r} has no moving joint")
+    first = chain[0].parent if chain else base
+    last = chain[-1].child
+    lines = [f"# Imported from {Path(path).name} by kinerr import-urdf: the chain from link",
+             f"# {first!r} to link {last!r}. URDF metres are converted to mm, radians to degrees.",
+             "# Every origin coordinate is a parameter x<i>, y<i>, z<i> of frame {i} (mm; the tool is",
+             "# {n+1}); fixed joints are folded into the next origin. Joint limits are not kept.",
+             "",
+             f"name = {_quote(_identifier(urdf.robot.name))}",
+             f"title = {_quote(urdf.robot.name + ' (from URDF)')}",
+             "", "[parameters]"]
+    frames, pending, tables = [], np.eye(4), []
+    for j in chain:
+        origin = np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=float)
+        pending = pending @ origin
+        if j.type in _MOVING:
+            frames.append((j, pending))
+            pending = np.eye(4)
+    frames.append((None, pending))
+    examples = {"q": [], "qd": [], "qdd": []}
+    for i, (joint, T) in enumerate(frames, start=1):
+        xyz = [_clean(c * MM_PER_M) for c in T[:3, 3]]
+        for axis_name, value in zip("xyz", xyz):
+            lines.append(f"{axis_name}{i} = {value!r}")
+        rpy = [_number(math.degrees(a)) for a in rpy_from_matrix(T[:3, :3])]
+        table = ["", "[tool]" if joint is None else "[[joints]]"]
+        if joint is not None:
+            axis = np.array([0.0, 0.0, 1.0] if joint.axis is None else joint.axis, dtype=float)
+            norm = np.linalg.norm(axis)
+            if norm == 0.0:
+                raise KinerrError(f"{path}: joint {joint.name!r} has a zero axis")
+            axis = axis / norm
+            key = tuple(int(round(c)) for c in axis)
+            axis_text = (_quote(_NAMED_AXES[key]) if key in _NAMED_AXES and np.allclose(axis, key, atol=1e-15)
+                         else "[" + ", ".join(repr(float(c)) for c in axis) + "]")
+            jtype = _MOVING[joint.type]
+            table += [f"name = {_quote(joint.name)}", f"type = {_quote(jtype)}", f"axis = {axis_text}"]
+            examples["q"].append(0.0)
+            examples["qd"].append(30.0 if jtype == "revolute" else 100.0)
+            examples["qdd"].append(10.0 if jtype == "revolute" else 50.0)
+        table += [f'origin = ["x{i}", "y{i}", "z{i}"]', f"rpy = [{', '.join(rpy)}]"]
+        tables += table
+    lines += tables
+    lines += ["", "[example]                 # q in deg (mm for prismatic joints); errors are 0",
+              *(f"{k} = [{', '.join(repr(v) for v in vals)}]" for k, vals in examples.items())]
+    return "\n".join(lines) + "\n"

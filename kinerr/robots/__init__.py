@@ -1,1 +1,0 @@
-"""Robot description files shipped with kinerr (package data)."""
