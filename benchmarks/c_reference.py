@@ -29,12 +29,16 @@ def c_source(model) -> str:
     width = 3 * n + m + p + (1 if "g" in prog.inputs else 0)
     arguments = ", ".join(f"row + {offsets[group]}" for group in prog.inputs)
     outputs = ", ".join(f"o + {k}" for k in (0, 3, 12, 15, 18, 21))
-    loop = ["void batch(long n, const double *restrict x, double *restrict out) {",
-            "    for (long i = 0; i < n; ++i) {",
-            f"        const double *row = x + i * {width};",
-            "        double *o = out + i * 24;",
-            f"        {prog.name}({arguments}, {outputs});",
-            "    }", "}", ""]
+    loop = [
+        "void batch(long n, const double *restrict x, double *restrict out) {",
+        "    for (long i = 0; i < n; ++i) {",
+        f"        const double *row = x + i * {width};",
+        "        double *o = out + i * 24;",
+        f"        {prog.name}({arguments}, {outputs});",
+        "    }",
+        "}",
+        "",
+    ]
     source = codegen.generate(model, "c", header_name="model.h")
     return source + "\n" + "\n".join(loop), codegen.generate_c_header(prog)
 
@@ -51,13 +55,18 @@ class CReference:
         text, header = c_source(model)
         (Path(self.folder.name) / "model.h").write_text(header)
         source.write_text(text)
-        subprocess.run([compiler, "-O3", "-march=native", "-shared", "-fPIC", "-o", str(library),
-                        str(source), "-lm"], check=True, capture_output=True)
+        subprocess.run(
+            [compiler, "-O3", "-march=native", "-shared", "-fPIC", "-o", str(library), str(source), "-lm"],
+            check=True,
+            capture_output=True,
+        )
         self.library = ctypes.CDLL(str(library))
         self.library.batch.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
         self.library.batch.restype = None
 
     def __call__(self, args: np.ndarray, out: np.ndarray) -> None:
-        assert args.flags.c_contiguous and out.flags.c_contiguous
-        assert args.shape[1] == self.n_args and out.shape == (args.shape[0], self.n_outputs)
+        assert args.flags.c_contiguous
+        assert out.flags.c_contiguous
+        assert args.shape[1] == self.n_args
+        assert out.shape == (args.shape[0], self.n_outputs)
         self.library.batch(args.shape[0], args.ctypes.data, out.ctypes.data)

@@ -21,11 +21,12 @@ MODELS = ("parameters", "dh", "full")
 
 
 def first_derivation(name: str, model: str) -> float:
-    code = ("import time; from kinerr.robot import load_robot; from kinerr.symbolic.model import derive_model; "
-            f"r = load_robot({name!r}, error_model={model!r}); t = time.perf_counter(); derive_model(r); "
-            "print(time.perf_counter() - t)")
-    return float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                check=True).stdout)
+    code = (
+        "import time; from kinerr.robot import load_robot; from kinerr.symbolic.model import derive_model; "
+        f"r = load_robot({name!r}, error_model={model!r}); t = time.perf_counter(); derive_model(r); "
+        "print(time.perf_counter() - t)"
+    )
+    return float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
 
 
 def main(argv=None) -> int:

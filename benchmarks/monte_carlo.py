@@ -18,14 +18,7 @@ import time
 
 import numpy as np
 
-from kinerr.analysis import (
-    CHUNK,
-    SensitivityEvaluator,
-    first_order_model,
-    model_tolerances,
-    monte_carlo,
-    sample_errors,
-)
+from kinerr.analysis import CHUNK, SensitivityEvaluator, first_order_model, model_tolerances, monte_carlo, sample_errors
 from kinerr.numeric import Evaluator, deltas, example_inputs, norms, outputs_from_rows
 from kinerr.robot import load_robot
 from kinerr.symbolic import derive_model
@@ -47,20 +40,24 @@ def main() -> None:
     compiled = time.perf_counter()
     inputs = example_inputs(robot)
     tolerances = model_tolerances(model)
-    print(f"robot {robot.name}, {len(evaluator.errors)} errors, backend {evaluator.backend}, "
-          f"{os.cpu_count()} cores")
+    print(f"robot {robot.name}, {len(evaluator.errors)} errors, backend {evaluator.backend}, {os.cpu_count()} cores")
     print(f"derive {derived - start:.3f} s, compile model + first-order model {compiled - derived:.3f} s")
 
     times = []
     for _ in range(args.repeat):
         t0 = time.perf_counter()
-        result = monte_carlo(model, inputs, tolerances, args.samples, seed=0, evaluator=evaluator,
-                             sensitivity_evaluator=sensitivity)
+        result = monte_carlo(
+            model, inputs, tolerances, args.samples, seed=0, evaluator=evaluator, sensitivity_evaluator=sensitivity
+        )
         times.append(time.perf_counter() - t0)
-    print(f"monte_carlo, {args.samples} samples: min {min(times):.3f} s, median {statistics.median(times):.3f} s "
-          f"over {args.repeat} runs")
-    print(f"  |delta v| mean {result.statistics['v'].mean:.6g} mm/s, max {result.statistics['v'].max:.6g}, "
-          f"worst case {result.worst_case['v']:.6g}")
+    print(
+        f"monte_carlo, {args.samples} samples: min {min(times):.3f} s, median {statistics.median(times):.3f} s "
+        f"over {args.repeat} runs"
+    )
+    print(
+        f"  |delta v| mean {result.statistics['v'].mean:.6g} mm/s, max {result.statistics['v'].max:.6g}, "
+        f"worst case {result.worst_case['v']:.6g}"
+    )
 
     # where one run's time goes, batch by batch
     parts = dict.fromkeys(("sampling", "argument rows", "Evaluator.raw", "deltas and norms"), 0.0)

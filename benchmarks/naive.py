@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import sympy
 
+from kinerr.robot import to_sympy
+
 
 def skew(w):
     return sympy.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
@@ -54,8 +56,8 @@ def derive(T_parent, joints, qd, qdd, gravity=None):
 def build(model):
     """Derive with SymPy from a kinerr model's location matrices; returns
     (outputs, sympy args) with the args in kinerr's Evaluator order."""
-    T_parent = [sympy.Matrix(T.tolist()).applyfunc(sympy.sympify) for T in model.T_parent]
-    joints = [(j.type.value == "revolute", [sympy.sympify(c) for c in j.axis]) for j in model.robot.joints]
+    T_parent = [sympy.Matrix(T.tolist()).applyfunc(to_sympy) for T in model.T_parent]
+    joints = [(j.type.value == "revolute", [to_sympy(c) for c in j.axis]) for j in model.robot.joints]
     s = model.symbols
     qd = [sympy.Symbol(str(x)) for x in s.qd]
     qdd = [sympy.Symbol(str(x)) for x in s.qdd]

@@ -43,24 +43,23 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "tests"))
 
-import c_reference  # noqa: E402
-import naive  # noqa: E402
+import c_reference
+import naive
 
-from kinerr.numeric import (  # noqa: E402  # noqa: E402
-    BatchEvaluator,
-    Evaluator,
-    batch,  # noqa: E402
-    error_symbols,
-    evaluate_batch,
-)
-from kinerr.robot import load_robot  # noqa: E402
-from kinerr.symbolic import derive_model  # noqa: E402
+from kinerr.numeric import BatchEvaluator, Evaluator, batch, error_symbols, evaluate_batch
+from kinerr.robot import load_robot, to_symengine
+from kinerr.symbolic import derive_model
 
 DEFAULT_ROBOTS = ("fanuc-lr-mate-100ib", "puma-560", "franka-panda")
 #: Also measured in the full mode: the Panda with six errors per link frame.
 EXTRA_ROBOTS = ("franka-panda:full",)
-TARGETS = {"fanuc_derive_warm_s": 0.050, "fanuc_eval_vs_c": 1.5, "fanuc_eval_vs_pinocchio": 10.0,
-           "derive_vs_naive": 10.0, "seven_joint_derive_s": 1.0}
+TARGETS = {
+    "fanuc_derive_warm_s": 0.050,
+    "fanuc_eval_vs_c": 1.5,
+    "fanuc_eval_vs_pinocchio": 10.0,
+    "derive_vs_naive": 10.0,
+    "seven_joint_derive_s": 1.0,
+}
 
 
 def summary(samples) -> dict:
@@ -99,7 +98,7 @@ def count_ops(expressions) -> int:
 
 
 def ops_after_cse(outputs) -> int:
-    replacements, reduced = se.cse([se.sympify(e) for e in outputs])
+    replacements, reduced = se.cse([to_symengine(e) for e in outputs])
     return count_ops([e for _, e in replacements] + list(reduced))
 
 
@@ -111,9 +110,11 @@ def load(spec: str):
 
 def cold_derivation(spec: str) -> float:
     name, _, error_model = spec.partition(":")
-    code = ("import time; from kinerr.robot import load_robot; from kinerr.symbolic.model import derive_model; "
-            f"t = time.perf_counter(); derive_model(load_robot({name!r}, error_model={error_model or None!r})); "
-            "print(time.perf_counter() - t)")
+    code = (
+        "import time; from kinerr.robot import load_robot; from kinerr.symbolic.model import derive_model; "
+        f"t = time.perf_counter(); derive_model(load_robot({name!r}, error_model={error_model or None!r})); "
+        "print(time.perf_counter() - t)"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(proc.stdout.strip())
 
@@ -132,7 +133,7 @@ def pinocchio_setup(robot, errors_by_name: dict):
     from chain_oracle import numeric_placements, pinocchio_from_chain
 
     parameters = dict(robot.parameters)
-    zero = {name: 0.0 for name in errors_by_name}
+    zero = dict.fromkeys(errors_by_name, 0.0)
     nominal = pinocchio_from_chain(robot, numeric_placements(robot, parameters, zero))
     real = pinocchio_from_chain(robot, numeric_placements(robot, parameters, errors_by_name))
     return nominal, real
@@ -163,8 +164,12 @@ def bench_robot(name: str, quick: bool) -> dict:
     n_pin = 500 if quick else 20_000
     robot = load(name)
     model = derive_model(robot)
-    row = {"title": robot.title, "joints": robot.n, "error_model": getattr(robot, "error_model", "parameters"),
-           "error_symbols": len(model.symbols.errors)}
+    row = {
+        "title": robot.title,
+        "joints": robot.n,
+        "error_model": getattr(robot, "error_model", "parameters"),
+        "error_symbols": len(model.symbols.errors),
+    }
 
     # -- derivation
     cold = [cold_derivation(name) for _ in range(repeats)]
@@ -179,10 +184,18 @@ def bench_robot(name: str, quick: bool) -> dict:
         naive_outputs = naive.build(model)
         naive_times.append(time.perf_counter() - start)
     cached = timed(lambda: naive.build(model), 1 if quick else 3)
-    row["derive_s"] = {"kinerr_cold": statistics.median(cold), "kinerr_warm": statistics.median(warm),
-                       "naive": statistics.median(naive_times), "naive_sympy_cache_warm": statistics.median(cached)}
-    row["derive_spread_s"] = {"kinerr_cold": summary(cold), "kinerr_warm": summary(warm),
-                              "naive": summary(naive_times), "naive_sympy_cache_warm": summary(cached)}
+    row["derive_s"] = {
+        "kinerr_cold": statistics.median(cold),
+        "kinerr_warm": statistics.median(warm),
+        "naive": statistics.median(naive_times),
+        "naive_sympy_cache_warm": statistics.median(cached),
+    }
+    row["derive_spread_s"] = {
+        "kinerr_cold": summary(cold),
+        "kinerr_warm": summary(warm),
+        "naive": summary(naive_times),
+        "naive_sympy_cache_warm": summary(cached),
+    }
 
     # -- evaluators
     evaluator = Evaluator(model)
@@ -194,8 +207,7 @@ def bench_robot(name: str, quick: bool) -> dict:
     build_naive = time.perf_counter() - start
     cref = c_reference.CReference(model, evaluator.args)
     row["build_s"] = {"kinerr": statistics.median(build_kinerr), "naive": build_naive}
-    row["ops_after_cse"] = {"kinerr": ops_after_cse(model.flat_outputs()),
-                            "naive": ops_after_cse(naive_outputs)}
+    row["ops_after_cse"] = {"kinerr": ops_after_cse(model.flat_outputs()), "naive": ops_after_cse(naive_outputs)}
 
     # -- the same numbers from every contender
     q, qd, qdd, errors = random_batch(robot, model, n_eval)
@@ -210,11 +222,12 @@ def bench_robot(name: str, quick: bool) -> dict:
     check = slice(0, 5)
     c_real_v = c_out[check, 12:15]
     assert np.allclose(result.real["v"][check], c_real_v, rtol=1e-12, atol=1e-9), "C reference disagrees"
-    naive_real = np.array([np.asarray(naive_function(*row_args), dtype=float).reshape(-1)
-                           for row_args in args_real[check]])
+    naive_real = np.array(
+        [np.asarray(naive_function(*row_args), dtype=float).reshape(-1) for row_args in args_real[check]]
+    )
     assert np.allclose(naive_real[:, 12:15], c_real_v, rtol=1e-10, atol=1e-8), "naive disagrees"
     joint_scale = evaluator._joint_scale
-    dq = errors[:robot.n] * joint_scale
+    dq = errors[: robot.n] * joint_scale
     pin_models = pinocchio_setup(robot, dict(zip([e.name for e in error_symbols(model)], errors)))
     pin_out = pinocchio_loop(pin_models, q[check], qd[check], qdd[check], dq, joint_scale)
     pin_real_v = np.array([pin_out[2 * k + 1][1] for k in range(5)])
@@ -222,36 +235,50 @@ def bench_robot(name: str, quick: bool) -> dict:
 
     # -- evaluation
     out = evaluate_batch(model, q, qd, qdd, errors, evaluator=compiled, results=("nominal", "real"))
-    kinerr_eval = timed(lambda: evaluate_batch(model, q, qd, qdd, errors, evaluator=compiled,
-                                               results=("nominal", "real"), out=out), repeats)
+    kinerr_eval = timed(
+        lambda: evaluate_batch(model, q, qd, qdd, errors, evaluator=compiled, results=("nominal", "real"), out=out),
+        repeats,
+    )
     out_one = evaluate_batch(model, q, qd, qdd, errors, evaluator=compiled, workers=1, results=("nominal", "real"))
-    kinerr_one_core = timed(lambda: evaluate_batch(model, q, qd, qdd, errors, evaluator=compiled, workers=1,
-                                                   results=("nominal", "real"), out=out_one), repeats)
-    kinerr_fresh = timed(lambda: evaluate_batch(model, q, qd, qdd, errors, evaluator=compiled, workers=1,
-                                                results=("nominal", "real")), repeats)
+    kinerr_one_core = timed(
+        lambda: evaluate_batch(
+            model, q, qd, qdd, errors, evaluator=compiled, workers=1, results=("nominal", "real"), out=out_one
+        ),
+        repeats,
+    )
+    kinerr_fresh = timed(
+        lambda: evaluate_batch(model, q, qd, qdd, errors, evaluator=compiled, workers=1, results=("nominal", "real")),
+        repeats,
+    )
     with_delta = timed(lambda: evaluate_batch(model, q, qd, qdd, errors, evaluator=compiled), repeats)
     c_eval = timed(lambda: cref(args_both, c_out), repeats)
-    pin_eval = timed(lambda: pinocchio_loop(pin_models, q[:n_pin], qd[:n_pin], qdd[:n_pin], dq, joint_scale),
-                     max(1, repeats // 2))
+    pin_eval = timed(
+        lambda: pinocchio_loop(pin_models, q[:n_pin], qd[:n_pin], qdd[:n_pin], dq, joint_scale), max(1, repeats // 2)
+    )
     per = 1e9 / n_eval
     row["n_configs"] = {"kinerr": n_eval, "c_reference": n_eval, "pinocchio": n_pin}
-    row["eval_ns_per_config"] = {"kinerr": statistics.median(kinerr_eval) * per,
-                                 "pinocchio": statistics.median(pin_eval) * 1e9 / n_pin,
-                                 "c_reference": statistics.median(c_eval) * per,
-                                 "kinerr_one_core": statistics.median(kinerr_one_core) * per,
-                                 "kinerr_fresh_output_one_core": statistics.median(kinerr_fresh) * per,
-                                 "kinerr_with_delta": statistics.median(with_delta) * per}
+    row["eval_ns_per_config"] = {
+        "kinerr": statistics.median(kinerr_eval) * per,
+        "pinocchio": statistics.median(pin_eval) * 1e9 / n_pin,
+        "c_reference": statistics.median(c_eval) * per,
+        "kinerr_one_core": statistics.median(kinerr_one_core) * per,
+        "kinerr_fresh_output_one_core": statistics.median(kinerr_fresh) * per,
+        "kinerr_with_delta": statistics.median(with_delta) * per,
+    }
     row["eval_spread_ns_per_config"] = {
         "kinerr": {k: v * per for k, v in summary(kinerr_eval).items() if k != "runs"},
         "c_reference": {k: v * per for k, v in summary(c_eval).items() if k != "runs"},
-        "pinocchio": {k: v * 1e9 / n_pin for k, v in summary(pin_eval).items() if k != "runs"}}
+        "pinocchio": {k: v * 1e9 / n_pin for k, v in summary(pin_eval).items() if k != "runs"},
+    }
     e = row["eval_ns_per_config"]
     d = row["derive_s"]
-    row["ratios"] = {"derive_kinerr_warm/naive": d["kinerr_warm"] / d["naive"],
-                     "derive_kinerr_cold/naive": d["kinerr_cold"] / d["naive"],
-                     "eval_kinerr/pinocchio": e["kinerr"] / e["pinocchio"],
-                     "eval_kinerr/c_reference": e["kinerr"] / e["c_reference"],
-                     "eval_kinerr_one_core/c_reference": e["kinerr_one_core"] / e["c_reference"]}
+    row["ratios"] = {
+        "derive_kinerr_warm/naive": d["kinerr_warm"] / d["naive"],
+        "derive_kinerr_cold/naive": d["kinerr_cold"] / d["naive"],
+        "eval_kinerr/pinocchio": e["kinerr"] / e["pinocchio"],
+        "eval_kinerr/c_reference": e["kinerr"] / e["c_reference"],
+        "eval_kinerr_one_core/c_reference": e["kinerr_one_core"] / e["c_reference"],
+    }
     probe = compiled._ns_per_row  # measured by evaluate_batch on batches large enough to split
     row["default_run_used_worker_processes"] = bool(probe is not None and probe >= batch.PARALLEL_MIN_NS_PER_ROW)
     row["probe_ns_per_row"] = probe
@@ -267,7 +294,7 @@ def peak_memory(name: str, n_rows: int) -> dict:
     code = f"""
 import time, numpy as np
 from pathlib import Path
-from kinerr.robot import load_robot
+from kinerr.robot import load_robot, to_symengine
 from kinerr.symbolic.model import derive_model
 from kinerr.numeric.batch import evaluate_batch, iter_batches
 def hwm():
@@ -288,16 +315,22 @@ del r
 reset()
 t = time.perf_counter()
 worst = 0.0
-for rows, part in iter_batches(model, q, np.full(robot.n, 100.0), quantities=("v",), results=("nominal", "real", "delta")):
+kept_results = ("nominal", "real", "delta")
+for rows, part in iter_batches(model, q, np.full(robot.n, 100.0), quantities=("v",), results=kept_results):
     worst = max(worst, float(np.abs(part.delta["v"]).max()))
 print(inputs, kept, hwm(), t_kept, time.perf_counter() - t)
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     inputs, kept, streamed, t_kept, t_streamed = proc.stdout.split()
     mib = 1 / 1024  # VmHWM is in KiB
-    return {"n_rows": n_rows, "resident_with_inputs_mib": int(inputs) * mib,
-            "peak_keeping_delta_v_omega_mib": int(kept) * mib,
-            "peak_streaming_mib": int(streamed) * mib, "keep_s": float(t_kept), "stream_s": float(t_streamed)}
+    return {
+        "n_rows": n_rows,
+        "resident_with_inputs_mib": int(inputs) * mib,
+        "peak_keeping_delta_v_omega_mib": int(kept) * mib,
+        "peak_streaming_mib": int(streamed) * mib,
+        "keep_s": float(t_kept),
+        "stream_s": float(t_streamed),
+    }
 
 
 def machine() -> dict:
@@ -315,9 +348,15 @@ def machine() -> dict:
             versions[module] = __import__(module).__version__
         except ImportError:
             versions[module] = None
-    return {"platform": platform.platform(), "cpu": cpu, "cores": os.cpu_count(),
-            "python": platform.python_version(), "llvm": bool(getattr(se, "have_llvm", False)),
-            "date": time.strftime("%Y-%m-%d %H:%M:%S"), **versions}
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "llvm": bool(getattr(se, "have_llvm", False)),
+        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+        **versions,
+    }
 
 
 def targets(report: dict) -> list[tuple[str, bool, str]]:
@@ -330,16 +369,27 @@ def targets(report: dict) -> list[tuple[str, bool, str]]:
         r = fanuc["ratios"]["eval_kinerr/c_reference"]
         out.append(("FANUC evaluation <= 1.5 x C reference", r <= TARGETS["fanuc_eval_vs_c"], f"{r:.2f} x"))
         r = fanuc["eval_ns_per_config"]["pinocchio"] / fanuc["eval_ns_per_config"]["kinerr"]
-        out.append(("FANUC evaluation >= 10 x faster than Pinocchio loop", r >= TARGETS["fanuc_eval_vs_pinocchio"],
-                    f"{r:.1f} x faster"))
+        out.append(
+            (
+                "FANUC evaluation >= 10 x faster than Pinocchio loop",
+                r >= TARGETS["fanuc_eval_vs_pinocchio"],
+                f"{r:.1f} x faster",
+            )
+        )
     for name, row in robots.items():
         r = row["derive_s"]["naive"] / row["derive_s"]["kinerr_warm"]
-        out.append((f"{name}: derivation >= 10 x faster than naive", r >= TARGETS["derive_vs_naive"],
-                    f"{r:.0f} x faster"))
+        out.append(
+            (f"{name}: derivation >= 10 x faster than naive", r >= TARGETS["derive_vs_naive"], f"{r:.0f} x faster")
+        )
         if row["joints"] >= 7 and row["error_symbols"] >= 4 * row["joints"]:
             t = row["derive_s"]["kinerr_warm"]
-            out.append((f"{name}: 7 joints, 4+ errors per joint derived in <= 1 s",
-                        t <= TARGETS["seven_joint_derive_s"], f"{t * 1e3:.1f} ms ({row['error_symbols']} errors)"))
+            out.append(
+                (
+                    f"{name}: 7 joints, 4+ errors per joint derived in <= 1 s",
+                    t <= TARGETS["seven_joint_derive_s"],
+                    f"{t * 1e3:.1f} ms ({row['error_symbols']} errors)",
+                )
+            )
     return out
 
 
@@ -348,27 +398,45 @@ def print_report(report: dict) -> None:
     print(f"kinerr benchmark: {m['cpu']}, {m['cores']} cores, Python {m['python']}, LLVM {m['llvm']}, {m['date']}")
     print("medians (min..max) over repeated runs" + ("; QUICK MODE, small N" if report["quick"] else ""))
     for name, row in report["robots"].items():
-        d, s, e, es = row["derive_s"], row["derive_spread_s"], row["eval_ns_per_config"], row["eval_spread_ns_per_config"]
-        print(f"\n{row['title']} ({name}): {row['joints']} joints, error model {row['error_model']}, "
-              f"{row['error_symbols']} error symbols")
-        print(f"  derive   kinerr cold {d['kinerr_cold'] * 1e3:9.2f} ms   warm {d['kinerr_warm'] * 1e3:9.2f} ms"
-              f" ({s['kinerr_warm']['min'] * 1e3:.2f}..{s['kinerr_warm']['max'] * 1e3:.2f})"
-              f"   naive SymPy {d['naive'] * 1e3:10.1f} ms (with SymPy's cache warm {d['naive_sympy_cache_warm'] * 1e3:.1f})")
-        print(f"  build    kinerr {row['build_s']['kinerr'] * 1e3:.1f} ms   naive cse+lambdify "
-              f"{row['build_s']['naive'] * 1e3:.1f} ms")
+        d, s, e, es = (
+            row["derive_s"],
+            row["derive_spread_s"],
+            row["eval_ns_per_config"],
+            row["eval_spread_ns_per_config"],
+        )
+        print(
+            f"\n{row['title']} ({name}): {row['joints']} joints, error model {row['error_model']}, "
+            f"{row['error_symbols']} error symbols"
+        )
+        print(
+            f"  derive   kinerr cold {d['kinerr_cold'] * 1e3:9.2f} ms   warm {d['kinerr_warm'] * 1e3:9.2f} ms"
+            f" ({s['kinerr_warm']['min'] * 1e3:.2f}..{s['kinerr_warm']['max'] * 1e3:.2f})"
+            f"   naive SymPy {d['naive'] * 1e3:10.1f} ms"
+            f" (with SymPy's cache warm {d['naive_sympy_cache_warm'] * 1e3:.1f})"
+        )
+        print(
+            f"  build    kinerr {row['build_s']['kinerr'] * 1e3:.1f} ms   naive cse+lambdify "
+            f"{row['build_s']['naive'] * 1e3:.1f} ms"
+        )
         print(f"  ops after cse   kinerr {row['ops_after_cse']['kinerr']}   naive {row['ops_after_cse']['naive']}")
-        print(f"  eval (nominal + real, ns/config)  kinerr {e['kinerr']:9.1f} "
-              f"({es['kinerr']['min']:.1f}..{es['kinerr']['max']:.1f})"
-              f"   C reference {e['c_reference']:9.1f} ({es['c_reference']['min']:.1f}..{es['c_reference']['max']:.1f})"
-              f"   Pinocchio loop {e['pinocchio']:10.1f}")
-        print(f"       kinerr on one core {e['kinerr_one_core']:.1f}; one core with a fresh output "
-              f"{e['kinerr_fresh_output_one_core']:.1f}; all cores with delta {e['kinerr_with_delta']:.1f}")
+        print(
+            f"  eval (nominal + real, ns/config)  kinerr {e['kinerr']:9.1f} "
+            f"({es['kinerr']['min']:.1f}..{es['kinerr']['max']:.1f})"
+            f"   C reference {e['c_reference']:9.1f} ({es['c_reference']['min']:.1f}..{es['c_reference']['max']:.1f})"
+            f"   Pinocchio loop {e['pinocchio']:10.1f}"
+        )
+        print(
+            f"       kinerr on one core {e['kinerr_one_core']:.1f}; one core with a fresh output "
+            f"{e['kinerr_fresh_output_one_core']:.1f}; all cores with delta {e['kinerr_with_delta']:.1f}"
+        )
         print("  ratios  " + "   ".join(f"{k} {v:.3g}" for k, v in row["ratios"].items()))
         print(f"  default run split rows between processes: {row['default_run_used_worker_processes']}")
     mem = report["memory"]
-    print(f"\nmemory, FANUC, N = {mem['n_rows']:,}: resident with the inputs {mem['resident_with_inputs_mib']:.0f} MiB;"
-          f" peak keeping delta v and omega {mem['peak_keeping_delta_v_omega_mib']:.0f} MiB ({mem['keep_s']:.1f} s);"
-          f" peak streaming nominal, real, delta of v {mem['peak_streaming_mib']:.0f} MiB ({mem['stream_s']:.1f} s)")
+    print(
+        f"\nmemory, FANUC, N = {mem['n_rows']:,}: resident with the inputs {mem['resident_with_inputs_mib']:.0f} MiB;"
+        f" peak keeping delta v and omega {mem['peak_keeping_delta_v_omega_mib']:.0f} MiB ({mem['keep_s']:.1f} s);"
+        f" peak streaming nominal, real, delta of v {mem['peak_streaming_mib']:.0f} MiB ({mem['stream_s']:.1f} s)"
+    )
     print("\ntargets")
     for label, ok, value in report["targets"]:
         print(f"  {'met   ' if ok else 'MISSED'}  {label}: {value}")
@@ -378,8 +446,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small N and few repeats (CI)")
     parser.add_argument("--json", metavar="FILE", help="also write the report as JSON")
-    parser.add_argument("--robots", help="comma-separated NAME or NAME:ERROR_MODEL (default: "
-                        f"{','.join(DEFAULT_ROBOTS)}, and {','.join(EXTRA_ROBOTS)} without --quick)")
+    parser.add_argument(
+        "--robots",
+        help="comma-separated NAME or NAME:ERROR_MODEL (default: "
+        f"{','.join(DEFAULT_ROBOTS)}, and {','.join(EXTRA_ROBOTS)} without --quick)",
+    )
     args = parser.parse_args(argv)
     if args.robots is None:
         args.robots = ",".join(DEFAULT_ROBOTS + (() if args.quick else EXTRA_ROBOTS))

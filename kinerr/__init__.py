@@ -42,21 +42,40 @@ from .numeric import (
     iter_batches,
     with_overrides,
 )
-from .output import (
-    generate,
-    load_workspace,
-    make_report,
-    report_html,
-    save_workspace,
-    urdf_from_robot,
-)
+from .output import generate, load_workspace, make_report, report_html, save_workspace, urdf_from_robot
 from .robot import Robot, builtin_robot_names, load_robot, robot_text_from_urdf
 from .symbolic import QUANTITIES, KinematicModel, derive_model
 
 __all__ = [
-    "QUANTITIES", "Analysis", "BatchResult", "Inputs", "KinematicModel", "KinerrError", "Robot", "__version__",
-    "analyze", "builtin_robot_names", "compact_form", "derivation", "derive_model", "evaluate_batch",
-    "evaluate_trajectory", "example_inputs", "generate", "iter_batches", "load_robot", "load_workspace",
-    "make_report", "model_tolerances", "monte_carlo", "read_trajectory_csv", "report_html", "robot_text_from_urdf",
-    "save_workspace", "sensitivity_analysis", "urdf_from_robot", "waypoint_trajectory", "with_overrides",
+    "QUANTITIES",
+    "Analysis",
+    "BatchResult",
+    "Inputs",
+    "KinematicModel",
+    "KinerrError",
+    "Robot",
+    "__version__",
+    "analyze",
+    "builtin_robot_names",
+    "compact_form",
+    "derivation",
+    "derive_model",
+    "evaluate_batch",
+    "evaluate_trajectory",
+    "example_inputs",
+    "generate",
+    "iter_batches",
+    "load_robot",
+    "load_workspace",
+    "make_report",
+    "model_tolerances",
+    "monte_carlo",
+    "read_trajectory_csv",
+    "report_html",
+    "robot_text_from_urdf",
+    "save_workspace",
+    "sensitivity_analysis",
+    "urdf_from_robot",
+    "waypoint_trajectory",
+    "with_overrides",
 ]

@@ -59,8 +59,11 @@ def numeric_placements(robot: Robot, parameters: dict, errors: dict) -> list[np.
             if robot.error_model == "dh" and step.error is not None:
                 value += errs.get(step.error, 0.0)
             axis = np.array([float(c) for c in step.axis])
-            T = T @ (_homogeneous(R=rodrigues(axis, value)) if step.kind is StepKind.ROTATION
-                     else _homogeneous(p=axis * value))
+            T = T @ (
+                _homogeneous(R=rodrigues(axis, value))
+                if step.kind is StepKind.ROTATION
+                else _homogeneous(p=axis * value)
+            )
         origin = np.array([float(se.sympify(c).subs(values)) for c in fixed.origin])
         T = T @ _homogeneous(rpy_matrix([float(a) for a in fixed.rpy]), origin)
         if robot.error_model == "full":
@@ -74,8 +77,11 @@ def numeric_placements(robot: Robot, parameters: dict, errors: dict) -> list[np.
 def joint_numbers(robot: Robot, q, qd, qdd, dq) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Real joint coordinates, velocities, accelerations in rad or mm."""
     scale = np.array([math.pi / 180 if j.type is JointType.REVOLUTE else 1.0 for j in robot.joints])
-    return (np.asarray(q, float) + np.asarray(dq, float)) * scale, np.asarray(qd, float) * scale, \
-        np.asarray(qdd, float) * scale
+    return (
+        (np.asarray(q, float) + np.asarray(dq, float)) * scale,
+        np.asarray(qd, float) * scale,
+        np.asarray(qdd, float) * scale,
+    )
 
 
 def pinocchio_from_chain(robot: Robot, placements: list[np.ndarray]):
@@ -85,8 +91,11 @@ def pinocchio_from_chain(robot: Robot, placements: list[np.ndarray]):
     parent = 0
     for i, (joint, T) in enumerate(zip(robot.joints, placements), start=1):
         axis = np.array([float(c) for c in joint.axis])
-        jmodel = (pin.JointModelRevoluteUnaligned(axis) if joint.type is JointType.REVOLUTE
-                  else pin.JointModelPrismaticUnaligned(axis))
+        jmodel = (
+            pin.JointModelRevoluteUnaligned(axis)
+            if joint.type is JointType.REVOLUTE
+            else pin.JointModelPrismaticUnaligned(axis)
+        )
         parent = model.addJoint(parent, jmodel, pin.SE3(T[:3, :3], T[:3, 3]), f"joint{i}")
     T = placements[-1]
     frame = model.addFrame(pin.Frame("tool", parent, pin.SE3(T[:3, :3], T[:3, 3]), pin.FrameType.OP_FRAME))
@@ -111,11 +120,14 @@ def tool_state(model, frame, q, qd, qdd, length_scale: float = 1.0) -> dict:
     vel = pin.getFrameVelocity(model, data, frame, world)
     acc = pin.getFrameClassicalAcceleration(model, data, frame, world)
     placement = data.oMf[frame]
-    return {"position": np.array(placement.translation) * length_scale,
-            "rotation": np.array(placement.rotation),
-            "v": np.array(vel.linear) * length_scale, "omega": np.degrees(vel.angular),
-            "v_dot": np.array(acc.linear) * length_scale, "omega_dot": np.degrees(acc.angular)}
-
+    return {
+        "position": np.array(placement.translation) * length_scale,
+        "rotation": np.array(placement.rotation),
+        "v": np.array(vel.linear) * length_scale,
+        "omega": np.degrees(vel.angular),
+        "v_dot": np.array(acc.linear) * length_scale,
+        "omega_dot": np.degrees(acc.angular),
+    }
 
 
 def _rot_y(a):
@@ -126,19 +138,13 @@ def _rot_y(a):
 def dh_matrix_standard(theta, d, a, alpha) -> np.ndarray:
     """Spong's A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha), written out entry by entry."""
     ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, a * ct],
-                     [st, ct * ca, -ct * sa, a * st],
-                     [0, sa, ca, d],
-                     [0, 0, 0, 1.0]])
+    return np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d], [0, 0, 0, 1.0]])
 
 
 def dh_matrix_modified(alpha, a, theta, d, beta: float = 0.0) -> np.ndarray:
     """Craig's ^{i-1}T_i = Rx(alpha) Tx(a) Rz(theta) Tz(d), entry by entry, after Ry(beta)."""
     ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
-    T = np.array([[ct, -st, 0, a],
-                  [st * ca, ct * ca, -sa, -sa * d],
-                  [st * sa, ct * sa, ca, ca * d],
-                  [0, 0, 0, 1.0]])
+    T = np.array([[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d], [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1.0]])
     return _rot_y(beta) @ T
 
 
@@ -147,8 +153,12 @@ def random_configuration(rng, robot: Robot) -> dict:
     revolute = np.array(robot.joint_is_revolute())
     n = robot.n
     q = np.where(revolute, rng.uniform(-180, 180, n), rng.uniform(100, 500, n))
-    return {"q": list(q), "qd": list(rng.uniform(-150, 150, n)), "qdd": list(rng.uniform(-300, 300, n)),
-            "dq": list(rng.uniform(-0.2, 0.2, n))}
+    return {
+        "q": list(q),
+        "qd": list(rng.uniform(-150, 150, n)),
+        "qdd": list(rng.uniform(-300, 300, n)),
+        "dq": list(rng.uniform(-0.2, 0.2, n)),
+    }
 
 
 def random_errors(rng, robot: Robot) -> dict:

@@ -61,7 +61,7 @@ def numeric_recursion(robot: Robot, inputs: dict, gravity: float | None = None) 
     w, v, wd = np.zeros(3), np.zeros(3), np.zeros(3)
     vd = np.array([0.0, 0.0, gravity]) if gravity is not None else np.zeros(3)
     R0, p0 = np.eye(3), np.zeros(3)
-    steps = list(robot.joints) + [None]
+    steps = [*list(robot.joints), None]
     for i, joint in enumerate(steps):
         fixed = joint.fixed if joint is not None else robot.tool
         R_fixed, r = numeric_fixed(fixed, values)
@@ -88,8 +88,14 @@ def numeric_recursion(robot: Robot, inputs: dict, gravity: float | None = None) 
         w, v, wd, vd = w_new, v_new, wd_new, vd_new
         p0 = p0 + R0 @ r
         R0 = R0 @ R_step
-    return {"position": p0, "rotation": R0, "v": R0 @ v, "omega": np.degrees(R0 @ w),
-            "v_dot": R0 @ vd, "omega_dot": np.degrees(R0 @ wd)}
+    return {
+        "position": p0,
+        "rotation": R0,
+        "v": R0 @ v,
+        "omega": np.degrees(R0 @ w),
+        "v_dot": R0 @ vd,
+        "omega_dot": np.degrees(R0 @ wd),
+    }
 
 
 def pinocchio_model(robot: Robot, parameters: dict, errors: dict):
@@ -102,8 +108,11 @@ def pinocchio_model(robot: Robot, parameters: dict, errors: dict):
     for i, joint in enumerate(robot.joints, start=1):
         R_fixed, origin = numeric_fixed(joint.fixed, values)
         axis = np.array([float(c) for c in joint.axis])
-        jmodel = (pin.JointModelRevoluteUnaligned(axis) if joint.type is JointType.REVOLUTE
-                  else pin.JointModelPrismaticUnaligned(axis))
+        jmodel = (
+            pin.JointModelRevoluteUnaligned(axis)
+            if joint.type is JointType.REVOLUTE
+            else pin.JointModelPrismaticUnaligned(axis)
+        )
         parent = model.addJoint(parent, jmodel, pin.SE3(R_fixed, origin), f"joint{i}")
     R_tool, p_tool = numeric_fixed(robot.tool, values)
     frame = model.addFrame(pin.Frame("tool", parent, pin.SE3(R_tool, p_tool), pin.FrameType.OP_FRAME))
@@ -123,9 +132,14 @@ def pinocchio_tool_state(robot: Robot, inputs: dict) -> dict:
     vel = pin.getFrameVelocity(model, data, frame, world)
     acc = pin.getFrameClassicalAcceleration(model, data, frame, world)
     placement = data.oMf[frame]
-    return {"position": np.array(placement.translation), "rotation": np.array(placement.rotation),
-            "v": np.array(vel.linear), "omega": np.degrees(vel.angular),
-            "v_dot": np.array(acc.linear), "omega_dot": np.degrees(acc.angular)}
+    return {
+        "position": np.array(placement.translation),
+        "rotation": np.array(placement.rotation),
+        "v": np.array(vel.linear),
+        "omega": np.degrees(vel.angular),
+        "v_dot": np.array(acc.linear),
+        "omega_dot": np.degrees(acc.angular),
+    }
 
 
 def relative_difference(a, b) -> float:
@@ -164,22 +178,32 @@ def random_robot_data(rng, n_joints: int | None = None) -> dict:
 
     joints = []
     for _ in range(n):
-        joint = {"type": "revolute" if rng.random() < 0.7 else "prismatic", "axis": axis(),
-                 "origin": [coordinate() for _ in range(3)]}
+        joint = {
+            "type": "revolute" if rng.random() < 0.7 else "prismatic",
+            "axis": axis(),
+            "origin": [coordinate() for _ in range(3)],
+        }
         if rng.random() < 0.7:
             joint["rpy"] = [float(a) for a in rng.uniform(-180, 180, 3)]
         joints.append(joint)
-    example = {"q": [float(x) for x in rng.uniform(-90, 90, n)],
-               "qd": [float(x) for x in rng.uniform(-200, 200, n)],
-               "qdd": [float(x) for x in rng.uniform(-500, 500, n)],
-               "dq": [float(x) for x in rng.uniform(-0.5, 0.5, n)],
-               "errors": {f"d{p}": float(rng.uniform(-0.5, 0.5)) for p in names}}
+    example = {
+        "q": [float(x) for x in rng.uniform(-90, 90, n)],
+        "qd": [float(x) for x in rng.uniform(-200, 200, n)],
+        "qdd": [float(x) for x in rng.uniform(-500, 500, n)],
+        "dq": [float(x) for x in rng.uniform(-0.5, 0.5, n)],
+        "errors": {f"d{p}": float(rng.uniform(-0.5, 0.5)) for p in names},
+    }
     tool = {"origin": [coordinate() for _ in range(3)], "rpy": [float(a) for a in rng.uniform(-180, 180, 3)]}
     return {"name": "random", "parameters": params, "joints": joints, "tool": tool, "example": example}
 
 
 def inputs_dict(analysis_inputs) -> dict:
     """kinerr's Inputs as the plain dict the oracles take."""
-    return {"q": list(analysis_inputs.q), "qd": list(analysis_inputs.qd), "qdd": list(analysis_inputs.qdd),
-            "dq": list(analysis_inputs.dq), "parameters": dict(analysis_inputs.parameters),
-            "errors": dict(analysis_inputs.errors)}
+    return {
+        "q": list(analysis_inputs.q),
+        "qd": list(analysis_inputs.qd),
+        "qdd": list(analysis_inputs.qdd),
+        "dq": list(analysis_inputs.dq),
+        "parameters": dict(analysis_inputs.parameters),
+        "errors": dict(analysis_inputs.errors),
+    }

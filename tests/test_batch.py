@@ -8,13 +8,7 @@ import symengine as se
 from oracles import numeric_recursion, random_robot_data, relative_difference
 
 from kinerr.errors import KinerrError
-from kinerr.numeric import (
-    BatchEvaluator,
-    Evaluator,
-    error_symbols,
-    evaluate_batch,
-    iter_batches,
-)
+from kinerr.numeric import BatchEvaluator, Evaluator, error_symbols, evaluate_batch, iter_batches
 from kinerr.numeric import batch as batch_module
 from kinerr.robot import load_robot, robot_from_dict
 from kinerr.symbolic import QUANTITIES, derive_model
@@ -39,8 +33,14 @@ def _random_inputs(robot, model, rng, n_rows, per_row_errors=True):
 def _oracle_row(robot, model, q, qd, qdd, errors, zero_errors=False):
     names = [e.name for e in error_symbols(model)]
     values = dict(zip(names, [0.0] * len(names) if zero_errors else errors))
-    plain = {"q": q, "qd": qd, "qdd": qdd, "dq": [values[f"dq{i + 1}"] for i in range(robot.n)],
-             "parameters": dict(robot.parameters), "errors": {k: values[k] for k in robot.error_names}}
+    plain = {
+        "q": q,
+        "qd": qd,
+        "qdd": qdd,
+        "dq": [values[f"dq{i + 1}"] for i in range(robot.n)],
+        "parameters": dict(robot.parameters),
+        "errors": {k: values[k] for k in robot.error_names},
+    }
     return numeric_recursion(robot, plain)
 
 
@@ -55,7 +55,7 @@ def _symbolic_row(model, evaluator, args_row):
     return out
 
 
-@pytest.mark.parametrize("seed, n_rows, chunk", [(0, 1, 4096), (1, 1001, 256), (2, 37, 5), (3, 4096, 4096)])
+@pytest.mark.parametrize(("seed", "n_rows", "chunk"), [(0, 1, 4096), (1, 1001, 256), (2, 37, 5), (3, 4096, 4096)])
 def test_batch_agrees_with_symbolic_model_and_numeric_recursion(seed, n_rows, chunk):
     rng = np.random.default_rng(seed)
     robot = load_robot(FANUC) if seed % 2 == 0 else robot_from_dict(random_robot_data(rng), "random")
@@ -103,7 +103,9 @@ def test_parallel_workers_give_the_same_numbers(monkeypatch):
     parallel = evaluate_batch(model, q, qd, qdd, errors, workers=2, evaluator=compiled, chunk_size=1000)
     assert batch_module._shared_buffer(parallel.blocks["real"]) is not None  # it did run in worker processes
     np.testing.assert_array_equal(_all(serial), _all(parallel))
-    again = evaluate_batch(model, q[::-1], qd[::-1], qdd[::-1], errors[::-1], workers=2, evaluator=compiled, out=parallel)
+    again = evaluate_batch(
+        model, q[::-1], qd[::-1], qdd[::-1], errors[::-1], workers=2, evaluator=compiled, out=parallel
+    )
     assert again is parallel
     np.testing.assert_array_equal(again.real["v"], serial.real["v"][::-1])
 
@@ -126,7 +128,9 @@ def test_selections_and_streaming_equal_the_full_result():
     q, qd, qdd, errors = _random_inputs(robot, model, rng, 700)
     full = evaluate_batch(model, q, qd, qdd, errors)
     part = evaluate_batch(model, q, qd, qdd, errors, quantities=("v", "rotation"), results=("delta", "real"))
-    assert set(part.delta) == {"v", "rotation_angle"} and set(part.real) == {"v", "rotation"} and not part.nominal
+    assert set(part.delta) == {"v", "rotation_angle"}
+    assert set(part.real) == {"v", "rotation"}
+    assert not part.nominal
     np.testing.assert_array_equal(part.delta["v"], full.delta["v"])
     np.testing.assert_array_equal(part.delta["rotation_angle"], full.delta["rotation_angle"])
     np.testing.assert_array_equal(part.real["rotation"], full.real["rotation"])
@@ -161,23 +165,27 @@ def test_nan_propagates_to_its_own_row_only():
 def test_empty_batch():
     model = derive_model(load_robot(FANUC))
     result = evaluate_batch(model, np.zeros((0, 5)))
-    assert result.real["v"].shape == (0, 3) and result.delta["rotation_angle"].shape == (0,)
+    assert result.real["v"].shape == (0, 3)
+    assert result.delta["rotation_angle"].shape == (0,)
     assert result.real["rotation"].shape == (0, 3, 3)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"q": np.zeros((4, 3))}, r"q: expected shape \(N, 5\) or \(5,\), got \(4, 3\)"),
-    ({"q": np.zeros((4, 5)), "qd": np.zeros((3, 5))}, r"qd: has 3 rows where the batch has 4"),
-    ({"q": np.zeros((4, 5)), "errors": np.zeros(3)}, r"errors: expected shape \(N, 10\) or \(10,\)"),
-    ({"q": [["a"] * 5]}, r"q: expected real numbers, got dtype <U1"),
-    ({"q": np.zeros((2, 5), dtype=complex)}, r"q: expected real numbers, got dtype complex128"),
-    ({"q": np.zeros((2, 5), dtype=bool)}, r"q: expected real numbers, got dtype bool"),
-    ({"q": np.zeros((2, 5, 1))}, r"q: expected shape \(N, 5\)"),
-    ({"q": np.zeros((2, 5)), "quantities": ("speed",)}, r"unknown quantity 'speed'"),
-    ({"q": np.zeros((2, 5)), "results": ("best",)}, r"unknown result 'best'"),
-    ({"q": np.zeros((2, 5)), "chunk_size": 0}, r"chunk_size must be a whole number of at least 1"),
-    ({"q": np.zeros((2, 5)), "workers": 0}, r"workers must be a whole number of at least 1"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"q": np.zeros((4, 3))}, r"q: expected shape \(N, 5\) or \(5,\), got \(4, 3\)"),
+        ({"q": np.zeros((4, 5)), "qd": np.zeros((3, 5))}, r"qd: has 3 rows where the batch has 4"),
+        ({"q": np.zeros((4, 5)), "errors": np.zeros(3)}, r"errors: expected shape \(N, 10\) or \(10,\)"),
+        ({"q": [["a"] * 5]}, r"q: expected real numbers, got dtype <U1"),
+        ({"q": np.zeros((2, 5), dtype=complex)}, r"q: expected real numbers, got dtype complex128"),
+        ({"q": np.zeros((2, 5), dtype=bool)}, r"q: expected real numbers, got dtype bool"),
+        ({"q": np.zeros((2, 5, 1))}, r"q: expected shape \(N, 5\)"),
+        ({"q": np.zeros((2, 5)), "quantities": ("speed",)}, r"unknown quantity 'speed'"),
+        ({"q": np.zeros((2, 5)), "results": ("best",)}, r"unknown result 'best'"),
+        ({"q": np.zeros((2, 5)), "chunk_size": 0}, r"chunk_size must be a whole number of at least 1"),
+        ({"q": np.zeros((2, 5)), "workers": 0}, r"workers must be a whole number of at least 1"),
+    ],
+)
 def test_bad_batch_inputs(kwargs, message):
     model = derive_model(load_robot(FANUC))
     with pytest.raises(KinerrError, match=message):
@@ -201,11 +209,23 @@ def test_derivation_is_deterministic_across_processes():
     """No global state: two fresh processes print the same model."""
     import subprocess
     import sys
-    code = ("from kinerr.robot import load_robot; from kinerr.symbolic.model import derive_model; "
-            "m = derive_model(load_robot('fanuc-lr-mate-100ib')); print(m.frame0['v_dot'])")
-    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                           env={"PYTHONHASHSEED": str(seed), "PATH": ""}).stdout for seed in (1, 2)]
-    assert runs[0] == runs[1] and "q_ddot_1" in runs[0]
+
+    code = (
+        "from kinerr.robot import load_robot; from kinerr.symbolic.model import derive_model; "
+        "m = derive_model(load_robot('fanuc-lr-mate-100ib')); print(m.frame0['v_dot'])"
+    )
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={"PYTHONHASHSEED": str(seed), "PATH": ""},
+        ).stdout
+        for seed in (1, 2)
+    ]
+    assert runs[0] == runs[1]
+    assert "q_ddot_1" in runs[0]
     here = derive_model(load_robot(FANUC))
     assert str(here.frame0["v_dot"]) + "\n" == runs[0]
 
@@ -213,14 +233,24 @@ def test_derivation_is_deterministic_across_processes():
 def test_angle_parameters_are_converted_like_the_single_evaluator():
     """A DH robot with parameters in angle cells (deg outside, rad inside)."""
     from kinerr.numeric import analyze, example_inputs, with_overrides
-    data = {"name": "angles", "parameters": {"th": 30.0, "al": -60.0, "l": 100.0},
-            "dh": [{"theta": "th + 5", "d": "l", "a": 50, "alpha": "al"},
-                   {"theta": 0, "d": 0, "a": "2*l", "alpha": 0}]}
+
+    data = {
+        "name": "angles",
+        "parameters": {"th": 30.0, "al": -60.0, "l": 100.0},
+        "dh": [{"theta": "th + 5", "d": "l", "a": 50, "alpha": "al"}, {"theta": 0, "d": 0, "a": "2*l", "alpha": 0}],
+    }
     robot = robot_from_dict(data, "angles")
     model = derive_model(robot)
     errors = [0.1, -0.2, 0.3, -0.2, 0.1]  # dq1 dq2 dth dal dl
-    inputs = with_overrides(robot, example_inputs(robot), q=[20, -35], qd=[50, 60], qdd=[5, 6], dq=errors[:2],
-                            values=dict(zip(["dth", "dal", "dl"], errors[2:])))
+    inputs = with_overrides(
+        robot,
+        example_inputs(robot),
+        q=[20, -35],
+        qd=[50, 60],
+        qdd=[5, 6],
+        dq=errors[:2],
+        values=dict(zip(["dth", "dal", "dl"], errors[2:])),
+    )
     single = analyze(model, inputs)
     batch = evaluate_batch(model, [20, -35], [50, 60], [5, 6], errors)
     for name in QUANTITIES:

@@ -10,10 +10,15 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_benchmark_quick_mode_writes_the_report(tmp_path):
     target = tmp_path / "bench.json"
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--json", str(target)],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--json", str(target)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "targets" in proc.stdout and "C reference" in proc.stdout
+    assert "targets" in proc.stdout
+    assert "C reference" in proc.stdout
     report = json.loads(target.read_text())
     assert set(report) >= {"machine", "robots"}
     assert set(report["robots"]) == {"fanuc-lr-mate-100ib", "puma-560", "franka-panda"}
@@ -23,5 +28,6 @@ def test_benchmark_quick_mode_writes_the_report(tmp_path):
         assert set(row["ops_after_cse"]) == {"kinerr", "naive"}
         assert all(v > 0 for v in row["derive_s"].values())
         assert all(v > 0 for v in row["eval_ns_per_config"].values())
-        assert row["ops_after_cse"]["kinerr"] > 0 and row["ops_after_cse"]["naive"] > 0
+        assert row["ops_after_cse"]["kinerr"] > 0
+        assert row["ops_after_cse"]["naive"] > 0
         assert set(row["ratios"]) >= {"eval_kinerr/c_reference", "eval_kinerr/pinocchio", "derive_kinerr_warm/naive"}

@@ -67,7 +67,7 @@ def test_expansion_is_exact_in_the_canonical_form(fanuc, fanuc_forms):
         full = [sympy.sympify(e) for e in fanuc.frame0[name]]
         back = list(fanuc_forms[name].expand())
         differences = [sympy.expand(a - b) for a, b in zip(full, back)]
-        variables = trigpoly.trig_variables(differences, budget=10 ** 9)
+        variables = trigpoly.trig_variables(differences, budget=10**9)
         assert all(trigpoly.fourier_form(d, variables) == {} for d in differences), name
 
 
@@ -80,27 +80,37 @@ def test_parallel_joints_2_to_4_are_one_angle_sum(fanuc_forms):
         assert angle in names, name
         assert form.where[0] == ("σ1", angle) or angle in names
         text = form.to_text(name)
-        assert "s(dq4 + q4)" not in text and "c(dq4 + q4)" not in text and "s(dq3 + q3)" not in text
+        assert "s(dq4 + q4)" not in text
+        assert "c(dq4 + q4)" not in text
+        assert "s(dq3 + q3)" not in text
     assert fanuc_forms["omega"].where == (("σ1", angle),)
 
 
 def test_text_shows_the_study_abbreviations(fanuc_forms):
     text = fanuc_forms["v"].to_text("v")
     assert text.splitlines()[0].startswith("v_x = ")
-    assert "where:" in text and "  σ1 = dq2 + dq3 + q2 + q3" in text
-    assert "q̇1" in text and "s(dq1 + q1)" in text and "c(σ1)" in text
-    assert "sin" not in text and "q_dot" not in text and "**" not in text
+    assert "where:" in text
+    assert "  σ1 = dq2 + dq3 + q2 + q3" in text
+    assert "q̇1" in text
+    assert "s(dq1 + q1)" in text
+    assert "c(σ1)" in text
+    assert "sin" not in text
+    assert "q_dot" not in text
+    assert "**" not in text
 
 
 def test_the_same_input_gives_the_same_text_in_another_process(fanuc_forms):
-    code = ("from kinerr.symbolic.model import derive_model; from kinerr.robot import load_robot;"
-            "from kinerr.display.compact import compact_form;"
-            f"print(compact_form(derive_model(load_robot('{FANUC}')).frame0['v_dot']).to_text('v_dot'))")
+    code = (
+        "from kinerr.symbolic.model import derive_model; from kinerr.robot import load_robot;"
+        "from kinerr.display.compact import compact_form;"
+        f"print(compact_form(derive_model(load_robot('{FANUC}')).frame0['v_dot']).to_text('v_dot'))"
+    )
     outputs = set()
     for seed in ("1", "2"):
         env = dict(os.environ, PYTHONHASHSEED=seed)
-        outputs.add(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                                   check=True).stdout)
+        outputs.add(
+            subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+        )
     assert outputs == {fanuc_forms["v_dot"].to_text("v_dot") + "\n"}
 
 
@@ -113,9 +123,11 @@ def test_every_intermediate_frame_vector(fanuc):
 
 def test_sympy_input_without_errors_and_small_shapes():
     x, y = sympy.symbols("x y")
-    form = compact_form(sympy.Matrix([[sympy.sin(x) ** 2 + sympy.cos(x) ** 2, 0],
-                                      [2 * sympy.sin(x) * sympy.cos(x), x * y + x]]))
-    assert form.expr[0, 0] == 1 and form.expr[0, 1] == 0
+    form = compact_form(
+        sympy.Matrix([[sympy.sin(x) ** 2 + sympy.cos(x) ** 2, 0], [2 * sympy.sin(x) * sympy.cos(x), x * y + x]])
+    )
+    assert form.expr[0, 0] == 1
+    assert form.expr[0, 1] == 0
     assert sympy.expand(form.expr[1, 0] - sympy.sin(2 * x).expand(trig=True)) == 0
     assert form.to_text("M").splitlines()[0] == "M_11 = 1"
     single = compact_form(sympy.Matrix([sympy.cos(x) * sympy.cos(y) - sympy.sin(x) * sympy.sin(y)]))
@@ -130,13 +142,18 @@ def test_compact_form_is_frozen(fanuc_forms):
 def test_latex_and_markdown_of_one_form(fanuc_forms):
     form = fanuc_forms["v"]
     latex = form.to_latex(r"{}^{0}v_{6}")
-    assert latex.startswith("\\begin{align*}") and latex.endswith("\\end{align*}")
-    assert r"\intertext{where:}" in latex and r"\sigma_{1} &= dq_{2} + dq_{3} + q_{2} + q_{3}" in latex
-    assert r"\dot{q}_{1}" in latex and r"\mathrm{s}\left(" in latex
+    assert latex.startswith("\\begin{align*}")
+    assert latex.endswith("\\end{align*}")
+    assert r"\intertext{where:}" in latex
+    assert r"\sigma_{1} &= dq_{2} + dq_{3} + q_{2} + q_{3}" in latex
+    assert r"\dot{q}_{1}" in latex
+    assert r"\mathrm{s}\left(" in latex
     markdown = form.to_markdown("v")
-    assert markdown.count("$$") % 2 == 0 and "where:" in markdown
+    assert markdown.count("$$") % 2 == 0
+    assert "where:" in markdown
     jupyter = form._repr_latex_()
-    assert jupyter.startswith("\\begin{align*}") and "intertext" not in jupyter
+    assert jupyter.startswith("\\begin{align*}")
+    assert "intertext" not in jupyter
 
 
 def test_strings_read_back(fanuc, fanuc_forms):

@@ -113,9 +113,9 @@ def find_cycles(graph: dict) -> list[list[str]]:
         state[node] = 1
         for target in sorted(graph.get(node, ())):
             if state.get(target) == 1:
-                cycles.append(path[path.index(target):] + [target])
+                cycles.append([*path[path.index(target) :], target])
             elif target not in state:
-                visit(target, path + [target])
+                visit(target, [*path, target])
         state[node] = 2
 
     for module in sorted(graph):
@@ -155,6 +155,8 @@ def test_the_checker_finds_an_upward_import_and_a_cycle():
     assert upward_edges(graph) == [("kinerr.symbolic.geometry", "kinerr.display.compact")]
     assert layer_of("kinerr.robot.schema") < layer_of("kinerr.symbolic.model") < layer_of("kinerr.cli.analyze")
     assert layer_of("kinerr") > layer_of("kinerr.cli")
-    assert _resolve("kinerr.robot.schema", ast.parse("from ..symbolic import derive_model").body[0]) == "kinerr.symbolic"
+    assert (
+        _resolve("kinerr.robot.schema", ast.parse("from ..symbolic import derive_model").body[0]) == "kinerr.symbolic"
+    )
     assert _resolve("kinerr.robot.schema", ast.parse("from . import dh").body[0]) == "kinerr.robot"
     assert "kinerr.robot.dh" in GRAPH["kinerr.robot.schema"]

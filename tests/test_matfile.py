@@ -63,14 +63,17 @@ def test_mat_and_json_round_trip(tmp_path, capsys):
         target = tmp_path / f"ws{suffix}"
         assert main(["analyze", "--save", str(target)]) == 0
         ws = load_workspace(target)
-        assert ws.robot == FANUC and not ws.gravity
+        assert ws.robot == FANUC
+        assert not ws.gravity
         for name in QUANTITIES:
             _same_expressions(ws.frame0[name], model.sympy(name), rng)
         assert ws.analysis["delta"]["rotation_angle"] == pytest.approx(0.6180087957699285, rel=1e-15)
         np.testing.assert_allclose(ws.analysis["real"]["v"], [1050.268291, -3919.613706, 4664.303765], atol=1e-6)
         assert main(["show", str(target)]) == 0
         out = capsys.readouterr().out
-        assert "linear velocity v" in out and "-54.137963" in out and "v_dot: 3x1" in out
+        assert "linear velocity v" in out
+        assert "-54.137963" in out
+        assert "v_dot: 3x1" in out
     assert main(["derive", "--save", str(tmp_path / "d.mat")]) == 0
     assert load_workspace(tmp_path / "d.mat").analysis is None
     assert "v_60_nominal" not in loadmat(str(tmp_path / "d.mat"))
@@ -81,10 +84,13 @@ def test_matlab_text():
     assert matlab_text(x**2 * sympy.cos(y) / 3) == "x^2*cos(y)/3"
 
 
-@pytest.mark.parametrize("content, message", [
-    (None, r"is not a kinerr workspace \(no kinerr_workspace"),
-    (b"plain text, not MATLAB", r"is not a MATLAB data file"),
-])
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, r"is not a kinerr workspace \(no kinerr_workspace"),
+        (b"plain text, not MATLAB", r"is not a MATLAB data file"),
+    ],
+)
 def test_mat_that_is_not_a_workspace(tmp_path, capsys, content, message):
     target = tmp_path / "other.mat"
     if content is None:
@@ -95,7 +101,8 @@ def test_mat_that_is_not_a_workspace(tmp_path, capsys, content, message):
         load_workspace(target)
     assert main(["show", str(target)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("kinerr: error: ") and err.count("\n") == 1
+    assert err.startswith("kinerr: error: ")
+    assert err.count("\n") == 1
 
 
 def test_json_that_is_not_a_workspace(tmp_path, capsys):
@@ -124,14 +131,26 @@ def test_octave_reads_the_mat_file(tmp_path, capsys):
         pytest.skip("GNU Octave is not installed")
     target = tmp_path / "ws.mat"
     assert main(["analyze", "--save", str(target)]) == 0
-    proc = subprocess.run([octave, "--no-gui", "--quiet", "--no-window-system", "--eval",
-                           "load('ws.mat'); printf('%.12g %.12g %.12g\\n', v_60_delta); "
-                           "printf('%s\\n', class(v_60_sym{1})); printf('%g\\n', parameters.l3);"],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    proc = subprocess.run(
+        [
+            octave,
+            "--no-gui",
+            "--quiet",
+            "--no-window-system",
+            "--eval",
+            "load('ws.mat'); printf('%.12g %.12g %.12g\\n', v_60_delta); "
+            "printf('%s\\n', class(v_60_sym{1})); printf('%g\\n', parameters.l3);",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.split("\n")
     np.testing.assert_allclose([float(x) for x in lines[0].split()], [-54.137963, 12.363272, 20.059136], atol=1e-6)
-    assert lines[1] == "char" and lines[2] == "220"
+    assert lines[1] == "char"
+    assert lines[2] == "220"
 
 
 def test_bad_save_suffix_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
@@ -139,6 +158,7 @@ def test_bad_save_suffix_is_refused_before_any_work(tmp_path, capsys, monkeypatc
 
     def boom(*args, **kwargs):
         raise AssertionError("derivation ran before the file name was checked")
+
     monkeypatch.setattr(derive_command, "derive_model", boom)
     assert main(["derive", "--save", str(tmp_path / "ws.csv")]) == 2
     assert "use a .json or .mat file name" in capsys.readouterr().err

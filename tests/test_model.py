@@ -5,21 +5,9 @@ import pytest
 import symengine as se
 from oracles import numeric_recursion, random_robot_data
 
-from kinerr.numeric import (
-    Evaluator,
-    analyze,
-    example_inputs,
-    outputs_from_raw,
-    with_overrides,
-)
+from kinerr.numeric import Evaluator, analyze, example_inputs, outputs_from_raw, with_overrides
 from kinerr.robot import load_robot, robot_from_dict
-from kinerr.symbolic import (
-    QUANTITIES,
-    derive_model,
-    forward_chain,
-    matrix_from_axis_angle,
-    skew_matrix,
-)
+from kinerr.symbolic import QUANTITIES, derive_model, forward_chain, matrix_from_axis_angle, skew_matrix
 
 FANUC = "fanuc-lr-mate-100ib"
 
@@ -44,7 +32,7 @@ def test_real_model_with_errors_zero_is_the_nominal_model():
     nominal geometry of the independent numeric recursion."""
     robot = load_robot(FANUC)
     model = derive_model(robot)
-    zero = {e: 0 for e in model.symbols.errors}
+    zero = dict.fromkeys(model.symbols.errors, 0)
     rng = np.random.default_rng(7)
     for _ in range(5):
         q, qd, qdd = rng.uniform(-90, 90, 5), rng.uniform(-300, 300, 5), rng.uniform(-50, 50, 5)
@@ -52,8 +40,14 @@ def test_real_model_with_errors_zero_is_the_nominal_model():
         point.update(zip(model.symbols.qd, np.radians(qd)))
         point.update(zip(model.symbols.qdd, np.radians(qdd)))
         point.update({se.Symbol(k): v for k, v in robot.parameters})
-        plain = {"q": q, "qd": qd, "qdd": qdd, "dq": [0.0] * 5, "parameters": dict(robot.parameters),
-                 "errors": {e: 0.0 for e in robot.error_names}}
+        plain = {
+            "q": q,
+            "qd": qd,
+            "qdd": qdd,
+            "dq": [0.0] * 5,
+            "parameters": dict(robot.parameters),
+            "errors": dict.fromkeys(robot.error_names, 0.0),
+        }
         expected = numeric_recursion(robot, plain)
         for name in QUANTITIES:
             nominal = model.frame0[name].subs(zero)
@@ -85,8 +79,10 @@ def test_joint_error_gives_its_angle_as_orientation_error():
 def test_inverse_location_and_chain():
     robot = load_robot(FANUC)
     model = derive_model(robot)
-    values = {s: float(v) for s, v in zip(model.symbols.q + model.symbols.dq,
-                                          [0.3, -0.2, 0.5, 0.1, 0.9, 0.01, 0.02, 0.03, 0.04, 0.05])}
+    values = {
+        s: float(v)
+        for s, v in zip(model.symbols.q + model.symbols.dq, [0.3, -0.2, 0.5, 0.1, 0.9, 0.01, 0.02, 0.03, 0.04, 0.05])
+    }
     values.update({s: 100.0 + k for k, s in enumerate(model.symbols.params + model.symbols.dparams)})
     for i in range(1, robot.n + 2):
         product = (model.T_parent[i - 1] * model.inverse(i)).subs(values)
@@ -128,7 +124,7 @@ def test_velocities_and_accelerations_are_derivatives_of_the_geometric_model(see
     for t in rng.uniform(0, 3, 4):
         s_m, s_0, s_p = state(t - h), state(t), state(t + h)
         v_fd = (s_p["position"] - s_m["position"]) / (2 * h)
-        a_fd = (s_p["position"] - 2 * s_0["position"] + s_m["position"]) / h ** 2
+        a_fd = (s_p["position"] - 2 * s_0["position"] + s_m["position"]) / h**2
         R_dot = (s_p["rotation"] - s_m["rotation"]) / (2 * h)
         W = R_dot @ s_0["rotation"].T
         w_fd = np.degrees([W[2, 1], W[0, 2], W[1, 0]])

@@ -2,13 +2,7 @@
 
 import numpy as np
 import pytest
-from oracles import (
-    inputs_dict,
-    numeric_recursion,
-    pinocchio_tool_state,
-    random_robot_data,
-    relative_difference,
-)
+from oracles import inputs_dict, numeric_recursion, pinocchio_tool_state, random_robot_data, relative_difference
 
 from kinerr.numeric import Evaluator, analyze, example_inputs, with_overrides
 from kinerr.robot import load_robot, robot_from_dict
@@ -33,7 +27,7 @@ def test_fanuc_against_pinocchio_and_numeric_recursion():
     plain = inputs_dict(inputs)
     _compare(result.real, pinocchio_tool_state(robot, plain))
     _compare(result.real, numeric_recursion(robot, plain))
-    nominal = dict(plain, dq=[0.0] * robot.n, errors={k: 0.0 for k in plain["errors"]})
+    nominal = dict(plain, dq=[0.0] * robot.n, errors=dict.fromkeys(plain["errors"], 0.0))
     _compare(result.nominal, pinocchio_tool_state(robot, nominal))
 
 
@@ -41,8 +35,15 @@ def test_fanuc_known_values():
     """Hand-checkable nominal values: zero pose and the example's position."""
     robot = load_robot("fanuc-lr-mate-100ib")
     model = derive_model(robot)
-    zero = with_overrides(robot, example_inputs(robot), q=[0] * 5, qd=[0] * 5, qdd=[0] * 5, dq=[0] * 5,
-                          values={f"dl{j}": 0.0 for j in range(5)})
+    zero = with_overrides(
+        robot,
+        example_inputs(robot),
+        q=[0] * 5,
+        qd=[0] * 5,
+        qdd=[0] * 5,
+        dq=[0] * 5,
+        values={f"dl{j}": 0.0 for j in range(5)},
+    )
     result = analyze(model, zero)
     # zero pose: J2 axis at (0, l1, l0), upper arm up by l2, forearm along y by l3, flange l4
     np.testing.assert_allclose(result.real["position"], [0, 150 + 220 + 225, 350 + 250], atol=1e-12)

@@ -43,13 +43,30 @@ def _robot_file(tmp_path) -> Path:
 @pytest.mark.parametrize("equations", ["full", "compact"])
 def test_report_is_self_contained_and_holds_the_numbers(tmp_path, capsys, equations):
     out = tmp_path / "r.html"
-    assert main(["report", str(_robot_file(tmp_path)), "-o", str(out), "--samples", "3000",
-                 "--equations", equations, "--format", "json"]) == 0
+    assert (
+        main(
+            [
+                "report",
+                str(_robot_file(tmp_path)),
+                "-o",
+                str(out),
+                "--samples",
+                "3000",
+                "--equations",
+                equations,
+                "--format",
+                "json",
+            ]
+        )
+        == 0
+    )
     summary = json.loads(capsys.readouterr().out)
     text = out.read_text("utf-8")
     tags = _tags(text)
     names = [t for t, _ in tags]
-    assert "script" not in names and "link" not in names and "iframe" not in names
+    assert "script" not in names
+    assert "link" not in names
+    assert "iframe" not in names
     images = [a for t, a in tags if t == "img"]
     assert len(images) == 4
     for attrs in images:
@@ -64,20 +81,26 @@ def test_report_is_self_contained_and_holds_the_numbers(tmp_path, capsys, equati
     delta = analyze(derive_model(robot), example_inputs(robot)).delta
     for x in delta["v"]:
         assert f"{x:.6f}" in text
-    assert summary["file"] == str(out) and summary["tolerance"]["samples"] == 3000
+    assert summary["file"] == str(out)
+    assert summary["tolerance"]["samples"] == 3000
     assert summary["sensitivity"]["v"]["exact"] == pytest.approx(list(delta["v"]), rel=1e-12)
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--waypoints", "0,0,0,0,0"], "too few waypoints"),
-    (["--tol", "dl9=1"], "tolerance for unknown error 'dl9'"),
-    (["--samples", "-5"], "the number of samples must be an integer from 1"),
-])
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--waypoints", "0,0,0,0,0"], "too few waypoints"),
+        (["--tol", "dl9=1"], "tolerance for unknown error 'dl9'"),
+        (["--samples", "-5"], "the number of samples must be an integer from 1"),
+    ],
+)
 def test_report_bad_input_writes_nothing(argv, message, tmp_path, capsys):
     out = tmp_path / "r.html"
-    assert main(["report", "-o", str(out), "--equations", "full"] + argv) == 2
+    assert main(["report", "-o", str(out), "--equations", "full", *argv]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("kinerr: error: ") and message in err and err.count("\n") == 1
+    assert err.startswith("kinerr: error: ")
+    assert message in err
+    assert err.count("\n") == 1
     assert list(tmp_path.iterdir()) == []
 
 
@@ -129,16 +152,25 @@ def test_report_renders_in_headless_chromium(tmp_path, capsys, equations):
     report = tmp_path / "report.html"
     assert main(["report", "-o", str(report), "--samples", "20000", "--equations", equations]) == 0
     capsys.readouterr()
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", f"--user-data-dir={tmp_path / 'profile'}"]
+    flags = [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--hide-scrollbars",
+        f"--user-data-dir={tmp_path / 'profile'}",
+    ]
     # the layout, measured inside the browser by a checking copy of the page
     probe = tmp_path / "probe.html"
     probe.write_text(report.read_text("utf-8").replace("</body>", _CHECK), "utf-8")
     dom = _run([browser, *flags, "--virtual-time-budget=20000", "--dump-dom", probe.as_uri()])
     assert 'id="kinerr-check">{' in dom.stdout, dom.stderr[-2000:]
     check = json.loads(dom.stdout.split('id="kinerr-check">', 1)[1].split("</pre>", 1)[0])
-    assert check["math"] >= 24 and check["math_laid_out"] == check["math"], check
-    assert check["msub"] > 50 and check["msub_shifted"] >= 0.95 * check["msub"], check  # MathML layout
-    assert check["images"] == 4 and check["images_decoded"] == 4, check
+    assert check["math"] >= 24, check
+    assert check["math_laid_out"] == check["math"], check
+    assert check["msub"] > 50, check
+    assert check["msub_shifted"] >= 0.95 * check["msub"], check  # MathML layout
+    assert check["images"] == 4, check
+    assert check["images_decoded"] == 4, check
     assert check["table_rows"] > 80, check
     # the screenshot of the report itself
     shot = tmp_path / "report.png"
@@ -148,7 +180,8 @@ def test_report_renders_in_headless_chromium(tmp_path, capsys, equations):
 
     pixels = np.asarray(Image.open(shot).convert("L"))
     assert pixels.shape == (2400, 1280)
-    assert (pixels < 128).mean() > 0.01 and (pixels > 200).mean() > 0.5  # text on a white page
+    assert (pixels < 128).mean() > 0.01
+    assert (pixels > 200).mean() > 0.5
     target = os.environ.get("KINERR_SCREENSHOT_DIR")
     if target:
         Path(target).mkdir(parents=True, exist_ok=True)

@@ -27,8 +27,12 @@ from kinerr.symbolic import QUANTITIES, derive_model
 
 RTOL = 1e-9
 ROBOTS = builtin_robot_names()
-CASES = [(name, model) for name in ROBOTS for model in ("parameters", "dh", "full")
-         if not (model == "dh" and name == "fanuc-lr-mate-100ib")]
+CASES = [
+    (name, model)
+    for name in ROBOTS
+    for model in ("parameters", "dh", "full")
+    if not (model == "dh" and name == "fanuc-lr-mate-100ib")
+]
 
 
 def _compare(result: dict, oracle: dict) -> None:
@@ -41,7 +45,7 @@ def _inputs(robot, rng, with_errors: bool):
     config = random_configuration(rng, robot)
     if not with_errors:
         config["dq"] = [0.0] * robot.n
-    errors = random_errors(rng, robot) if with_errors else {e: 0.0 for e in robot.error_names}
+    errors = random_errors(rng, robot) if with_errors else dict.fromkeys(robot.error_names, 0.0)
     return with_overrides(robot, example_inputs(robot), values=errors, **config)
 
 
@@ -55,11 +59,12 @@ def test_library_lists_at_least_seven_robots_with_sources(capsys):
         robot = load_robot(name)
         assert robot.example.qd != (0.0,) * robot.n, f"{name}: no [example]"
     types = {name: "".join("R" if r else "P" for r in load_robot(name).joint_is_revolute()) for name in ROBOTS}
-    assert types["adept-cobra-s600"] == "RRPR" and types["stanford-arm"] == "RRPRRR"
+    assert types["adept-cobra-s600"] == "RRPR"
+    assert types["stanford-arm"] == "RRPRRR"
     assert load_robot("franka-panda").n == 7
 
 
-@pytest.mark.parametrize("name,model", CASES)
+@pytest.mark.parametrize(("name", "model"), CASES)
 def test_builtin_against_pinocchio_from_the_chain(name, model):
     robot = load_robot(name, model)
     kinematic = derive_model(robot)
@@ -84,7 +89,7 @@ def _urdf_joint_numbers(robot, inputs):
     return [np.asarray(v, float) * scale for v in (inputs.q, inputs.qd, inputs.qdd)]
 
 
-@pytest.mark.parametrize("name,model", CASES)
+@pytest.mark.parametrize(("name", "model"), CASES)
 def test_builtin_against_pinocchio_from_the_exported_urdf(name, model):
     robot = load_robot(name, model)
     kinematic = derive_model(robot)

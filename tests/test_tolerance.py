@@ -18,10 +18,13 @@ from kinerr.symbolic import derive_model
 
 #: Three prismatic joints along x, y, z: delta position = -(dl_i + dq_i) on each axis, exactly.
 XYZ_ROBOT = {
-    "name": "xyz", "parameters": {"a": 100.0, "b": 200.0, "c": 300.0},
-    "joints": [{"type": "prismatic", "axis": "x", "origin": ["a", 0, 0]},
-               {"type": "prismatic", "axis": "y", "origin": [0, "b", 0]},
-               {"type": "prismatic", "axis": "z", "origin": [0, 0, "c"]}],
+    "name": "xyz",
+    "parameters": {"a": 100.0, "b": 200.0, "c": 300.0},
+    "joints": [
+        {"type": "prismatic", "axis": "x", "origin": ["a", 0, 0]},
+        {"type": "prismatic", "axis": "y", "origin": [0, "b", 0]},
+        {"type": "prismatic", "axis": "z", "origin": [0, 0, "c"]},
+    ],
     "example": {"q": [10, 20, 30], "qd": [1, 2, 3], "qdd": [0, 0, 0]},
 }
 
@@ -37,14 +40,19 @@ def test_tolerance_forms_and_overrides():
     model = _model(RPR_ROBOT)
     tol = model_tolerances(model)
     by_name = dict(zip([e.name for e in tol.errors], tol.entries))
-    assert by_name["dq1"].distribution is Distribution.UNIFORM and by_name["dq1"].value == 0.05
-    assert by_name["dq2"].distribution is Distribution.NORMAL and by_name["dq2"].value == 0.02
-    assert by_name["da"].value == 0.0 and by_name["da"].origin == "none"
+    assert by_name["dq1"].distribution is Distribution.UNIFORM
+    assert by_name["dq1"].value == 0.05
+    assert by_name["dq2"].distribution is Distribution.NORMAL
+    assert by_name["dq2"].value == 0.02
+    assert by_name["da"].value == 0.0
+    assert by_name["da"].origin == "none"
     assert not tol.strict
     over = model_tolerances(model, bounds={"dq2": 0.1}, sigmas={"da": 0.3})
     by_name = dict(zip([e.name for e in over.errors], over.entries))
-    assert by_name["dq2"].distribution is Distribution.UNIFORM and by_name["dq2"].origin == "command line"
-    assert by_name["da"].distribution is Distribution.NORMAL and by_name["da"].value == 0.3
+    assert by_name["dq2"].distribution is Distribution.UNIFORM
+    assert by_name["dq2"].origin == "command line"
+    assert by_name["da"].distribution is Distribution.NORMAL
+    assert by_name["da"].value == 0.3
     np.testing.assert_allclose(over.half_widths(), [0.05, 0.1, 0, 0.1, 0.9, 0])
 
 
@@ -52,20 +60,24 @@ def test_every_fanuc_error_has_an_assumed_tolerance():
     model = derive_model(load_robot("fanuc-lr-mate-100ib"))
     tol = model_tolerances(model)
     assert [e.name for e in tol.errors] == [e.name for e in error_symbols(model)]
-    assert all(t.value > 0 and t.origin == "robot file" for t in tol.entries) and tol.strict
+    assert all(t.value > 0 and t.origin == "robot file" for t in tol.entries)
+    assert tol.strict
 
 
-@pytest.mark.parametrize("tolerances, bounds, sigmas, message", [
-    ({"dl9": 0.1}, None, None, "tolerance for unknown error 'dl9'"),
-    ({"a": 0.1}, None, None, "'a' is a parameter, its error is 'da'"),
-    ({"dq1": -0.1}, None, None, r"tolerances.dq1: a tolerance cannot be negative \(got -0.1\)"),
-    ({"dq1": "big"}, None, None, "tolerances.dq1: 'big' is not a number"),
-    ({"dq1": {"bound": 0.1, "sigma": 0.1}}, None, None, "expected { bound = T } or { sigma = S }"),
-    ({"dq1": {"sigma": -1}}, None, None, "tolerances.dq1.sigma: a tolerance cannot be negative"),
-    ({}, {"dx": 1.0}, None, "--tol: tolerance for unknown error 'dx'"),
-    ({}, {"dq1": -1.0}, None, "--tol dq1: a tolerance cannot be negative"),
-    ({}, {"dq1": 1.0}, {"dq1": 1.0}, "--tol and --sigma both given for 'dq1'"),
-])
+@pytest.mark.parametrize(
+    ("tolerances", "bounds", "sigmas", "message"),
+    [
+        ({"dl9": 0.1}, None, None, "tolerance for unknown error 'dl9'"),
+        ({"a": 0.1}, None, None, "'a' is a parameter, its error is 'da'"),
+        ({"dq1": -0.1}, None, None, r"tolerances.dq1: a tolerance cannot be negative \(got -0.1\)"),
+        ({"dq1": "big"}, None, None, "tolerances.dq1: 'big' is not a number"),
+        ({"dq1": {"bound": 0.1, "sigma": 0.1}}, None, None, "expected { bound = T } or { sigma = S }"),
+        ({"dq1": {"sigma": -1}}, None, None, "tolerances.dq1.sigma: a tolerance cannot be negative"),
+        ({}, {"dx": 1.0}, None, "--tol: tolerance for unknown error 'dx'"),
+        ({}, {"dq1": -1.0}, None, "--tol dq1: a tolerance cannot be negative"),
+        ({}, {"dq1": 1.0}, {"dq1": 1.0}, "--tol and --sigma both given for 'dq1'"),
+    ],
+)
 def test_bad_tolerances(tolerances, bounds, sigmas, message):
     with pytest.raises(KinerrError, match=message):
         model_tolerances(_model(RPR_ROBOT, tolerances), bounds=bounds, sigmas=sigmas)
@@ -81,7 +93,8 @@ def test_sampling_follows_the_distributions():
     tol = model_tolerances(model)
     e = sample_errors(tol, 200_000, np.random.default_rng(1))
     assert e.shape == (200_000, 6)
-    assert np.abs(e[:, 0]).max() <= 0.5 and e[:, 0].std() == pytest.approx(0.5 / math.sqrt(3), rel=0.01)
+    assert np.abs(e[:, 0]).max() <= 0.5
+    assert e[:, 0].std() == pytest.approx(0.5 / math.sqrt(3), rel=0.01)
     assert e[:, 1].std() == pytest.approx(2.0, rel=0.01)
     assert np.all(e[:, 2:] == 0)
 
@@ -162,14 +175,33 @@ def test_fanuc_worst_case_is_above_the_sampled_max():
 
 
 def test_cli_json_and_no_progress_bar_off_a_terminal(capsys):
-    assert main(["tolerance", "--samples", "5000", "--seed", "4", "--format", "json",
-                 "--tol", "dq1=0.1", "--sigma", "dl1=0.02"]) == 0
+    assert (
+        main(
+            [
+                "tolerance",
+                "--samples",
+                "5000",
+                "--seed",
+                "4",
+                "--format",
+                "json",
+                "--tol",
+                "dq1=0.1",
+                "--sigma",
+                "dl1=0.02",
+            ]
+        )
+        == 0
+    )
     captured = capsys.readouterr()
     assert captured.err == ""
     data = json.loads(captured.out)
-    assert data["samples"] == 5000 and data["seed"] == 4 and data["worst_case_is_strict"] is False
-    assert {"error": "dl1", "unit": "mm", "distribution": "normal", "value": 0.02,
-            "origin": "command line"} in data["tolerances"]
+    assert data["samples"] == 5000
+    assert data["seed"] == 4
+    assert data["worst_case_is_strict"] is False
+    assert {"error": "dl1", "unit": "mm", "distribution": "normal", "value": 0.02, "origin": "command line"} in data[
+        "tolerances"
+    ]
     model = derive_model(load_robot("fanuc-lr-mate-100ib"))
     tol = model_tolerances(model, bounds={"dq1": 0.1}, sigmas={"dl1": 0.02})
     direct = monte_carlo(model, example_inputs(model.robot), tol, 5000, seed=4)
@@ -182,28 +214,37 @@ def test_cli_table_on_a_robot_file(tmp_path, capsys):
     path.write_text(toml_text(RPR_ROBOT))
     assert main(["tolerance", str(path), "--samples", "2000", "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "dq2 sigma 0.02 mm" in out and "not a strict bound" in out
+    assert "dq2 sigma 0.02 mm" in out
+    assert "not a strict bound" in out
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["tolerance", "--samples", "0"], "the number of samples must be an integer from 1"),
-    (["tolerance", "--samples", "1.5"], "--samples: '1.5' is not a whole number"),
-    (["tolerance", "--seed", "x"], "--seed: 'x' is not a number"),
-    (["tolerance", "--tol", "dl7=0.1"], "--tol: tolerance for unknown error 'dl7'"),
-    (["tolerance", "--tol", "l1=0.1"], "'l1' is a parameter, its error is 'dl1'"),
-    (["tolerance", "--tol", "dq1=-0.1"], "--tol dq1: a tolerance cannot be negative"),
-    (["tolerance", "--sigma", "dq1"], "--sigma: expected NAME=VALUE"),
-])
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["tolerance", "--samples", "0"], "the number of samples must be an integer from 1"),
+        (["tolerance", "--samples", "1.5"], "--samples: '1.5' is not a whole number"),
+        (["tolerance", "--seed", "x"], "--seed: 'x' is not a number"),
+        (["tolerance", "--tol", "dl7=0.1"], "--tol: tolerance for unknown error 'dl7'"),
+        (["tolerance", "--tol", "l1=0.1"], "'l1' is a parameter, its error is 'dl1'"),
+        (["tolerance", "--tol", "dq1=-0.1"], "--tol dq1: a tolerance cannot be negative"),
+        (["tolerance", "--sigma", "dq1"], "--sigma: expected NAME=VALUE"),
+    ],
+)
 def test_cli_bad_input(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert err.startswith("kinerr: error: ") and message in err and err.count("\n") == 1
+    assert err.startswith("kinerr: error: ")
+    assert message in err
+    assert err.count("\n") == 1
 
 
 def test_cli_robot_without_tolerances(tmp_path, capsys):
     path = tmp_path / "xyz.toml"
-    path.write_text(toml_text(dict(XYZ_ROBOT, tool={"origin": [0, 0, 0]},
-                                   example=dict(XYZ_ROBOT["example"], dq=[0, 0, 0], errors={}))))
+    path.write_text(
+        toml_text(
+            dict(XYZ_ROBOT, tool={"origin": [0, 0, 0]}, example=dict(XYZ_ROBOT["example"], dq=[0, 0, 0], errors={}))
+        )
+    )
     assert main(["tolerance", str(path)]) == 2
     assert "every tolerance is zero, nothing to sample" in capsys.readouterr().err
     assert main(["tolerance", str(path), "--tol", "da=0.1", "--format", "json"]) == 0

@@ -15,19 +15,17 @@ from kinerr.cli import main
 from kinerr.errors import KinerrError
 from kinerr.numeric import analyze, example_inputs, with_overrides
 from kinerr.output import urdf_from_robot
-from kinerr.robot import (
-    load_robot,
-    robot_from_toml_text,
-    robot_text_from_urdf,
-    rpy_from_matrix,
-)
+from kinerr.robot import load_robot, robot_from_toml_text, robot_text_from_urdf, rpy_from_matrix
 from kinerr.symbolic import QUANTITIES, derive_model
 
 RTOL = 1e-9
-ROBOTS_DIR = Path(metadata.distribution("example-robot-data").locate_file(
-    "cmeel.prefix/share/example-robot-data/robots"))
-CHAINS = {"ur5": (ROBOTS_DIR / "ur_description/urdf/ur5_robot.urdf", "base_link", "tool0"),
-          "panda": (ROBOTS_DIR / "panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp")}
+ROBOTS_DIR = Path(
+    metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share/example-robot-data/robots")
+)
+CHAINS = {
+    "ur5": (ROBOTS_DIR / "ur_description/urdf/ur5_robot.urdf", "base_link", "tool0"),
+    "panda": (ROBOTS_DIR / "panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp"),
+}
 
 
 def _original_state(path, base, tip, joint_names, q, qd, qdd):
@@ -59,9 +57,13 @@ def _compare(a, b):
 def test_real_urdf_imports_and_analyzes_like_the_original(key):
     path, base, tip = CHAINS[key]
     robot = robot_from_toml_text(robot_text_from_urdf(path, base, tip), f"{key}.toml")
-    assert robot.error_model == "parameters" and len(robot.error_names) == 3 * (robot.n + 1)
-    names = [line.split('"')[1] for line in robot_text_from_urdf(path, base, tip).splitlines()
-             if line.startswith("name = ") and "joint" in line]
+    assert robot.error_model == "parameters"
+    assert len(robot.error_names) == 3 * (robot.n + 1)
+    names = [
+        line.split('"')[1]
+        for line in robot_text_from_urdf(path, base, tip).splitlines()
+        if line.startswith("name = ") and "joint" in line
+    ]
     model = derive_model(robot)
     rng = np.random.default_rng(7)
     for _ in range(3):
@@ -85,14 +87,17 @@ def test_import_then_export_round_trip(key, tmp_path):
     rng = np.random.default_rng(11)
     for _ in range(3):
         q, qd, qdd = (np.radians(rng.uniform(-180, 180, robot.n)) for _ in range(3))
-        _compare(tool_state(pin_model, frame, q, qd, qdd, 1000.0), _original_state(path, base, tip, original, q, qd, qdd))
+        _compare(
+            tool_state(pin_model, frame, q, qd, qdd, 1000.0), _original_state(path, base, tip, original, q, qd, qdd)
+        )
     assert len(names) == pin_model.nq
     # and reads back to the same robot file numbers
     (tmp_path / "again.urdf").write_text(exported)
     again = robot_from_toml_text(robot_text_from_urdf(tmp_path / "again.urdf"), "again.toml")
     np.testing.assert_allclose([v for _, v in again.parameters], [v for _, v in robot.parameters], atol=1e-9)
     for a, b in zip(again.joints, robot.joints):
-        assert a.type == b.type and a.axis == b.axis
+        assert a.type == b.type
+        assert a.axis == b.axis
         np.testing.assert_allclose(rpy_matrix(a.fixed.rpy), rpy_matrix(b.fixed.rpy), atol=1e-12)
 
 
@@ -141,31 +146,56 @@ def _bad(tmp_path, name, text):
     return path
 
 
-JOINT = ('<joint name="{n}" type="{t}"><parent link="{p}"/><child link="{c}"/>'
-         '<origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>'
-         '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
+JOINT = (
+    '<joint name="{n}" type="{t}"><parent link="{p}"/><child link="{c}"/>'
+    '<origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+    '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+)
 
 
 def _robot(*joints, links=("a", "b", "c", "d")):
-    return ('<robot name="t">' + "".join(f'<link name="{k}"/>' for k in links)
-            + "".join(JOINT.format(n=n, t=t, p=p, c=c) for n, t, p, c in joints) + "</robot>")
+    return (
+        '<robot name="t">'
+        + "".join(f'<link name="{k}"/>' for k in links)
+        + "".join(JOINT.format(n=n, t=t, p=p, c=c) for n, t, p, c in joints)
+        + "</robot>"
+    )
 
 
-@pytest.mark.parametrize("text,base,tip,message", [
-    ('<robot name="t"><link name="a"/>', None, None, r"malformed URDF \(not well-formed XML\)"),
-    ("<sdf/>", None, None, r"malformed URDF: the root element is <sdf>, not <robot>"),
-    ('<robot name="t"><joint name="j" type="revolute"><parent link="a"/></joint></robot>', None, None,
-     r"malformed URDF"),
-    (_robot(("j1", "revolute", "a", "b"), ("j2", "revolute", "a", "c")), "b", "c",
-     r"no path from link 'b' to link 'c'"),
-    (_robot(("j1", "revolute", "a", "b"), ("j2", "revolute", "b", "c"), ("j3", "revolute", "b", "d")), "a", None,
-     r"link 'b' branches into 'c', 'd'; a serial chain is required"),
-    (_robot(("j1", "revolute", "a", "b"), ("j2", "revolute", "c", "b")), "a", "b",
-     r"link 'b' is the child of two joints \('j1', 'j2'\)"),
-    (_robot(("j1", "revolute", "a", "b")), "a", "z", r"--tip: no link 'z'"),
-    (_robot(("j1", "floating", "a", "b")), "a", "b", r"joint 'j1' is 'floating'"),
-    (_robot(("j1", "fixed", "a", "b")), "a", "b", r"has no moving joint"),
-])
+@pytest.mark.parametrize(
+    ("text", "base", "tip", "message"),
+    [
+        ('<robot name="t"><link name="a"/>', None, None, r"malformed URDF \(not well-formed XML\)"),
+        ("<sdf/>", None, None, r"malformed URDF: the root element is <sdf>, not <robot>"),
+        (
+            '<robot name="t"><joint name="j" type="revolute"><parent link="a"/></joint></robot>',
+            None,
+            None,
+            r"malformed URDF",
+        ),
+        (
+            _robot(("j1", "revolute", "a", "b"), ("j2", "revolute", "a", "c")),
+            "b",
+            "c",
+            r"no path from link 'b' to link 'c'",
+        ),
+        (
+            _robot(("j1", "revolute", "a", "b"), ("j2", "revolute", "b", "c"), ("j3", "revolute", "b", "d")),
+            "a",
+            None,
+            r"link 'b' branches into 'c', 'd'; a serial chain is required",
+        ),
+        (
+            _robot(("j1", "revolute", "a", "b"), ("j2", "revolute", "c", "b")),
+            "a",
+            "b",
+            r"link 'b' is the child of two joints \('j1', 'j2'\)",
+        ),
+        (_robot(("j1", "revolute", "a", "b")), "a", "z", r"--tip: no link 'z'"),
+        (_robot(("j1", "floating", "a", "b")), "a", "b", r"joint 'j1' is 'floating'"),
+        (_robot(("j1", "fixed", "a", "b")), "a", "b", r"has no moving joint"),
+    ],
+)
 def test_bad_urdf(tmp_path, text, base, tip, message):
     path = _bad(tmp_path, "bad.urdf", text)
     with pytest.raises(KinerrError, match=message):
@@ -177,7 +207,8 @@ def test_bad_urdf_on_the_command_line_writes_nothing(tmp_path, capsys):
     out = tmp_path / "out.toml"
     assert main(["import-urdf", str(path), "-o", str(out)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("kinerr: error: ") and err.count("\n") == 1
+    assert err.startswith("kinerr: error: ")
+    assert err.count("\n") == 1
     assert not out.exists()
     assert main(["import-urdf", str(tmp_path / "missing.urdf")]) == 2
     assert "not found" in capsys.readouterr().err

@@ -84,8 +84,9 @@ def first_order_model(model: KinematicModel) -> FirstOrderModel:
     jacobian = {}
     for name in QUANTITIES:
         components = list(model.frame0[name])
-        jacobian[name] = se.Matrix(len(components), len(errors),
-                                   [se.diff(f, e.symbol).subs(zero) for f in components for e in errors])
+        jacobian[name] = se.Matrix(
+            len(components), len(errors), [se.diff(f, e.symbol).subs(zero) for f in components for e in errors]
+        )
     return FirstOrderModel(model=model, errors=errors, jacobian=jacobian)
 
 
@@ -131,7 +132,7 @@ class SensitivityEvaluator:
         out, k = {}, 0
         for name in QUANTITIES:
             size = 9 if name == "rotation" else 3
-            dfde = flat[:, k:k + size * m].reshape(-1, size, m) * self._to_internal
+            dfde = flat[:, k : k + size * m].reshape(-1, size, m) * self._to_internal
             k += size * m
             if name == "rotation":
                 dR = dfde.reshape(-1, 3, 3, m)
@@ -203,38 +204,66 @@ class SensitivityAnalysis:
             ranked = []
             for j in self.ranking(name):
                 e = self.errors[j]
-                ranked.append({"error": e.name, "unit": e.unit, "value": float(self.values[j]),
-                               "sensitivity": self.sensitivity[name][:, j].tolist(),
-                               "sensitivity_unit": f"{DELTA_UNITS[name]} per {e.unit}",
-                               "contribution": contributions[name][:, j].tolist(),
-                               "norm": float(np.linalg.norm(contributions[name][:, j]))})
-            quantities[name] = {"unit": DELTA_UNITS[name], "ranking": ranked,
-                                "linear": linear[name].tolist(), "exact": self.exact[name].tolist(),
-                                "difference": difference[name].tolist(),
-                                "linear_norm": float(np.linalg.norm(linear[name])),
-                                "exact_norm": float(np.linalg.norm(self.exact[name]))}
-        return {"robot": self.robot, "units": dict(UNITS, orientation="deg"), "inputs": self.inputs.to_dict(),
-                "errors": [{"name": e.name, "unit": e.unit, "value": float(v)}
-                           for e, v in zip(self.errors, self.values)],
-                "quantities": quantities}
+                ranked.append(
+                    {
+                        "error": e.name,
+                        "unit": e.unit,
+                        "value": float(self.values[j]),
+                        "sensitivity": self.sensitivity[name][:, j].tolist(),
+                        "sensitivity_unit": f"{DELTA_UNITS[name]} per {e.unit}",
+                        "contribution": contributions[name][:, j].tolist(),
+                        "norm": float(np.linalg.norm(contributions[name][:, j])),
+                    }
+                )
+            quantities[name] = {
+                "unit": DELTA_UNITS[name],
+                "ranking": ranked,
+                "linear": linear[name].tolist(),
+                "exact": self.exact[name].tolist(),
+                "difference": difference[name].tolist(),
+                "linear_norm": float(np.linalg.norm(linear[name])),
+                "exact_norm": float(np.linalg.norm(self.exact[name])),
+            }
+        return {
+            "robot": self.robot,
+            "units": dict(UNITS, orientation="deg"),
+            "inputs": self.inputs.to_dict(),
+            "errors": [{"name": e.name, "unit": e.unit, "value": float(v)} for e, v in zip(self.errors, self.values)],
+            "quantities": quantities,
+        }
 
 
-def sensitivity_analysis(model: KinematicModel, inputs: Inputs, evaluator: Evaluator | None = None,
-                         sensitivity_evaluator: SensitivityEvaluator | None = None) -> SensitivityAnalysis:
+def sensitivity_analysis(
+    model: KinematicModel,
+    inputs: Inputs,
+    evaluator: Evaluator | None = None,
+    sensitivity_evaluator: SensitivityEvaluator | None = None,
+) -> SensitivityAnalysis:
     """Sensitivities at the configuration of ``inputs``, contributions of its
     errors, and the exact delta (one nominal and one real evaluation)."""
     evaluator = evaluator or Evaluator(model)
     sensitivity_evaluator = sensitivity_evaluator or SensitivityEvaluator(first_order_model(model), evaluator)
-    rows = np.stack([evaluator.argument_vector(inputs, with_errors=False),
-                     evaluator.argument_vector(inputs, with_errors=True)])
+    rows = np.stack(
+        [evaluator.argument_vector(inputs, with_errors=False), evaluator.argument_vector(inputs, with_errors=True)]
+    )
     out = outputs_from_rows(evaluator.raw(rows))
     exact = deltas({k: v[:1] for k, v in out.items()}, {k: v[1:] for k, v in out.items()})
     S = sensitivity_evaluator.sensitivities(rows[0])
-    return SensitivityAnalysis(robot=model.robot.name, inputs=inputs, errors=evaluator.errors,
-                               values=error_values(evaluator, inputs),
-                               sensitivity={name: S[name][0] for name in DELTA_QUANTITIES},
-                               exact={name: exact[name][0] for name in DELTA_QUANTITIES})
+    return SensitivityAnalysis(
+        robot=model.robot.name,
+        inputs=inputs,
+        errors=evaluator.errors,
+        values=error_values(evaluator, inputs),
+        sensitivity={name: S[name][0] for name in DELTA_QUANTITIES},
+        exact={name: exact[name][0] for name in DELTA_QUANTITIES},
+    )
 
 
-__all__ = ["FirstOrderModel", "SensitivityAnalysis", "SensitivityEvaluator", "error_values",
-           "first_order_model", "sensitivity_analysis"]
+__all__ = [
+    "FirstOrderModel",
+    "SensitivityAnalysis",
+    "SensitivityEvaluator",
+    "error_values",
+    "first_order_model",
+    "sensitivity_analysis",
+]

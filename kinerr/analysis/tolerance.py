@@ -70,7 +70,7 @@ class Distribution(enum.Enum):
     """How an error is distributed within its tolerance."""
 
     UNIFORM = "uniform"  # +-bound
-    NORMAL = "normal"    # sigma
+    NORMAL = "normal"  # sigma
 
 
 @dataclass(frozen=True)
@@ -146,13 +146,25 @@ class Tolerances:
         return all(t.distribution is Distribution.UNIFORM or t.value == 0 for t in self.entries)
 
     def to_dict(self) -> list:
-        return [{"error": e.name, "unit": e.unit, "distribution": t.distribution.value,
-                 "value": t.value, "origin": t.origin} for e, t in zip(self.errors, self.entries)]
+        return [
+            {
+                "error": e.name,
+                "unit": e.unit,
+                "distribution": t.distribution.value,
+                "value": t.value,
+                "origin": t.origin,
+            }
+            for e, t in zip(self.errors, self.entries)
+        ]
 
 
-def model_tolerances(model: KinematicModel, errors: tuple[ErrorSymbol, ...] | None = None,
-                     bounds: Mapping[str, float] | None = None,
-                     sigmas: Mapping[str, float] | None = None, strict_file: bool = True) -> Tolerances:
+def model_tolerances(
+    model: KinematicModel,
+    errors: tuple[ErrorSymbol, ...] | None = None,
+    bounds: Mapping[str, float] | None = None,
+    sigmas: Mapping[str, float] | None = None,
+    strict_file: bool = True,
+) -> Tolerances:
     """The tolerances of every error: the robot file's ``[tolerances]``, then
     the overrides ``bounds`` (``+-t``) and ``sigmas`` (normal) by error name.
 
@@ -177,13 +189,14 @@ def model_tolerances(model: KinematicModel, errors: tuple[ErrorSymbol, ...] | No
     both = sorted(set(bounds) & set(sigmas))
     if both:
         raise KinerrError(f"--tol and --sigma both given for {both[0]!r}; give one")
-    for option, table, distribution in (("--tol", bounds, Distribution.UNIFORM),
-                                        ("--sigma", sigmas, Distribution.NORMAL)):
+    for option, table, distribution in (
+        ("--tol", bounds, Distribution.UNIFORM),
+        ("--sigma", sigmas, Distribution.NORMAL),
+    ):
         for name, value in table.items():
             if name not in names:
                 raise _unknown_error(name, errors, parameters, option)
-            chosen[name] = Tolerance(name, distribution, _tolerance_number(value, f"{option} {name}"),
-                                     "command line")
+            chosen[name] = Tolerance(name, distribution, _tolerance_number(value, f"{option} {name}"), "command line")
     entries = tuple(chosen.get(e.name, Tolerance(e.name, Distribution.UNIFORM, 0.0)) for e in errors)
     return Tolerances(errors=tuple(errors), entries=entries)
 
@@ -213,10 +226,11 @@ class Statistics:
     max: float
 
     @classmethod
-    def of(cls, values: np.ndarray) -> "Statistics":
+    def of(cls, values: np.ndarray) -> Statistics:
         p95, p99 = np.percentile(values, [95.0, 99.0])
-        return cls(mean=float(values.mean()), std=float(values.std()), p95=float(p95),
-                   p99=float(p99), max=float(values.max()))
+        return cls(
+            mean=float(values.mean()), std=float(values.std()), p95=float(p95), p99=float(p99), max=float(values.max())
+        )
 
     def to_dict(self) -> dict:
         return {"mean": self.mean, "std": self.std, "p95": self.p95, "p99": self.p99, "max": self.max}
@@ -246,14 +260,25 @@ class ToleranceAnalysis:
         quantities = {}
         for name in DELTA_QUANTITIES:
             stats, bound = self.statistics[name], self.worst_case[name]
-            quantities[name] = dict(stats.to_dict(), unit=DELTA_UNITS[name], worst_case=bound,
-                                    worst_case_over_max=(bound / stats.max) if stats.max > 0 else None)
+            quantities[name] = dict(
+                stats.to_dict(),
+                unit=DELTA_UNITS[name],
+                worst_case=bound,
+                worst_case_over_max=(bound / stats.max) if stats.max > 0 else None,
+            )
         inputs = self.inputs.to_dict()
         for key in ("dq", "errors"):
             inputs.pop(key)  # the errors are sampled, not taken from the inputs
-        return {"robot": self.robot, "samples": self.samples, "seed": self.seed, "inputs": inputs,
-                "tolerances": self.tolerances.to_dict(), "normal_bound_sigmas": NORMAL_BOUND_SIGMAS,
-                "worst_case_is_strict": self.tolerances.strict, "quantities": quantities}
+        return {
+            "robot": self.robot,
+            "samples": self.samples,
+            "seed": self.seed,
+            "inputs": inputs,
+            "tolerances": self.tolerances.to_dict(),
+            "normal_bound_sigmas": NORMAL_BOUND_SIGMAS,
+            "worst_case_is_strict": self.tolerances.strict,
+            "quantities": quantities,
+        }
 
 
 def worst_case_bounds(sensitivity: dict, half_widths: np.ndarray) -> dict:
@@ -261,10 +286,16 @@ def worst_case_bounds(sensitivity: dict, half_widths: np.ndarray) -> dict:
     return {name: float(np.linalg.norm(np.abs(S) @ half_widths)) for name, S in sensitivity.items()}
 
 
-def monte_carlo(model: KinematicModel, inputs: Inputs, tolerances: Tolerances, samples: int,
-                seed: int = 0, evaluator: Evaluator | None = None,
-                sensitivity_evaluator: SensitivityEvaluator | None = None,
-                progress: Callable[[int], None] | None = None) -> ToleranceAnalysis:
+def monte_carlo(
+    model: KinematicModel,
+    inputs: Inputs,
+    tolerances: Tolerances,
+    samples: int,
+    seed: int = 0,
+    evaluator: Evaluator | None = None,
+    sensitivity_evaluator: SensitivityEvaluator | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> ToleranceAnalysis:
     """Monte Carlo tolerance analysis at the configuration of ``inputs``.
 
     The errors of ``inputs`` are not used: each sample draws every error from
@@ -275,8 +306,10 @@ def monte_carlo(model: KinematicModel, inputs: Inputs, tolerances: Tolerances, s
     if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_SAMPLES:
         raise KinerrError(f"the number of samples must be an integer from 1 to {MAX_SAMPLES}, got {samples!r}")
     if not tolerances.any:
-        raise KinerrError(f"{model.robot.name}: every tolerance is zero, nothing to sample (add a [tolerances] "
-                          "table to the robot file, or give --tol ERROR=T or --sigma ERROR=S)")
+        raise KinerrError(
+            f"{model.robot.name}: every tolerance is zero, nothing to sample (add a [tolerances] "
+            "table to the robot file, or give --tol ERROR=T or --sigma ERROR=S)"
+        )
     evaluator = evaluator or Evaluator(model)
     sensitivity_evaluator = sensitivity_evaluator or SensitivityEvaluator(first_order_model(model), evaluator)
     nominal_row = evaluator.argument_vector(inputs, with_errors=False)
@@ -290,11 +323,17 @@ def monte_carlo(model: KinematicModel, inputs: Inputs, tolerances: Tolerances, s
         rows = evaluator.arguments(inputs.q, inputs.qd, inputs.qdd, errors, parameters, inputs.g)
         real = outputs_from_rows(evaluator.raw(rows))
         for name, value in norms(deltas(nominal, real)).items():
-            sizes[name][start:start + count] = value
+            sizes[name][start : start + count] = value
         if progress is not None:
             progress(count)
     S = sensitivity_evaluator.sensitivities(nominal_row)
     bounds = worst_case_bounds({name: S[name][0] for name in DELTA_QUANTITIES}, tolerances.half_widths())
-    return ToleranceAnalysis(robot=model.robot.name, inputs=inputs, tolerances=tolerances, samples=samples,
-                             seed=seed, statistics={name: Statistics.of(v) for name, v in sizes.items()},
-                             worst_case=bounds)
+    return ToleranceAnalysis(
+        robot=model.robot.name,
+        inputs=inputs,
+        tolerances=tolerances,
+        samples=samples,
+        seed=seed,
+        statistics={name: Statistics.of(v) for name, v in sizes.items()},
+        worst_case=bounds,
+    )

@@ -44,14 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from kinerr.errors import KinerrError
-from kinerr.numeric import (
-    DELTA_QUANTITIES,
-    Evaluator,
-    Inputs,
-    deltas,
-    norms,
-    outputs_from_rows,
-)
+from kinerr.numeric import DELTA_QUANTITIES, Evaluator, Inputs, deltas, norms, outputs_from_rows
 from kinerr.robot import number_from_text
 from kinerr.symbolic import KinematicModel
 
@@ -91,6 +84,7 @@ class JointTrajectory:
 
 
 # ------------------------------------------------------------------ spline
+
 
 def _thomas(sub: np.ndarray, diag: np.ndarray, sup: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve a diagonally dominant tridiagonal system for every column of ``rhs`` (K, k)."""
@@ -136,8 +130,10 @@ def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.nda
     y = np.asarray(y, dtype=float)
     N = len(t)
     if N < SPLINE_MIN_SAMPLES:
-        raise KinerrError(f"need at least {SPLINE_MIN_SAMPLES} samples to compute qd and qdd from a spline, "
-                          f"got {N} (give qd and qdd columns)")
+        raise KinerrError(
+            f"need at least {SPLINE_MIN_SAMPLES} samples to compute qd and qdd from a spline, "
+            f"got {N} (give qd and qdd columns)"
+        )
     h = np.diff(t)
     m = np.diff(y, axis=0) / h[:, None]
     # the not-a-knot end rows: a0 s0 + b0 s1 = r0, and a_end s_{N-1} + b_end s_{N-2} = r_end
@@ -145,9 +141,9 @@ def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.nda
     r0 = ((h[0] + 2 * d0) * h[1] * m[0] + h[0] ** 2 * m[1]) / d0
     r_end = (h[-1] ** 2 * m[-2] + (2 * d1 + h[-1]) * h[-2] * m[-1]) / d1
     # interior rows i = 1..N-2 for the unknowns s_1..s_{N-2}
-    sub = h[1:].copy()            # coefficient of s_{i-1}
-    diag = 2 * (h[:-1] + h[1:])    # coefficient of s_i
-    sup = h[:-1].copy()            # coefficient of s_{i+1}
+    sub = h[1:].copy()  # coefficient of s_{i-1}
+    diag = 2 * (h[:-1] + h[1:])  # coefficient of s_i
+    sup = h[:-1].copy()  # coefficient of s_{i+1}
     rhs = 3 * (h[1:, None] * m[:-1] + h[:-1, None] * m[1:])
     # row 1 minus row 0 removes s_0 (both have the coefficient h_1 for it)
     diag[0] -= d0
@@ -170,6 +166,7 @@ def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.nda
 
 # ------------------------------------------------------------------ CSV input
 
+
 def _cell(text: str, where: str) -> float:
     return number_from_text(text, where)
 
@@ -188,13 +185,18 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
         raise KinerrError(f"{source}: the file is empty (expected a header row t, q1..q{n})")
     header_line, header = rows[0]
     names = [c.strip() for c in header]
-    groups = {"q": [f"q{i}" for i in range(1, n + 1)], "qd": [f"qd{i}" for i in range(1, n + 1)],
-              "qdd": [f"qdd{i}" for i in range(1, n + 1)]}
+    groups = {
+        "q": [f"q{i}" for i in range(1, n + 1)],
+        "qd": [f"qd{i}" for i in range(1, n + 1)],
+        "qdd": [f"qdd{i}" for i in range(1, n + 1)],
+    }
     allowed = {"t", *groups["q"], *groups["qd"], *groups["qdd"]}
     for name in names:
         if name not in allowed:
-            raise KinerrError(f"{source}, line {header_line}: unknown column {name!r} "
-                              f"(columns: t, q1..q{n}, optional qd1..qd{n} and qdd1..qdd{n})")
+            raise KinerrError(
+                f"{source}, line {header_line}: unknown column {name!r} "
+                f"(columns: t, q1..q{n}, optional qd1..qd{n} and qdd1..qdd{n})"
+            )
         if names.count(name) > 1:
             raise KinerrError(f"{source}, line {header_line}: column {name!r} appears twice")
     missing = [c for c in ["t"] + groups["q"] if c not in names]
@@ -203,8 +205,10 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
         if present:
             missing += [c for c in groups[key] if c not in names]
     if missing:
-        raise KinerrError(f"{source}: missing columns {', '.join(missing)} (need t, q1..q{n}; "
-                          f"qd and qdd columns are optional, but all or none of each)")
+        raise KinerrError(
+            f"{source}: missing columns {', '.join(missing)} (need t, q1..q{n}; "
+            f"qd and qdd columns are optional, but all or none of each)"
+        )
     data = np.empty((len(rows) - 1, len(names)))
     previous_t = None
     for k, (line, row) in enumerate(rows[1:]):
@@ -213,16 +217,19 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
         data[k] = [_cell(c, f"{source}, line {line}, column {name}") for c, name in zip(row, names)]
         t = data[k, names.index("t")]
         if previous_t is not None and not t > previous_t:
-            raise KinerrError(f"{source}, line {line}: time {t:g} s is not after the previous row's "
-                              f"{previous_t:g} s (t must increase strictly)")
+            raise KinerrError(
+                f"{source}, line {line}: time {t:g} s is not after the previous row's "
+                f"{previous_t:g} s (t must increase strictly)"
+            )
         previous_t = t
     if len(data) < 2:
         raise KinerrError(f"{source}: a trajectory needs at least 2 rows of samples, got {len(data)}")
     column = {name: data[:, k] for k, name in enumerate(names)}
     t = column["t"]
     q = np.column_stack([column[c] for c in groups["q"]])
-    given = {key: np.column_stack([column[c] for c in groups[key]]) for key in ("qd", "qdd")
-             if groups[key][0] in column}
+    given = {
+        key: np.column_stack([column[c] for c in groups[key]]) for key in ("qd", "qdd") if groups[key][0] in column
+    }
     if len(given) < 2:
         qd_fit, qdd_fit = spline_derivatives(t, q)
     qd = given["qd"] if "qd" in given else qd_fit
@@ -245,8 +252,10 @@ def read_trajectory_csv(path: str | Path, n: int) -> JointTrajectory:
 
 # ------------------------------------------------------------------ waypoints
 
-def _profile_segment(profile: Profile, q_a: np.ndarray, q_b: np.ndarray, T: float, tau: np.ndarray,
-                     accel_fraction: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+
+def _profile_segment(
+    profile: Profile, q_a: np.ndarray, q_b: np.ndarray, T: float, tau: np.ndarray, accel_fraction: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """q, qd, qdd at times ``tau`` (0..T) of one rest-to-rest segment, shape (len(tau), n)."""
     delta = (q_b - q_a)[None, :]
     s = (tau / T)[:, None]
@@ -260,15 +269,19 @@ def _profile_segment(profile: Profile, q_a: np.ndarray, q_b: np.ndarray, T: floa
     a = V / ta
     tau = tau[:, None]
     accel, decel = tau < ta, tau > T - ta
-    q = np.where(accel, q_a + 0.5 * a * tau**2,
-                 np.where(decel, q_b - 0.5 * a * (T - tau) ** 2, q_a + 0.5 * a * ta**2 + V * (tau - ta)))
+    q = np.where(
+        accel,
+        q_a + 0.5 * a * tau**2,
+        np.where(decel, q_b - 0.5 * a * (T - tau) ** 2, q_a + 0.5 * a * ta**2 + V * (tau - ta)),
+    )
     qd = np.where(accel, a * tau, np.where(decel, a * (T - tau), V))
     qdd = np.where(accel, a, np.where(decel, -a, 0.0 * a))
     return q, qd, qdd
 
 
-def waypoint_trajectory(waypoints, profile: Profile, segment_times, dt: float,
-                        accel_fraction: float = 1.0 / 3.0) -> JointTrajectory:
+def waypoint_trajectory(
+    waypoints, profile: Profile, segment_times, dt: float, accel_fraction: float = 1.0 / 3.0
+) -> JointTrajectory:
     """A stop-at-every-waypoint motion through joint-space ``waypoints``.
 
     Parameters
@@ -295,8 +308,7 @@ def waypoint_trajectory(waypoints, profile: Profile, segment_times, dt: float,
     if len(times) == 1:
         times = np.repeat(times, len(points) - 1)
     if len(times) != len(points) - 1:
-        raise KinerrError(f"segment times: expected 1 or {len(points) - 1} values (one per segment), "
-                          f"got {len(times)}")
+        raise KinerrError(f"segment times: expected 1 or {len(points) - 1} values (one per segment), got {len(times)}")
     if not np.all(np.isfinite(times)) or np.any(times <= 0):
         raise KinerrError(f"segment times must be positive, got {', '.join(f'{x:g}' for x in times)}")
     if not (math.isfinite(dt) and dt > 0):
@@ -316,9 +328,13 @@ def waypoint_trajectory(waypoints, profile: Profile, segment_times, dt: float,
         qd_parts.append(qd)
         qdd_parts.append(qdd)
         start += T
-    return JointTrajectory(t=np.concatenate(t_parts), q=np.vstack(q_parts), qd=np.vstack(qd_parts),
-                           qdd=np.vstack(qdd_parts),
-                           source=f"{profile.value} profile through {len(points)} waypoints")
+    return JointTrajectory(
+        t=np.concatenate(t_parts),
+        q=np.vstack(q_parts),
+        qd=np.vstack(qd_parts),
+        qdd=np.vstack(qdd_parts),
+        source=f"{profile.value} profile through {len(points)} waypoints",
+    )
 
 
 def waypoints_from_text(text: str, n: int) -> list[list[float]]:
@@ -335,12 +351,12 @@ def waypoints_from_text(text: str, n: int) -> list[list[float]]:
             raise KinerrError(f"--waypoints, waypoint {k}: expected {n} values (one per joint), got {len(point)}")
         points.append(point)
     if len(points) < 2:
-        raise KinerrError(f"too few waypoints: need at least 2, got {len(points)} "
-                          "(separate joint vectors with ';')")
+        raise KinerrError(f"too few waypoints: need at least 2, got {len(points)} (separate joint vectors with ';')")
     return points
 
 
 # ------------------------------------------------------------------ evaluation
+
 
 @dataclass(frozen=True)
 class TrajectoryResult:
@@ -385,17 +401,25 @@ class TrajectoryResult:
         out = {}
         for name, size in self.delta_norms.items():
             k = int(np.argmax(size))
-            out[name] = {"max": float(size[k]), "t_at_max": float(t[k]),
-                         "rms": float(np.sqrt(np.mean(size**2))),
-                         "top_sources": [{"error": self.errors[j].name,
-                                          "max_contribution": float(self.contributions[name][:, j].max())}
-                                         for j in self.top_sources(name, count)]}
+            out[name] = {
+                "max": float(size[k]),
+                "t_at_max": float(t[k]),
+                "rms": float(np.sqrt(np.mean(size**2))),
+                "top_sources": [
+                    {"error": self.errors[j].name, "max_contribution": float(self.contributions[name][:, j].max())}
+                    for j in self.top_sources(name, count)
+                ],
+            }
         return out
 
 
-def evaluate_trajectory(model: KinematicModel, trajectory: JointTrajectory, inputs: Inputs,
-                        evaluator: Evaluator | None = None,
-                        sensitivity_evaluator: SensitivityEvaluator | None = None) -> TrajectoryResult:
+def evaluate_trajectory(
+    model: KinematicModel,
+    trajectory: JointTrajectory,
+    inputs: Inputs,
+    evaluator: Evaluator | None = None,
+    sensitivity_evaluator: SensitivityEvaluator | None = None,
+) -> TrajectoryResult:
     """Evaluate the model along ``trajectory`` with the parameters and errors of ``inputs``
     (its q, qd, qdd are not used)."""
     evaluator = evaluator or Evaluator(model)
@@ -406,8 +430,9 @@ def evaluate_trajectory(model: KinematicModel, trajectory: JointTrajectory, inpu
     tr = trajectory
     for start in range(0, len(tr), CHUNK):
         part = slice(start, start + CHUNK)
-        nominal_rows = evaluator.arguments(tr.q[part], tr.qd[part], tr.qdd[part],
-                                           np.zeros(len(values)), parameters, inputs.g)
+        nominal_rows = evaluator.arguments(
+            tr.q[part], tr.qd[part], tr.qdd[part], np.zeros(len(values)), parameters, inputs.g
+        )
         real_rows = evaluator.arguments(tr.q[part], tr.qd[part], tr.qdd[part], values, parameters, inputs.g)
         nominal_parts.append(outputs_from_rows(evaluator.raw(nominal_rows)))
         real_parts.append(outputs_from_rows(evaluator.raw(real_rows)))
@@ -418,12 +443,21 @@ def evaluate_trajectory(model: KinematicModel, trajectory: JointTrajectory, inpu
         return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
 
     nominal, real = joined(nominal_parts), joined(real_parts)
-    return TrajectoryResult(robot=model.robot.name, title=model.robot.title, trajectory=trajectory,
-                            errors=evaluator.errors, values=values, nominal=nominal, real=real,
-                            delta=deltas(nominal, real), contributions=joined(contribution_parts))
+    return TrajectoryResult(
+        robot=model.robot.name,
+        title=model.robot.title,
+        trajectory=trajectory,
+        errors=evaluator.errors,
+        values=values,
+        nominal=nominal,
+        real=real,
+        delta=deltas(nominal, real),
+        contributions=joined(contribution_parts),
+    )
 
 
 # ------------------------------------------------------------------ CSV output
+
 
 def _csv_text(header: list[str], columns: list[np.ndarray]) -> str:
     buffer = io.StringIO()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from kinerr._version import __version__
 from kinerr.errors import KinerrError
 
 from . import (
@@ -28,8 +29,19 @@ from . import (
 )
 
 #: Subcommand modules, in the order ``kinerr --help`` lists them.
-COMMANDS = (robots, analyze, derive, show, codegen, sensitivity, tolerance, trajectory, report, import_urdf,
-            export_urdf)
+COMMANDS = (
+    robots,
+    analyze,
+    derive,
+    show,
+    codegen,
+    sensitivity,
+    tolerance,
+    trajectory,
+    report,
+    import_urdf,
+    export_urdf,
+)
 
 #: Options whose value is a comma-separated vector that may start with '-'.
 VECTOR_OPTIONS = ("--q", "--qd", "--qdd", "--dq", "--waypoints")
@@ -41,8 +53,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="kinerr", description="Symbolic kinematic models of serial robots "
-                     "with their geometric errors.")
+    parser = _Parser(
+        prog="kinerr", description="Symbolic kinematic models of serial robots with their geometric errors."
+    )
+    parser.add_argument("--version", action="version", version=f"kinerr {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for module in COMMANDS:

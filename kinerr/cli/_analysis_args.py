@@ -6,13 +6,7 @@ from __future__ import annotations
 import sys
 from dataclasses import replace
 
-from kinerr.analysis import (
-    JointTrajectory,
-    Profile,
-    read_trajectory_csv,
-    waypoint_trajectory,
-    waypoints_from_text,
-)
+from kinerr.analysis import JointTrajectory, Profile, read_trajectory_csv, waypoint_trajectory, waypoints_from_text
 from kinerr.errors import KinerrError
 from kinerr.numeric import Inputs, example_inputs, with_overrides
 from kinerr.robot import Robot
@@ -27,31 +21,48 @@ def add_configuration_arguments(parser, joint_values: bool = True) -> None:
         parser.add_argument("--qd", help="joint velocities (deg/s or mm/s)")
         parser.add_argument("--qdd", help="joint accelerations (deg/s^2 or mm/s^2)")
     parser.add_argument("--dq", help="joint errors (deg or mm)")
-    parser.add_argument("--param", action="append", metavar="NAME=VALUE",
-                        help="set a parameter (l1=151) or an error (dl1=0.2), mm; repeatable")
+    parser.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=VALUE",
+        help="set a parameter (l1=151) or an error (dl1=0.2), mm; repeatable",
+    )
     parser.add_argument("--gravity", action="store_true", help="seed vd_0 = [0, 0, g] (Newton-Euler)")
     parser.add_argument("--g", default=None, help="gravity in mm/s^2 (default 9806.65)")
 
 
 def inputs_from_args(robot: Robot, args) -> Inputs:
     """The robot's example with the command line's changes."""
-    inputs = with_overrides(robot, example_inputs(robot), q=vector(getattr(args, "q", None), "--q"),
-                            qd=vector(getattr(args, "qd", None), "--qd"),
-                            qdd=vector(getattr(args, "qdd", None), "--qdd"),
-                            dq=vector(args.dq, "--dq"), values=assignments(args.param, "--param"))
+    inputs = with_overrides(
+        robot,
+        example_inputs(robot),
+        q=vector(getattr(args, "q", None), "--q"),
+        qd=vector(getattr(args, "qd", None), "--qd"),
+        qdd=vector(getattr(args, "qdd", None), "--qdd"),
+        dq=vector(args.dq, "--dq"),
+        values=assignments(args.param, "--param"),
+    )
     if args.g is not None:
         inputs = replace(inputs, g=number(args.g, "--g"))
     return inputs
 
 
 def add_tolerance_arguments(parser, default_samples: int) -> None:
-    parser.add_argument("--tol", action="append", metavar="ERROR=T",
-                        help="symmetric tolerance +-T of an error (deg or mm), sampled uniformly; "
-                        "overrides the robot file; repeatable")
-    parser.add_argument("--sigma", action="append", metavar="ERROR=S",
-                        help="normal distribution of an error, standard deviation S; repeatable")
-    parser.add_argument("--samples", default=str(default_samples),
-                        help=f"Monte Carlo samples (default {default_samples})")
+    parser.add_argument(
+        "--tol",
+        action="append",
+        metavar="ERROR=T",
+        help="symmetric tolerance +-T of an error (deg or mm), sampled uniformly; overrides the robot file; repeatable",
+    )
+    parser.add_argument(
+        "--sigma",
+        action="append",
+        metavar="ERROR=S",
+        help="normal distribution of an error, standard deviation S; repeatable",
+    )
+    parser.add_argument(
+        "--samples", default=str(default_samples), help=f"Monte Carlo samples (default {default_samples})"
+    )
     parser.add_argument("--seed", default="0", help="random seed (default 0)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -71,22 +82,43 @@ def progress_bar(total: int, quiet: bool):
     """A tqdm bar on stderr, shown only on a terminal, without ``--quiet``, on runs over half a second."""
     from tqdm import tqdm
 
-    return tqdm(total=total, unit=" samples", unit_scale=True, file=sys.stderr, delay=0.5,
-                disable=quiet or not sys.stderr.isatty())
+    return tqdm(
+        total=total,
+        unit=" samples",
+        unit_scale=True,
+        file=sys.stderr,
+        delay=0.5,
+        disable=quiet or not sys.stderr.isatty(),
+    )
 
 
 def add_trajectory_arguments(parser, required: bool) -> None:
     group = parser.add_mutually_exclusive_group(required=required)
     group.add_argument("--csv", metavar="FILE", help="joint trajectory: columns t, q1..qn, optional qd1.., qdd1..")
-    group.add_argument("--waypoints", metavar="Q;Q;...",
-                       help="joint-space waypoints, ';' between vectors: '0,0,0,0,0; 45,12,22.5,-15,30'")
-    parser.add_argument("--profile", choices=[p.value for p in Profile], default=Profile.QUINTIC.value,
-                        help="motion profile between waypoints (default quintic)")
-    parser.add_argument("--segment-time", default="1", metavar="T[,T..]",
-                        help="duration of each segment between waypoints, s (default 1)")
+    group.add_argument(
+        "--waypoints",
+        metavar="Q;Q;...",
+        help="joint-space waypoints, ';' between vectors: '0,0,0,0,0; 45,12,22.5,-15,30'",
+    )
+    parser.add_argument(
+        "--profile",
+        choices=[p.value for p in Profile],
+        default=Profile.QUINTIC.value,
+        help="motion profile between waypoints (default quintic)",
+    )
+    parser.add_argument(
+        "--segment-time",
+        default="1",
+        metavar="T[,T..]",
+        help="duration of each segment between waypoints, s (default 1)",
+    )
     parser.add_argument("--dt", default="0.01", help="sample spacing along waypoint segments, s (default 0.01)")
-    parser.add_argument("--accel-fraction", default=str(1 / 3), metavar="F",
-                        help="trapezoidal profile: acceleration time over segment time, (0, 0.5] (default 1/3)")
+    parser.add_argument(
+        "--accel-fraction",
+        default=str(1 / 3),
+        metavar="F",
+        help="trapezoidal profile: acceleration time over segment time, (0, 0.5] (default 1/3)",
+    )
 
 
 def trajectory_from_args(robot: Robot, args, default_waypoints=None) -> JointTrajectory:
@@ -97,5 +129,10 @@ def trajectory_from_args(robot: Robot, args, default_waypoints=None) -> JointTra
         points = waypoints_from_text(args.waypoints, robot.n)
     else:
         points = default_waypoints
-    return waypoint_trajectory(points, Profile(args.profile), vector(args.segment_time, "--segment-time"),
-                               number(args.dt, "--dt"), number(args.accel_fraction, "--accel-fraction"))
+    return waypoint_trajectory(
+        points,
+        Profile(args.profile),
+        vector(args.segment_time, "--segment-time"),
+        number(args.dt, "--dt"),
+        number(args.accel_fraction, "--accel-fraction"),
+    )

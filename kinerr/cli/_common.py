@@ -13,10 +13,18 @@ DEFAULT_ROBOT = "fanuc-lr-mate-100ib"
 
 def add_robot_argument(parser) -> None:
     """The ROBOT argument and ``--errors MODEL``, which replaces the file's error model."""
-    parser.add_argument("robot", nargs="?", default=DEFAULT_ROBOT,
-                        help=f"built-in robot name or path of a .toml robot file (default: {DEFAULT_ROBOT})")
-    parser.add_argument("--errors", metavar="MODEL", default=None,
-                        help="error model instead of the robot file's: parameters, dh (DH robots) or full")
+    parser.add_argument(
+        "robot",
+        nargs="?",
+        default=DEFAULT_ROBOT,
+        help=f"built-in robot name or path of a .toml robot file (default: {DEFAULT_ROBOT})",
+    )
+    parser.add_argument(
+        "--errors",
+        metavar="MODEL",
+        default=None,
+        help="error model instead of the robot file's: parameters, dh (DH robots) or full",
+    )
 
 
 def robot_from_args(args) -> Robot:

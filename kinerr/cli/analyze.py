@@ -11,9 +11,12 @@ from ._common import add_robot_argument, print_json, robot_from_args
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("analyze", help="nominal, real and delta of the end effector",
-                            description="Evaluate the model for the nominal geometry (errors 0) "
-                            "and the real one; delta = nominal - real. Defaults: the robot's example.")
+    parser = sub.add_parser(
+        "analyze",
+        help="nominal, real and delta of the end effector",
+        description="Evaluate the model for the nominal geometry (errors 0) "
+        "and the real one; delta = nominal - real. Defaults: the robot's example.",
+    )
     add_robot_argument(parser)
     add_configuration_arguments(parser)
     parser.add_argument("--format", choices=("table", "json"), default="table")
@@ -32,8 +35,16 @@ def run(args) -> int:
         save_workspace(args.save, model, result)
     if args.format == "json":
         d = result.to_dict()
-        print_json({"robot": d["robot"], "units": d["units"], "inputs": d["inputs"],
-                    "nominal": d["nominal"], "real": d["real"], "delta": d["delta"]})
+        print_json(
+            {
+                "robot": d["robot"],
+                "units": d["units"],
+                "inputs": d["inputs"],
+                "nominal": d["nominal"],
+                "real": d["real"],
+                "delta": d["delta"],
+            }
+        )
     else:
         print(analysis_table(result, f"{robot.title} ({robot.name})"))
     return 0

@@ -5,25 +5,21 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from kinerr.output import (
-    LANGUAGES,
-    function_name,
-    generate,
-    generate_c_header,
-    program,
-    write_atomically,
-)
+from kinerr.output import LANGUAGES, function_name, generate, generate_c_header, program, write_atomically
 from kinerr.symbolic import derive_model
 
 from ._common import add_robot_argument, robot_from_args
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("codegen", help="generate the full model as Python, C or MATLAB code",
-                            description="One function computing position, rotation, v, omega, v_dot and "
-                            "omega_dot in frame {0} from q, qd, qdd, params and errors (rad, mm), with the "
-                            "common subexpressions of all outputs shared. For C, -o FILE.c also writes "
-                            "FILE.h beside it; for MATLAB the function is named after FILE.")
+    parser = sub.add_parser(
+        "codegen",
+        help="generate the full model as Python, C or MATLAB code",
+        description="One function computing position, rotation, v, omega, v_dot and "
+        "omega_dot in frame {0} from q, qd, qdd, params and errors (rad, mm), with the "
+        "common subexpressions of all outputs shared. For C, -o FILE.c also writes "
+        "FILE.h beside it; for MATLAB the function is named after FILE.",
+    )
     add_robot_argument(parser)
     parser.add_argument("--lang", choices=LANGUAGES, required=True)
     parser.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of printing")

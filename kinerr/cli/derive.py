@@ -13,20 +13,38 @@ FORMATS = ("text", "latex", "markdown", "json")
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("derive", help="symbolic model with the errors built in (compact σ-form)",
-                            description="Derive position, rotation, v, w, vd, wd and print them in the "
-                            "compact σ-form of the seed study (angles in rad inside the expressions).")
+    parser = sub.add_parser(
+        "derive",
+        help="symbolic model with the errors built in (compact σ-form)",
+        description="Derive position, rotation, v, w, vd, wd and print them in the "
+        "compact σ-form of the seed study (angles in rad inside the expressions).",
+    )
     add_robot_argument(parser)
-    parser.add_argument("--format", choices=FORMATS, default="text",
-                        help="text (Unicode, terminal), latex (complete document), markdown ($$ blocks) "
-                        "or json (full expressions in 'frame0', compact forms in 'compact')")
-    parser.add_argument("--latex-fragment", action="store_true",
-                        help="with --format latex: only the equations, to paste into a paper (amsmath)")
-    parser.add_argument("--frame", default="0", metavar="0|i",
-                        help="0: the tool in the base frame {0} (default); i = 1..n+1: frame {i}'s own "
-                        "w, v, wd, vd in {i} and its location in {0}")
-    parser.add_argument("--quantity", metavar="LIST", default=None,
-                        help="comma-separated: v, omega, v_dot, omega_dot, position, rotation (default: all)")
+    parser.add_argument(
+        "--format",
+        choices=FORMATS,
+        default="text",
+        help="text (Unicode, terminal), latex (complete document), markdown ($$ blocks) "
+        "or json (full expressions in 'frame0', compact forms in 'compact')",
+    )
+    parser.add_argument(
+        "--latex-fragment",
+        action="store_true",
+        help="with --format latex: only the equations, to paste into a paper (amsmath)",
+    )
+    parser.add_argument(
+        "--frame",
+        default="0",
+        metavar="0|i",
+        help="0: the tool in the base frame {0} (default); i = 1..n+1: frame {i}'s own "
+        "w, v, wd, vd in {i} and its location in {0}",
+    )
+    parser.add_argument(
+        "--quantity",
+        metavar="LIST",
+        default=None,
+        help="comma-separated: v, omega, v_dot, omega_dot, position, rotation (default: all)",
+    )
     parser.add_argument("--full", action="store_true", help="with --format text: the full expressions")
     parser.add_argument("--gravity", action="store_true", help="seed vd_0 = [0, 0, g] (Newton-Euler)")
     parser.add_argument("--save", metavar="FILE", help="also save the workspace (FILE.json or FILE.mat)")
@@ -55,8 +73,12 @@ def run(args) -> int:
     if args.save:
         save_workspace(args.save, model)
     if args.format == "json":
-        out = {"robot": robot.name, "frame0": frame0_strings(model), "frame": frame,
-               "compact": result.compact_strings()}
+        out = {
+            "robot": robot.name,
+            "frame0": frame0_strings(model),
+            "frame": frame,
+            "compact": result.compact_strings(),
+        }
         if frame != 0:
             out["expressions"] = result.full_strings()
         print_json(out)

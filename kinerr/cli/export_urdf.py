@@ -9,22 +9,27 @@ from ._common import add_robot_argument, assignments, robot_from_args, vector
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("export-urdf", help="write the nominal or real chain as URDF",
-                            description="Write the robot's chain as URDF (metres, radians). With --real, "
-                            "every error (the example's, or as given) is applied and the joint errors dq "
-                            "are folded into the joint origins.")
+    parser = sub.add_parser(
+        "export-urdf",
+        help="write the nominal or real chain as URDF",
+        description="Write the robot's chain as URDF (metres, radians). With --real, "
+        "every error (the example's, or as given) is applied and the joint errors dq "
+        "are folded into the joint origins.",
+    )
     add_robot_argument(parser)
     parser.add_argument("--real", action="store_true", help="apply the errors (default: nominal)")
     parser.add_argument("--dq", help="joint errors for --real, comma-separated (deg or mm)")
-    parser.add_argument("--param", action="append", metavar="NAME=VALUE",
-                        help="set a parameter or an error (mm or deg); repeatable")
+    parser.add_argument(
+        "--param", action="append", metavar="NAME=VALUE", help="set a parameter or an error (mm or deg); repeatable"
+    )
     parser.add_argument("-o", "--output", metavar="FILE.urdf", required=True, help="the URDF file to write")
     parser.set_defaults(func=run)
 
 
 def run(args) -> int:
     robot = robot_from_args(args)
-    inputs = with_overrides(robot, example_inputs(robot), dq=vector(args.dq, "--dq"),
-                            values=assignments(args.param, "--param"))
+    inputs = with_overrides(
+        robot, example_inputs(robot), dq=vector(args.dq, "--dq"), values=assignments(args.param, "--param")
+    )
     write_atomically(args.output, urdf_from_robot(robot, inputs, real=args.real))
     return 0

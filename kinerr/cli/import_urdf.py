@@ -9,14 +9,18 @@ from kinerr.robot import robot_from_toml_text, robot_text_from_urdf
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("import-urdf", help="read the serial chain of a URDF into a robot file",
-                            description="Read the chain from link --base to link --tip of a URDF "
-                            "(revolute, continuous, prismatic joints; fixed joints folded into the next "
-                            "origin), metres to mm, every origin coordinate a parameter with an error.")
+    parser = sub.add_parser(
+        "import-urdf",
+        help="read the serial chain of a URDF into a robot file",
+        description="Read the chain from link --base to link --tip of a URDF "
+        "(revolute, continuous, prismatic joints; fixed joints folded into the next "
+        "origin), metres to mm, every origin coordinate a parameter with an error.",
+    )
     parser.add_argument("urdf", metavar="FILE.urdf", help="the URDF file")
     parser.add_argument("--base", metavar="LINK", help="first link of the chain (default: the root link)")
-    parser.add_argument("--tip", metavar="LINK",
-                        help="last link of the chain (default: follow the chain while it does not branch)")
+    parser.add_argument(
+        "--tip", metavar="LINK", help="last link of the chain (default: follow the chain while it does not branch)"
+    )
     parser.add_argument("-o", "--output", metavar="robot.toml", help="write the file here (default: stdout)")
     parser.set_defaults(func=run)
 

@@ -23,21 +23,31 @@ from ._common import add_robot_argument, print_json, robot_from_args
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("report", help="one self-contained HTML report (equations, tables, plots)",
-                            description="Write one HTML file, viewable without network: the robot, its "
-                            "equations (MathML), the example's nominal/real/delta, the sensitivity ranking, "
-                            "the tolerance statistics and a trajectory's plots. Default trajectory: a quintic "
-                            "motion from the zero pose to the example configuration and back.")
+    parser = sub.add_parser(
+        "report",
+        help="one self-contained HTML report (equations, tables, plots)",
+        description="Write one HTML file, viewable without network: the robot, its "
+        "equations (MathML), the example's nominal/real/delta, the sensitivity ranking, "
+        "the tolerance statistics and a trajectory's plots. Default trajectory: a quintic "
+        "motion from the zero pose to the example configuration and back.",
+    )
     add_robot_argument(parser)
     parser.add_argument("-o", "--out", default="report.html", help="the HTML file to write (default report.html)")
-    parser.add_argument("--equations", choices=("compact", "full"), default=None,
-                        help="compact sigma form (the default; it can take "
-                        "minutes for 6-joint robots) or full expressions")
+    parser.add_argument(
+        "--equations",
+        choices=("compact", "full"),
+        default=None,
+        help="compact sigma form (the default; it can take minutes for 6-joint robots) or full expressions",
+    )
     add_configuration_arguments(parser)
     add_tolerance_arguments(parser, default_samples=100_000)
     add_trajectory_arguments(parser, required=False)
-    parser.add_argument("--format", choices=("table", "json"), default="table",
-                        help="what to print once the file is written: a summary line or a JSON summary")
+    parser.add_argument(
+        "--format",
+        choices=("table", "json"),
+        default="table",
+        help="what to print once the file is written: a summary line or a JSON summary",
+    )
     parser.set_defaults(func=run)
 
 
@@ -51,19 +61,25 @@ def run(args) -> int:
         raise KinerrError(f"-o: {args.out!r} is a folder; give the path of the HTML file")
     model = derive_model(robot, gravity=args.gravity)
     bounds, sigmas = tolerance_overrides(args)
-    tolerances = model_tolerances(model, bounds=bounds, sigmas=sigmas,
-                                  strict_file=getattr(args, "errors", None) is None)
-    trajectory = trajectory_from_args(robot, args, default_waypoints=[[0.0] * robot.n, list(inputs.q),
-                                                                      [0.0] * robot.n])
+    tolerances = model_tolerances(
+        model, bounds=bounds, sigmas=sigmas, strict_file=getattr(args, "errors", None) is None
+    )
+    trajectory = trajectory_from_args(robot, args, default_waypoints=[[0.0] * robot.n, list(inputs.q), [0.0] * robot.n])
     with progress_bar(samples if tolerances.any else 0, args.quiet) as bar:
         report = make_report(model, inputs, tolerances, samples, seed, trajectory, equations, bar.update)
     write_atomically(out, report_html(report))
     if args.format == "json":
         s = report.sensitivity.to_dict()
-        print_json({"robot": robot.name, "file": str(out), "equations": equations,
-                    "sensitivity": s["quantities"],
-                    "tolerance": report.tolerance.to_dict() if report.tolerance else None,
-                    "trajectory": report.trajectory.summary() if report.trajectory else None})
+        print_json(
+            {
+                "robot": robot.name,
+                "file": str(out),
+                "equations": equations,
+                "sensitivity": s["quantities"],
+                "tolerance": report.tolerance.to_dict() if report.tolerance else None,
+                "trajectory": report.trajectory.summary() if report.trajectory else None,
+            }
+        )
     else:
         print(f"wrote {out}")
     return 0

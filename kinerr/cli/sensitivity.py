@@ -12,10 +12,13 @@ from ._common import add_robot_argument, print_json, robot_from_args
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("sensitivity", help="contribution of each error to each delta (first order)",
-                            description="Rank the errors by their first-order contribution S_j e_j to each "
-                            "delta (position, orientation, v, w, vd, wd in frame {0}) and compare the linear "
-                            "prediction with the exact delta. Defaults: the robot's example.")
+    parser = sub.add_parser(
+        "sensitivity",
+        help="contribution of each error to each delta (first order)",
+        description="Rank the errors by their first-order contribution S_j e_j to each "
+        "delta (position, orientation, v, w, vd, wd in frame {0}) and compare the linear "
+        "prediction with the exact delta. Defaults: the robot's example.",
+    )
     add_robot_argument(parser)
     add_configuration_arguments(parser)
     parser.add_argument("--top", default=None, help="show only the TOP largest contributions per quantity")

@@ -7,9 +7,12 @@ from kinerr.symbolic import QUANTITIES
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("show", help="print a saved workspace (.json or .mat)",
-                            description="Print what `--save` wrote: the robot, the numbers (nominal, "
-                            "real, delta) if an analysis was saved, and the symbolic results.")
+    parser = sub.add_parser(
+        "show",
+        help="print a saved workspace (.json or .mat)",
+        description="Print what `--save` wrote: the robot, the numbers (nominal, "
+        "real, delta) if an analysis was saved, and the symbolic results.",
+    )
     parser.add_argument("file", help="a workspace written by --save (.json or .mat)")
     parser.add_argument("--equations", action="store_true", help="print every symbolic expression in full")
     parser.set_defaults(func=run)
@@ -17,8 +20,10 @@ def register(sub) -> None:
 
 def run(args) -> int:
     ws = load_workspace(args.file)
-    print(f"kinerr workspace {args.file}: robot {ws.robot} ({ws.robot_source})"
-          + (", vd_0 = [0, 0, g]" if ws.gravity else ""))
+    print(
+        f"kinerr workspace {args.file}: robot {ws.robot} ({ws.robot_source})"
+        + (", vd_0 = [0, 0, g]" if ws.gravity else "")
+    )
     if ws.analysis:
         print()
         print(analysis_table(analysis_from_dict({**ws.analysis, "gravity": ws.gravity}), ws.robot))

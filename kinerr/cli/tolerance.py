@@ -18,10 +18,13 @@ from ._common import add_robot_argument, print_json, robot_from_args
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("tolerance", help="Monte Carlo statistics of |delta| for the error tolerances",
-                            description="Draw every error from its tolerance (robot file [tolerances], "
-                            "--tol, --sigma), evaluate the exact model, and give statistics of |delta| beside "
-                            "the first-order worst-case bound. Configuration: the robot's example.")
+    parser = sub.add_parser(
+        "tolerance",
+        help="Monte Carlo statistics of |delta| for the error tolerances",
+        description="Draw every error from its tolerance (robot file [tolerances], "
+        "--tol, --sigma), evaluate the exact model, and give statistics of |delta| beside "
+        "the first-order worst-case bound. Configuration: the robot's example.",
+    )
     add_robot_argument(parser)
     add_configuration_arguments(parser)
     add_tolerance_arguments(parser, default_samples=100_000)
@@ -35,8 +38,9 @@ def run(args) -> int:
     samples, seed = integer(args.samples, "--samples"), integer(args.seed, "--seed")
     model = derive_model(robot, gravity=args.gravity)
     bounds, sigmas = tolerance_overrides(args)
-    tolerances = model_tolerances(model, bounds=bounds, sigmas=sigmas,
-                                  strict_file=getattr(args, "errors", None) is None)
+    tolerances = model_tolerances(
+        model, bounds=bounds, sigmas=sigmas, strict_file=getattr(args, "errors", None) is None
+    )
     with progress_bar(samples, args.quiet) as bar:
         result = monte_carlo(model, inputs, tolerances, samples, seed, progress=bar.update)
     if args.format == "json":

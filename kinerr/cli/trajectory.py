@@ -23,10 +23,13 @@ FILES = ("trajectory.csv", "contributions.csv", "delta_norms.png", "contribution
 
 
 def register(sub) -> None:
-    parser = sub.add_parser("trajectory", help="nominal, real and delta along a trajectory, CSV and plots",
-                            description="Evaluate the model along a joint trajectory (--csv FILE, or "
-                            "--waypoints with a quintic or trapezoidal profile) with the robot's example "
-                            "errors (or --dq, --param); write " + ", ".join(FILES) + " to the output folder.")
+    parser = sub.add_parser(
+        "trajectory",
+        help="nominal, real and delta along a trajectory, CSV and plots",
+        description="Evaluate the model along a joint trajectory (--csv FILE, or "
+        "--waypoints with a quintic or trapezoidal profile) with the robot's example "
+        "errors (or --dq, --param); write " + ", ".join(FILES) + " to the output folder.",
+    )
     add_robot_argument(parser)
     add_trajectory_arguments(parser, required=True)
     add_configuration_arguments(parser, joint_values=False)
@@ -48,10 +51,7 @@ def prepare_out_dir(path: str) -> Path:
 
 
 def run(args) -> int:
-    from kinerr.output.plots import (  # matplotlib: imported only when plotting
-        contributions_png,
-        delta_norms_png,
-    )
+    from kinerr.output.plots import contributions_png, delta_norms_png  # matplotlib: imported only when plotting
 
     robot = robot_from_args(args)
     inputs = inputs_from_args(robot, args)
@@ -60,17 +60,24 @@ def run(args) -> int:
         raise KinerrError(f"--top: expected a positive number, got {top}")
     trajectory = trajectory_from_args(robot, args)
     result = evaluate_trajectory(derive_model(robot, gravity=args.gravity), trajectory, inputs)
-    contents = [results_csv(result), contributions_csv(result), delta_norms_png(result),
-                contributions_png(result, top)]
+    contents = [results_csv(result), contributions_csv(result), delta_norms_png(result), contributions_png(result, top)]
     folder = prepare_out_dir(args.out_dir)
     paths = [str(folder / name) for name in FILES]
     for path, content in zip(paths, contents):
         write_atomically(path, content)
     if args.format == "json":
-        print_json({"robot": robot.name, "samples": len(trajectory), "t_start": float(trajectory.t[0]),
-                    "t_end": float(trajectory.t[-1]), "source": trajectory.source,
-                    "errors": {e.name: float(v) for e, v in zip(result.errors, result.values)},
-                    "quantities": result.summary(top), "files": paths})
+        print_json(
+            {
+                "robot": robot.name,
+                "samples": len(trajectory),
+                "t_start": float(trajectory.t[0]),
+                "t_end": float(trajectory.t[-1]),
+                "source": trajectory.source,
+                "errors": {e.name: float(v) for e, v in zip(result.errors, result.values)},
+                "quantities": result.summary(top),
+                "files": paths,
+            }
+        )
     else:
         print(trajectory_table(result, paths, top))
     return 0

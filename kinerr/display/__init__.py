@@ -14,6 +14,13 @@ from .derivation import QUANTITY_INFO, Derivation, derivation, parse_quantities
 from .printing import latex_of, matlab_of, text_of
 
 __all__ = [
-    "QUANTITY_INFO", "CompactForm", "Derivation", "compact_form", "derivation", "latex_of", "matlab_of",
-    "parse_quantities", "text_of",
+    "QUANTITY_INFO",
+    "CompactForm",
+    "Derivation",
+    "compact_form",
+    "derivation",
+    "latex_of",
+    "matlab_of",
+    "parse_quantities",
+    "text_of",
 ]

@@ -43,6 +43,8 @@ from math import gcd
 import symengine as se
 import sympy
 
+from kinerr.robot import to_symengine, to_sympy
+
 from . import trigpoly
 from .printing import latex_of, matlab_of, text_of
 
@@ -89,8 +91,9 @@ class CompactForm:
     def components(self, name: str) -> list[tuple[str, sympy.Expr]]:
         """``(label, expression)`` per component: ``name_x..z`` for a 3-vector,
         ``name_ab`` for a matrix, ``name_k`` otherwise."""
-        return [(f"{name}_{index}" if index else name, e)
-                for index, e in zip(component_indices(self.expr.shape), self.expr)]
+        return [
+            (f"{name}_{index}" if index else name, e) for index, e in zip(component_indices(self.expr.shape), self.expr)
+        ]
 
     def to_text(self, name: str = "M") -> str:
         """Unicode text for a terminal: ``s(x)``, ``c(x)``, ``q̇1``, ``σ1``."""
@@ -103,8 +106,10 @@ class CompactForm:
     def latex_rows(self, name: str = "M") -> list[str]:
         """The rows of an ``align*`` environment (without ``\\\\``): the
         components, ``\\intertext{where:}``, then the definitions."""
-        rows = [f"{latex_component_label(name, index)} &= {latex_of(e, wrap=True)}"
-                for index, e in zip(component_indices(self.expr.shape), self.expr)]
+        rows = [
+            f"{latex_component_label(name, index)} &= {latex_of(e, wrap=True)}"
+            for index, e in zip(component_indices(self.expr.shape), self.expr)
+        ]
         if self.where:
             rows.append(r"\intertext{where:}")
             rows.extend(f"{latex_of(sympy.Symbol(s))} &= {latex_of(d, wrap=True)}" for s, d in self.where)
@@ -116,8 +121,10 @@ class CompactForm:
 
     def to_markdown(self, name: str = "M") -> str:
         """Markdown with ``$$...$$`` display blocks (one per component and definition)."""
-        parts = [f"$$\n{latex_component_label(name, index)} = {latex_of(e)}\n$$"
-                 for index, e in zip(component_indices(self.expr.shape), self.expr)]
+        parts = [
+            f"$$\n{latex_component_label(name, index)} = {latex_of(e)}\n$$"
+            for index, e in zip(component_indices(self.expr.shape), self.expr)
+        ]
         if self.where:
             parts.append("where:")
             parts.extend(f"$$\n{latex_of(sympy.Symbol(s))} = {latex_of(d)}\n$$" for s, d in self.where)
@@ -132,8 +139,7 @@ class CompactForm:
 
     def to_matlab(self) -> dict:
         """MATLAB syntax (``^``, ``sigma1``): ``{"expr": "[..; ..]", "where": {"sigma1": "..."}}``."""
-        return {"expr": matlab_of(self.expr), "where": {s.replace(SIGMA, "sigma"): matlab_of(d)
-                                                        for s, d in self.where}}
+        return {"expr": matlab_of(self.expr), "where": {s.replace(SIGMA, "sigma"): matlab_of(d) for s, d in self.where}}
 
     def _repr_latex_(self) -> str:
         """Jupyter: one ``align*`` environment (MathJax has no ``\\intertext``)."""
@@ -167,6 +173,7 @@ def align_environment(rows: list[str]) -> str:
 
 # ---------------------------------------------------------------- reading in
 
+
 def _real_value_pairs(symbols) -> list[tuple[sympy.Symbol, sympy.Symbol]]:
     """``(x, dx)`` for every symbol ``x`` whose error ``dx`` is also present."""
     names = {s.name: s for s in symbols}
@@ -179,7 +186,7 @@ def _real_value_pairs(symbols) -> list[tuple[sympy.Symbol, sympy.Symbol]]:
 MAX_EXPANDED_TERMS = 20000
 
 
-def expanded_size_bound(expr, memo: dict | None = None, cap: int = 10 ** 9) -> int:
+def expanded_size_bound(expr, memo: dict | None = None, cap: int = 10**9) -> int:
     """An upper bound on the number of terms of ``expand(expr)`` (SymEngine),
     from the tree alone: sums add, products multiply, powers raise."""
     memo = {} if memo is None else memo
@@ -201,11 +208,12 @@ def expanded_size_bound(expr, memo: dict | None = None, cap: int = 10 ** 9) -> i
 
 def _substituted(entries: list, substitution: dict) -> list:
     """Entries (SymEngine) with ``substitution`` applied."""
-    se_sub = {se.sympify(k): se.sympify(v) for k, v in substitution.items()}
-    return [se.sympify(e).subs(se_sub) for e in entries]
+    se_sub = {to_symengine(k): to_symengine(v) for k, v in substitution.items()}
+    return [to_symengine(e).subs(se_sub) for e in entries]
 
 
 # ---------------------------------------------------------------- factoring
+
 
 def _content(poly: dict) -> Fraction:
     """Positive gcd of the coefficients, signed like the leading term."""
@@ -287,7 +295,7 @@ class _Factoring:
         if outer is not None:
             m = tuple(a + b for a, b in zip(m, outer))
         if len(primitive) == 1:
-            (pm, pc), = primitive.items()
+            ((pm, pc),) = primitive.items()
             return (c * pc, tuple(a + b for a, b in zip(m, pm)), None)
         return (c, m, self.factor(primitive))
 
@@ -305,6 +313,7 @@ def _operations(structure: dict, key, memo: dict) -> int:
 
 
 # ---------------------------------------------------------------- the form
+
 
 def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> CompactForm:
     """The compact ``σ``-form of a SymPy or SymEngine matrix (or vector).
@@ -324,8 +333,8 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
         Exactly equal to ``matrix`` once the ``σ`` are substituted back.
     """
     rows, cols = matrix.shape
-    entries = [se.sympify(e) for row in matrix.tolist() for e in row]
-    free = {sympy.sympify(s) for e in entries for s in e.free_symbols}
+    entries = [to_symengine(e) for row in matrix.tolist() for e in row]
+    free = {to_sympy(s) for e in entries for s in e.free_symbols}
     pairs = _real_value_pairs(free)
     real = {x: sympy.Symbol(f"_kinerr_real_{x.name}") for x, _ in pairs}
     substitution = {x: real[x] - dx for x, dx in pairs}
@@ -335,18 +344,21 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
     memo = {}
     if any(expanded_size_bound(e, memo) > MAX_EXPANDED_TERMS for e in substituted):
         return _cse_form(rows, cols, entries)
-    expanded = [sympy.sympify(se.expand(e)) for e in substituted]
+    expanded = [to_sympy(se.expand(e)) for e in substituted]
     variables = trigpoly.trig_variables(expanded, preferred=[real[x] for x, _ in pairs])
     forms = [trigpoly.fourier_form(e, variables) for e in expanded]
     n_gens, n_angles = len(variables.gens), len(variables.angles)
     A = trigpoly.choose_angle_basis(forms, n_angles)
     pairs_opaque = trigpoly.pythagorean_pairs(variables.gens)
-    polys = [trigpoly.pythagorean_reduce(trigpoly.product_form(trigpoly.change_angles(f, A), n_gens, n_angles),
-                                         pairs_opaque) for f in forms]
+    polys = [
+        trigpoly.pythagorean_reduce(trigpoly.product_form(trigpoly.change_angles(f, A), n_gens, n_angles), pairs_opaque)
+        for f in forms
+    ]
 
     # the display of each variable: generators, then cos(psi_j), then sin(psi_j)
-    angle_exprs = [sum((k * variables.angles[l] for l, k in enumerate(row) if k), sympy.Integer(0)).xreplace(shown)
-                   for row in A]
+    angle_exprs = [
+        sum((k * variables.angles[j] for j, k in enumerate(row) if k), sympy.Integer(0)).xreplace(shown) for row in A
+    ]
     n_vars = n_gens + 2 * n_angles
     var_symbols = [sympy.Symbol(f"_kinerr_v{j}") for j in range(n_vars)]
 
@@ -381,8 +393,7 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
             for j in range(n_angles):
                 if mono[n_gens + j] or mono[n_gens + n_angles + j]:
                     used_angles.add(j)
-    angle_sigmas = [j for j in range(n_angles) if j in used_angles
-                    and sum(abs(k) for k in A[j]) > 1]
+    angle_sigmas = [j for j in range(n_angles) if j in used_angles and sum(abs(k) for k in A[j]) > 1]
     angle_sigmas.sort(key=lambda j: _first_use(polys, n_gens, n_angles, j))
 
     where = []
@@ -412,8 +423,12 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
         if key in sigma_of:
             return sigma_of[key]
         if key not in built:
-            built[key] = sympy.Add(*[_coefficient(c) * monomial(m) * (build(child) if child is not None else 1)
-                                     for c, m, child in factoring.structure[key]])
+            built[key] = sympy.Add(
+                *[
+                    _coefficient(c) * monomial(m) * (build(child) if child is not None else 1)
+                    for c, m, child in factoring.structure[key]
+                ]
+            )
         return built[key]
 
     for key in named:
@@ -440,9 +455,9 @@ def _cse_form(rows: int, cols: int, entries: list) -> CompactForm:
     where = []
     for k, (symbol, definition) in enumerate(replacements, start=1):
         sigma = sigma_symbol(k)
-        where.append((sigma.name, sympy.sympify(definition).xreplace(rename)))
-        rename[sympy.sympify(symbol)] = sigma
-    out = [sympy.sympify(e).xreplace(rename) for e in reduced]
+        where.append((sigma.name, to_sympy(definition).xreplace(rename)))
+        rename[to_sympy(symbol)] = sigma
+    out = [to_sympy(e).xreplace(rename) for e in reduced]
     return CompactForm(expr=sympy.Matrix(rows, cols, out), where=tuple(where))
 
 

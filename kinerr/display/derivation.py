@@ -114,15 +114,21 @@ class Derivation:
         return f"{description} {where}" + (f" [{unit}]" if unit != "1" else "")
 
     def frame_description(self) -> str:
-        expressed, which = frame_labels(self.n, self.frame)
-        return (f"tool frame {{{which}}} in frame {{0}}" if self.frame == 0
-                else f"frame {{{which}}} in itself (its location in {{0}})")
+        _, which = frame_labels(self.n, self.frame)
+        return (
+            f"tool frame {{{which}}} in frame {{0}}"
+            if self.frame == 0
+            else f"frame {{{which}}} in itself (its location in {{0}})"
+        )
 
     def to_text(self, full: bool = False) -> str:
         """For a terminal: each quantity's compact form (or, with ``full``,
         the full expressions), with ``s = sin``, ``c = cos``."""
-        lines = [f"{self.title}: {self.frame_description()}",
-                 "angles in rad inside the expressions; s(x) = sin(x), c(x) = cos(x)", ""]
+        lines = [
+            f"{self.title}: {self.frame_description()}",
+            "angles in rad inside the expressions; s(x) = sin(x), c(x) = cos(x)",
+            "",
+        ]
         for q in self.quantities:
             lines.append(self.heading(q) + ":")
             if full:
@@ -152,21 +158,28 @@ class Derivation:
         sections = []
         for q in self.quantities:
             rows = self.forms[q].latex_rows(latex_name(q, self.n, self.frame))
-            sections.append(f"\\subsection*{{{_latex_text(self.heading(q))}: ${latex_name(q, self.n, self.frame)}$}}\n"
-                            + align_environment(rows))
-        return ("\\documentclass[10pt]{article}\n\\usepackage{amsmath}\n\\allowdisplaybreaks\n"
-                "\\setlength{\\textwidth}{16cm}\\setlength{\\oddsidemargin}{0cm}\n"
-                "\\begin{document}\n"
-                f"\\section*{{{_latex_text(self.title)}: {_latex_text(self.frame_description())}}}\n"
-                "Angles are in radians inside the expressions, lengths in mm; "
-                "$\\mathrm{s}(x) = \\sin x$, $\\mathrm{c}(x) = \\cos x$; "
-                "$dq_{i}$ and $dl_{j}$ are the errors of $q_{i}$ and $l_{j}$.\n\n"
-                + "\n\n".join(sections) + "\n\\end{document}\n")
+            sections.append(
+                f"\\subsection*{{{_latex_text(self.heading(q))}: ${latex_name(q, self.n, self.frame)}$}}\n"
+                + align_environment(rows)
+            )
+        return (
+            "\\documentclass[10pt]{article}\n\\usepackage{amsmath}\n\\allowdisplaybreaks\n"
+            "\\setlength{\\textwidth}{16cm}\\setlength{\\oddsidemargin}{0cm}\n"
+            "\\begin{document}\n"
+            f"\\section*{{{_latex_text(self.title)}: {_latex_text(self.frame_description())}}}\n"
+            "Angles are in radians inside the expressions, lengths in mm; "
+            "$\\mathrm{s}(x) = \\sin x$, $\\mathrm{c}(x) = \\cos x$; "
+            "$dq_{i}$ and $dl_{j}$ are the errors of $q_{i}$ and $l_{j}$.\n\n"
+            + "\n\n".join(sections)
+            + "\n\\end{document}\n"
+        )
 
     def to_markdown(self) -> str:
         """Markdown: a heading per quantity, equations in ``$$...$$`` blocks."""
-        parts = [f"# {self.title}: {self.frame_description()}",
-                 "Angles in rad inside the expressions; $\\mathrm{s}(x) = \\sin x$, $\\mathrm{c}(x) = \\cos x$."]
+        parts = [
+            f"# {self.title}: {self.frame_description()}",
+            "Angles in rad inside the expressions; $\\mathrm{s}(x) = \\sin x$, $\\mathrm{c}(x) = \\cos x$.",
+        ]
         for q in self.quantities:
             parts.append(f"## {self.heading(q)}")
             parts.append(self.forms[q].to_markdown(latex_name(q, self.n, self.frame)))
@@ -198,8 +211,18 @@ def _mathjax_rows(rows: list[str]) -> list[str]:
 
 def _latex_text(text: str) -> str:
     """Text for LaTeX, with its special characters escaped."""
-    replace = {"\\": r"\textbackslash{}", "{": r"\{", "}": r"\}", "$": r"\$", "&": r"\&", "#": r"\#",
-               "_": r"\_", "%": r"\%", "^": r"\^{}", "~": r"\~{}"}
+    replace = {
+        "\\": r"\textbackslash{}",
+        "{": r"\{",
+        "}": r"\}",
+        "$": r"\$",
+        "&": r"\&",
+        "#": r"\#",
+        "_": r"\_",
+        "%": r"\%",
+        "^": r"\^{}",
+        "~": r"\~{}",
+    }
     return "".join(replace.get(c, c) for c in text).replace(r"\^{}2", "$^2$")
 
 
@@ -212,8 +235,14 @@ def derivation(model: KinematicModel, frame: int = 0, quantities=QUANTITIES) -> 
     matrices = frame_matrices(model, frame)
     quantities = tuple(quantities)
     forms = {q: compact_form(matrices[q]) for q in quantities}
-    return Derivation(title=f"{model.robot.title} ({model.robot.name})", n=model.robot.n, frame=frame,
-                      quantities=quantities, matrices={q: matrices[q] for q in quantities}, forms=forms)
+    return Derivation(
+        title=f"{model.robot.title} ({model.robot.name})",
+        n=model.robot.n,
+        frame=frame,
+        quantities=quantities,
+        matrices={q: matrices[q] for q in quantities},
+        forms=forms,
+    )
 
 
 def model_latex(model: KinematicModel) -> str:
@@ -225,5 +254,12 @@ def model_latex(model: KinematicModel) -> str:
 # notebook display here, where the σ-form is (imported with kinerr itself).
 KinematicModel._repr_latex_ = model_latex
 
-__all__ = ["Derivation", "derivation", "frame_matrices", "model_latex", "parse_quantities", "QUANTITY_INFO",
-           "CompactForm"]
+__all__ = [
+    "QUANTITY_INFO",
+    "CompactForm",
+    "Derivation",
+    "derivation",
+    "frame_matrices",
+    "model_latex",
+    "parse_quantities",
+]

@@ -33,6 +33,8 @@ from sympy.printing.latex import LatexPrinter
 from sympy.printing.precedence import PRECEDENCE, precedence
 from sympy.printing.str import StrPrinter
 
+from kinerr.robot import to_sympy
+
 _JOINT = re.compile(r"^(q_dot_|q_ddot_)(\d+)$")
 _INDEXED = re.compile(r"^([A-Za-z]+)(\d+)$")
 _SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
@@ -84,8 +86,7 @@ class _TextPrinter(StrPrinter):
         sign = ""
         if coeff < 0:
             sign, coeff = "-", -coeff
-        factors = [self.parenthesize(f, PRECEDENCE["Mul"], strict=False)
-                   for f in rest.as_ordered_factors()]
+        factors = [self.parenthesize(f, PRECEDENCE["Mul"], strict=False) for f in rest.as_ordered_factors()]
         if coeff != 1:
             factors.insert(0, self._print(coeff) if coeff.is_Integer else f"({self._print(coeff)})")
         return sign + " ".join(factors)
@@ -116,8 +117,11 @@ class _MatlabPrinter(StrPrinter):
         base, exp = expr.args
         if exp == sympy.Rational(1, 2):
             return f"sqrt({self._print(base)})"
-        return self.parenthesize(base, PRECEDENCE["Pow"], strict=True) + "^" + \
-            self.parenthesize(exp, PRECEDENCE["Pow"], strict=True)
+        return (
+            self.parenthesize(base, PRECEDENCE["Pow"], strict=True)
+            + "^"
+            + self.parenthesize(exp, PRECEDENCE["Pow"], strict=True)
+        )
 
     def _print_Pi(self, expr):
         return "pi"
@@ -125,7 +129,7 @@ class _MatlabPrinter(StrPrinter):
 
 def text_of(expr) -> str:
     """Unicode text of a SymPy expression."""
-    return _TextPrinter(dict(order="lex"))._print(sympy.sympify(expr))
+    return _TextPrinter({"order": "lex"})._print(to_sympy(expr))
 
 
 def latex_of(expr, wrap: bool = False, width: int = 230) -> str:
@@ -134,8 +138,8 @@ def latex_of(expr, wrap: bool = False, width: int = 230) -> str:
     With ``wrap``, a long top-level sum is broken into lines of about
     ``width`` characters for an ``align*`` row (``\\\\ &\\quad``).
     """
-    expr = sympy.sympify(expr)
-    printer = _LatexPrinter(dict(order="lex"))
+    expr = to_sympy(expr)
+    printer = _LatexPrinter({"order": "lex"})
     if not wrap or not isinstance(expr, sympy.Add):
         return printer.doprint(expr)
     lines, current = [], ""
@@ -156,7 +160,7 @@ def latex_of(expr, wrap: bool = False, width: int = 230) -> str:
 
 def matlab_of(expr) -> str:
     """MATLAB syntax of an expression, or of a matrix as ``[a, b; c, d]``."""
-    printer = _MatlabPrinter(dict(order="lex"))
+    printer = _MatlabPrinter({"order": "lex"})
     if isinstance(expr, sympy.MatrixBase):
         return "[" + "; ".join(", ".join(printer.doprint(e) for e in row) for row in expr.tolist()) + "]"
-    return printer.doprint(sympy.sympify(expr))
+    return printer.doprint(to_sympy(expr))

@@ -109,8 +109,9 @@ def trig_variables(expressions, preferred=(), budget: int = SPECTRUM_BUDGET) -> 
     for atom in atoms:
         candidates |= atom.args[0].free_symbols
     everything = {a: k for k, a in enumerate(sorted(candidates, key=sympy.default_sort_key))}
-    valid = {atom: frozenset(atom.args[0].free_symbols) for atom in atoms
-             if _phase_of(atom.args[0], everything) is not None}
+    valid = {
+        atom: frozenset(atom.args[0].free_symbols) for atom in atoms if _phase_of(atom.args[0], everything) is not None
+    }
     terms = []  # per term: [(symbols of the trig factor, power)]; cost: prod over angles of (1 + power)
     for e in expressions:
         for term in sympy.Add.make_args(e):
@@ -125,7 +126,7 @@ def trig_variables(expressions, preferred=(), budget: int = SPECTRUM_BUDGET) -> 
     others = [a for a in sorted(candidates, key=sympy.default_sort_key) if a not in first]
     chosen = []
     for a, limit in [(a, budget) for a in first] + [(a, budget // OTHER_ANGLES_SHARE) for a in others]:
-        trial = frozenset(chosen + [a])
+        trial = frozenset([*chosen, a])
         cost = sum(_spectrum_size(trig, trial) for trig in terms)
         if cost <= limit:
             chosen.append(a)
@@ -138,8 +139,12 @@ def trig_variables(expressions, preferred=(), budget: int = SPECTRUM_BUDGET) -> 
                 if factor.is_Number:
                     continue
                 base, exp = factor.as_base_exp()
-                if isinstance(base, (sympy.sin, sympy.cos)) and exp.is_Integer and exp > 0 \
-                        and _phase_of(base.args[0], angle_index) is not None:
+                if (
+                    isinstance(base, (sympy.sin, sympy.cos))
+                    and exp.is_Integer
+                    and exp > 0
+                    and _phase_of(base.args[0], angle_index) is not None
+                ):
                     continue
                 if exp.is_Integer and exp > 0:
                     gens.add(base)
@@ -240,8 +245,7 @@ def fourier_form(expression, variables: TrigVariables) -> dict:
                 else:
                     mono[gen_index[factor]] += 1
             elif isinstance(slot, int):
-                trig = {tuple(x + (int(exp) if i == slot else 0) for i, x in enumerate(e)): c
-                        for e, c in trig.items()}
+                trig = {tuple(x + (int(exp) if i == slot else 0) for i, x in enumerate(e)): c for e, c in trig.items()}
             else:
                 for _ in range(int(exp)):
                     trig = _poly_product(trig, slot)
@@ -275,7 +279,7 @@ def fourier_form(expression, variables: TrigVariables) -> dict:
             rest[j] = rest[n + j] = 0
             rest = tuple(rest)
             for k, (u, w) in spectra[(a, b)].items():
-                key = (mono, rest, phase[:j] + (k,) + phase[j + 1:])
+                key = (mono, rest, (*phase[:j], k, *phase[j + 1 :]))
                 re, im = new[key]
                 new[key] = (re + x * u - y * w, im + x * w + y * u)
         state = {key: c for key, c in new.items() if c != (0, 0)}
@@ -295,7 +299,7 @@ def choose_angle_basis(forms, n_angles: int, max_moves: int = 64) -> tuple:
     """
     counts = defaultdict(int)
     for form in forms:
-        for (_, m) in form:
+        for _, m in form:
             counts[m] += 1
     A = [[int(r == c) for c in range(n_angles)] for r in range(n_angles)]
     if not counts or n_angles < 2:
@@ -378,8 +382,9 @@ def product_form(form: dict, n_gens: int, n_angles: int) -> dict:
         if mj not in factor_cache:
             T, U = _chebyshev(abs(mj))
             sign = 1 if mj > 0 else -1
-            factor_cache[mj] = ([((p, 0), (t, 0)) for p, t in enumerate(T) if t]
-                                + [((p, 1), (0, sign * u)) for p, u in enumerate(U) if u])
+            factor_cache[mj] = [((p, 0), (t, 0)) for p, t in enumerate(T) if t] + [
+                ((p, 1), (0, sign * u)) for p, u in enumerate(U) if u
+            ]
         return factor_cache[mj]
 
     denominator = 1
@@ -398,7 +403,7 @@ def product_form(form: dict, n_gens: int, n_angles: int) -> dict:
                 a, b = new[(exps, m)]
                 new[(exps, m)] = (a + x, b + y)
                 continue
-            rest = m[:j] + (0,) + m[j + 1:]
+            rest = (*m[:j], 0, *m[j + 1 :])
             for (p, s), (u, w) in factor(mj):
                 e = list(exps)
                 e[n_gens + j] += p
@@ -419,8 +424,11 @@ def pythagorean_pairs(gens: tuple) -> list[tuple[int, int]]:
     """``(index of sin(x), index of cos(x))`` for every opaque ``sin``/``cos``
     pair of one argument among ``gens``."""
     where = {g: k for k, g in enumerate(gens)}
-    return [(where[g], where[sympy.cos(g.args[0])]) for g in gens
-            if isinstance(g, sympy.sin) and sympy.cos(g.args[0]) in where]
+    return [
+        (where[g], where[sympy.cos(g.args[0])])
+        for g in gens
+        if isinstance(g, sympy.sin) and sympy.cos(g.args[0]) in where
+    ]
 
 
 def pythagorean_reduce(poly: dict, pairs: list[tuple[int, int]]) -> dict:
@@ -446,4 +454,5 @@ def pythagorean_reduce(poly: dict, pairs: list[tuple[int, int]]) -> dict:
 
 def _binomial(n: int, k: int) -> int:
     from math import comb
+
     return comb(n, k)

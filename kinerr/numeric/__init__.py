@@ -20,21 +20,33 @@ from .deltas import (
     rotation_vector,
     vee,
 )
-from .evaluate import (
-    UNITS,
-    Analysis,
-    ErrorSymbol,
-    Evaluator,
-    analyze,
-    error_symbols,
-    outputs_from_raw,
-    rotation_angle,
-)
+from .evaluate import UNITS, Analysis, ErrorSymbol, Evaluator, analyze, error_symbols, outputs_from_raw, rotation_angle
 from .inputs import STANDARD_GRAVITY, Inputs, example_inputs, with_overrides
 
 __all__ = [
-    "DELTA_QUANTITIES", "DELTA_UNITS", "LABELS", "STANDARD_GRAVITY", "UNITS", "Analysis", "BatchEvaluator",
-    "BatchResult", "ErrorSymbol", "Evaluator", "Inputs", "analyze", "deltas", "error_symbols", "evaluate_batch",
-    "example_inputs", "iter_batches", "norms", "orientation_delta", "outputs_from_raw", "outputs_from_rows",
-    "rotation_angle", "rotation_vector", "vee", "with_overrides",
+    "DELTA_QUANTITIES",
+    "DELTA_UNITS",
+    "LABELS",
+    "STANDARD_GRAVITY",
+    "UNITS",
+    "Analysis",
+    "BatchEvaluator",
+    "BatchResult",
+    "ErrorSymbol",
+    "Evaluator",
+    "Inputs",
+    "analyze",
+    "deltas",
+    "error_symbols",
+    "evaluate_batch",
+    "example_inputs",
+    "iter_batches",
+    "norms",
+    "orientation_delta",
+    "outputs_from_raw",
+    "outputs_from_rows",
+    "rotation_angle",
+    "rotation_vector",
+    "vee",
+    "with_overrides",
 ]

@@ -24,6 +24,7 @@ outputs of its own row only, and :attr:`BatchResult.invalid` marks those rows.
 
 from __future__ import annotations
 
+import itertools
 import math
 import mmap
 import multiprocessing
@@ -80,7 +81,7 @@ def _layout(quantities, results) -> dict:
     for result in results:
         k = 0
         names = [q for q in quantities if not (result == "delta" and q == "rotation")]
-        for name in (QUANTITIES if full else names):
+        for name in QUANTITIES if full else names:
             width = _SIZES[name]
             if name in names:
                 columns[result, name] = (k, k + width)
@@ -129,7 +130,7 @@ class BatchEvaluator:
         """Evaluate argument rows (rows, n_args) into ``out`` (rows, 24)."""
         self._function(args, out=out)
 
-    def ns_per_row(self, batch: "_Batch", rows: int = 2048) -> float:
+    def ns_per_row(self, batch: _Batch, rows: int = 2048) -> float:
         """Time (ns) to evaluate one row, measured once on the first rows of
         ``batch`` and kept on this evaluator."""
         if self._ns_per_row is None:
@@ -199,8 +200,7 @@ def _as_rows(value, name: str, n_columns: int) -> np.ndarray:
         array = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise KinerrError(f"{name}: not an array of numbers ({exc})") from None
-    if array.dtype == bool or not (np.issubdtype(array.dtype, np.integer)
-                                   or np.issubdtype(array.dtype, np.floating)):
+    if array.dtype == bool or not (np.issubdtype(array.dtype, np.integer) or np.issubdtype(array.dtype, np.floating)):
         raise KinerrError(f"{name}: expected real numbers, got dtype {array.dtype}")
     if array.ndim == 1:
         array = array[np.newaxis, :]
@@ -240,10 +240,13 @@ def _validate(evaluator: Evaluator, q, qd, qdd, errors, parameters, g) -> _Batch
     n, m = robot.n, len(evaluator.errors)
     if parameters is None:
         parameters = [value for _, value in robot.parameters]
-    blocks = (_as_rows(q, "q", n), _as_rows(np.zeros(n) if qd is None else qd, "qd", n),
-              _as_rows(np.zeros(n) if qdd is None else qdd, "qdd", n),
-              _as_rows(np.zeros(m) if errors is None else errors, "errors", m),
-              _as_rows(parameters, "parameters", len(robot.parameters)))
+    blocks = (
+        _as_rows(q, "q", n),
+        _as_rows(np.zeros(n) if qd is None else qd, "qd", n),
+        _as_rows(np.zeros(n) if qdd is None else qdd, "qdd", n),
+        _as_rows(np.zeros(m) if errors is None else errors, "errors", m),
+        _as_rows(parameters, "parameters", len(robot.parameters)),
+    )
     names = ("q", "qd", "qdd", "errors", "parameters")
     n_rows = blocks[0].shape[0] if np.ndim(q) == 2 else max(b.shape[0] for b in blocks)
     for name, block in zip(names, blocks):
@@ -340,6 +343,7 @@ def _rotation_angles(R_nom: np.ndarray, R_real: np.ndarray, out: np.ndarray) -> 
 
     def m(i, k):  # (a^T b)_ik = sum_j a_ji b_jk
         return a[:, i] * b[:, k] + a[:, 3 + i] * b[:, 3 + k] + a[:, 6 + i] * b[:, 6 + k]
+
     sx, sy, sz = m(2, 1) - m(1, 2), m(0, 2) - m(2, 0), m(1, 0) - m(0, 1)
     trace = np.einsum("ij,ij->i", a, b)
     np.degrees(np.arctan2(0.5 * np.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (trace - 1.0)), out=out)
@@ -375,11 +379,22 @@ def _new_result(quantities, results, n_rows: int, shared: bool) -> BatchResult:
     return BatchResult(quantities=quantities, results=results, blocks=blocks, columns=layout["columns"])
 
 
-def evaluate_batch(model: KinematicModel, q, qd=None, qdd=None, errors=None, parameters=None, *,
-                   g: float = STANDARD_GRAVITY, quantities: Sequence[str] = QUANTITIES,
-                   results: Sequence[str] = RESULTS, chunk_size: int = DEFAULT_CHUNK,
-                   workers: int | None = None, evaluator: BatchEvaluator | None = None,
-                   out: BatchResult | None = None) -> BatchResult:
+def evaluate_batch(
+    model: KinematicModel,
+    q,
+    qd=None,
+    qdd=None,
+    errors=None,
+    parameters=None,
+    *,
+    g: float = STANDARD_GRAVITY,
+    quantities: Sequence[str] = QUANTITIES,
+    results: Sequence[str] = RESULTS,
+    chunk_size: int = DEFAULT_CHUNK,
+    workers: int | None = None,
+    evaluator: BatchEvaluator | None = None,
+    out: BatchResult | None = None,
+) -> BatchResult:
     """Nominal, real and delta of the end effector for a batch of configurations.
 
     Parameters
@@ -422,9 +437,12 @@ def evaluate_batch(model: KinematicModel, q, qd=None, qdd=None, errors=None, par
     workers = _default_workers() if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise KinerrError("workers must be a whole number of at least 1")
-    parallel = (workers > 1 and batch.n_rows >= PARALLEL_THRESHOLD
-                and "fork" in multiprocessing.get_all_start_methods()
-                and compiled.ns_per_row(batch) >= PARALLEL_MIN_NS_PER_ROW)
+    parallel = (
+        workers > 1
+        and batch.n_rows >= PARALLEL_THRESHOLD
+        and "fork" in multiprocessing.get_all_start_methods()
+        and compiled.ns_per_row(batch) >= PARALLEL_MIN_NS_PER_ROW
+    )
     if out is not None:
         if (out.quantities, out.results, out.n_rows) != (quantities, results, batch.n_rows):
             raise KinerrError("out= holds another selection or number of rows")
@@ -436,8 +454,10 @@ def evaluate_batch(model: KinematicModel, q, qd=None, qdd=None, errors=None, par
     if parallel:
         bounds = np.linspace(0, batch.n_rows, workers + 1).astype(int)
         context = multiprocessing.get_context("fork")
-        processes = [context.Process(target=worker.run_in_child, args=(int(a), int(b)))
-                     for a, b in zip(bounds[1:-1], bounds[2:])]
+        processes = [
+            context.Process(target=worker.run_in_child, args=(int(a), int(b)))
+            for a, b in itertools.pairwise(bounds[1:])
+        ]
         for process in processes:
             process.start()
         worker.run(0, int(bounds[1]))  # this process takes the first share
@@ -451,10 +471,20 @@ def evaluate_batch(model: KinematicModel, q, qd=None, qdd=None, errors=None, par
     return result
 
 
-def iter_batches(model: KinematicModel, q, qd=None, qdd=None, errors=None, parameters=None, *,
-                 g: float = STANDARD_GRAVITY, quantities: Sequence[str] = QUANTITIES,
-                 results: Sequence[str] = RESULTS, chunk_size: int = 65536,
-                 evaluator: BatchEvaluator | None = None) -> Iterator[tuple[slice, BatchResult]]:
+def iter_batches(
+    model: KinematicModel,
+    q,
+    qd=None,
+    qdd=None,
+    errors=None,
+    parameters=None,
+    *,
+    g: float = STANDARD_GRAVITY,
+    quantities: Sequence[str] = QUANTITIES,
+    results: Sequence[str] = RESULTS,
+    chunk_size: int = 65536,
+    evaluator: BatchEvaluator | None = None,
+) -> Iterator[tuple[slice, BatchResult]]:
     """Stream the outputs: yields ``(rows, result)`` for consecutive row slices,
     ``result`` a :class:`BatchResult` of those rows only. Memory stays bounded
     by ``chunk_size`` rows, so any N fits."""

@@ -32,13 +32,24 @@ from kinerr.symbolic import QUANTITIES
 DELTA_QUANTITIES = ("position", "orientation", "v", "omega", "v_dot", "omega_dot")
 
 #: Interface unit of each delta quantity.
-DELTA_UNITS = {"position": "mm", "orientation": "deg", "v": "mm/s", "omega": "deg/s",
-               "v_dot": "mm/s^2", "omega_dot": "deg/s^2"}
+DELTA_UNITS = {
+    "position": "mm",
+    "orientation": "deg",
+    "v": "mm/s",
+    "omega": "deg/s",
+    "v_dot": "mm/s^2",
+    "omega_dot": "deg/s^2",
+}
 
 #: Short labels for tables and plots.
-LABELS = {"position": "position", "orientation": "orientation", "v": "linear velocity v",
-          "omega": "angular velocity w", "v_dot": "linear acceleration vd",
-          "omega_dot": "angular acceleration wd"}
+LABELS = {
+    "position": "position",
+    "orientation": "orientation",
+    "v": "linear velocity v",
+    "omega": "angular velocity w",
+    "v_dot": "linear acceleration vd",
+    "omega_dot": "angular acceleration wd",
+}
 
 _SIZES = {name: (9 if name == "rotation" else 3) for name in QUANTITIES}
 _ANGULAR = ("omega", "omega_dot")
@@ -53,7 +64,7 @@ def outputs_from_rows(raw: np.ndarray) -> dict:
     raw = np.atleast_2d(raw)
     out, k = {}, 0
     for name in QUANTITIES:
-        block = raw[:, k:k + _SIZES[name]]
+        block = raw[:, k : k + _SIZES[name]]
         if name == "rotation":
             block = block.reshape(-1, 3, 3)
         out[name] = np.degrees(block) if name in _ANGULAR else np.array(block)
@@ -70,8 +81,9 @@ def vee(A: np.ndarray) -> np.ndarray:
     >>> vee(np.array([[0., -3, 2], [3, 0, -1], [-2, 1, 0]]))
     array([1., 2., 3.])
     """
-    return 0.5 * np.stack([A[..., 2, 1] - A[..., 1, 2], A[..., 0, 2] - A[..., 2, 0],
-                           A[..., 1, 0] - A[..., 0, 1]], axis=-1)
+    return 0.5 * np.stack(
+        [A[..., 2, 1] - A[..., 1, 2], A[..., 0, 2] - A[..., 2, 0], A[..., 1, 0] - A[..., 0, 1]], axis=-1
+    )
 
 
 def rotation_vector(A: np.ndarray) -> np.ndarray:

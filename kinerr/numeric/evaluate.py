@@ -21,16 +21,27 @@ import numpy as np
 import symengine as se
 
 from kinerr.errors import KinerrError
+from kinerr.robot import to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
 from .inputs import STANDARD_GRAVITY, Inputs
 
-_SHAPES = {"position": (3,), "rotation": (3, 3), "v": (3,), "omega": (3,),
-           "v_dot": (3,), "omega_dot": (3,)}
+_SHAPES = {"position": (3,), "rotation": (3, 3), "v": (3,), "omega": (3,), "v_dot": (3,), "omega_dot": (3,)}
 _ANGULAR = ("omega", "omega_dot")
-UNITS = {"length": "mm", "angle": "deg", "position": "mm", "rotation": "1", "v": "mm/s",
-         "omega": "deg/s", "v_dot": "mm/s^2", "omega_dot": "deg/s^2", "rotation_angle": "deg",
-         "q": "deg (revolute) or mm (prismatic)", "qd": "deg/s or mm/s", "qdd": "deg/s^2 or mm/s^2"}
+UNITS = {
+    "length": "mm",
+    "angle": "deg",
+    "position": "mm",
+    "rotation": "1",
+    "v": "mm/s",
+    "omega": "deg/s",
+    "v_dot": "mm/s^2",
+    "omega_dot": "deg/s^2",
+    "rotation_angle": "deg",
+    "q": "deg (revolute) or mm (prismatic)",
+    "qd": "deg/s or mm/s",
+    "qdd": "deg/s^2 or mm/s^2",
+}
 
 
 @dataclass(frozen=True)
@@ -55,7 +66,7 @@ def error_symbols(model: KinematicModel) -> tuple[ErrorSymbol, ...]:
     out = []
     for symbol, revolute in zip(model.symbols.dq, model.robot.joint_is_revolute()):
         out.append(ErrorSymbol(symbol, "deg" if revolute else "mm", math.pi / 180 if revolute else 1.0))
-    for symbol, (name, unit) in zip(model.symbols.dparams, model.robot.error_units):
+    for symbol, (_, unit) in zip(model.symbols.dparams, model.robot.error_units):
         out.append(ErrorSymbol(symbol, unit, math.pi / 180 if unit == "deg" else 1.0))
     return tuple(out)
 
@@ -67,8 +78,7 @@ def numpy_function(args, outputs):
     ``(N, len(outputs))``."""
     import sympy
 
-    function = sympy.lambdify([sympy.sympify(a) for a in args], [sympy.sympify(e) for e in outputs],
-                              "numpy", cse=True)
+    function = sympy.lambdify([to_sympy(a) for a in args], [to_sympy(e) for e in outputs], "numpy", cse=True)
 
     def call(arguments, out=None):
         rows = np.atleast_2d(arguments)
@@ -77,6 +87,7 @@ def numpy_function(args, outputs):
         for k, column in enumerate(function(*rows.T)):
             out[:, k] = column
         return out if np.ndim(arguments) == 2 else out[0]
+
     return call
 
 
@@ -117,8 +128,7 @@ class Evaluator:
         revolute = np.array(model.robot.joint_is_revolute(), dtype=bool)
         self._joint_scale = np.where(revolute, math.pi / 180.0, 1.0)
         angles = model.robot.angle_parameters
-        self._parameter_scale = np.array([math.pi / 180.0 if p in angles else 1.0
-                                          for p in model.robot.parameter_names])
+        self._parameter_scale = np.array([math.pi / 180.0 if p in angles else 1.0 for p in model.robot.parameter_names])
         self._error_scale = np.array([e.to_internal for e in self.errors])
 
     @property
@@ -139,8 +149,9 @@ class Evaluator:
         parameters : array-like, shape (N, p) or (p,)
             Nominal parameters (mm; deg for angle parameters), in the robot's order.
         """
-        blocks = [np.atleast_2d(values) * scale
-                  for values, scale in zip((q, qd, qdd, errors, parameters), self.block_scales)]
+        blocks = [
+            np.atleast_2d(values) * scale for values, scale in zip((q, qd, qdd, errors, parameters), self.block_scales)
+        ]
         if self.model.gravity:
             blocks.append(np.full((1, 1), float(g)))
         rows = max(b.shape[0] for b in blocks)
@@ -150,11 +161,10 @@ class Evaluator:
         """The argument vector for ``inputs``, with its errors or with zeros."""
         if with_errors:
             named = dict(inputs.errors)
-            errors = list(inputs.dq) + [named[e.name] for e in self.errors[self.model.robot.n:]]
+            errors = list(inputs.dq) + [named[e.name] for e in self.errors[self.model.robot.n :]]
         else:
             errors = np.zeros(len(self.errors))
-        return self.arguments(inputs.q, inputs.qd, inputs.qdd, errors,
-                              [v for _, v in inputs.parameters], inputs.g)[0]
+        return self.arguments(inputs.q, inputs.qd, inputs.qdd, errors, [v for _, v in inputs.parameters], inputs.g)[0]
 
     def raw(self, arguments: np.ndarray) -> np.ndarray:
         """Evaluate at argument vectors, shape (len(args),) or (N, len(args))."""
@@ -166,7 +176,7 @@ def outputs_from_raw(raw: np.ndarray) -> dict:
     out, k = {}, 0
     for name in QUANTITIES:
         size = int(np.prod(_SHAPES[name]))
-        value = np.array(raw[k:k + size], dtype=float).reshape(_SHAPES[name])
+        value = np.array(raw[k : k + size], dtype=float).reshape(_SHAPES[name])
         out[name] = np.degrees(value) if name in _ANGULAR else value
         k += size
     return out
@@ -199,21 +209,31 @@ class Analysis:
 
     def to_dict(self) -> dict:
         """Plain JSON-ready form (lists of float at full double precision)."""
+
         def plain(d):
             return {k: (v.tolist() if isinstance(v, np.ndarray) else float(v)) for k, v in d.items()}
-        return {"robot": self.robot, "units": dict(UNITS), "inputs": self.inputs.to_dict(),
-                "gravity": self.gravity, "nominal": plain(self.nominal), "real": plain(self.real),
-                "delta": plain(self.delta)}
+
+        return {
+            "robot": self.robot,
+            "units": dict(UNITS),
+            "inputs": self.inputs.to_dict(),
+            "gravity": self.gravity,
+            "nominal": plain(self.nominal),
+            "real": plain(self.real),
+            "delta": plain(self.delta),
+        }
 
 
 def analyze(model: KinematicModel, inputs: Inputs, evaluator: Evaluator | None = None) -> Analysis:
     """Evaluate ``model`` at ``inputs``: nominal (errors 0), real, delta = nominal - real."""
     evaluator = evaluator or Evaluator(model)
-    args = np.stack([evaluator.argument_vector(inputs, with_errors=False),
-                     evaluator.argument_vector(inputs, with_errors=True)])
+    args = np.stack(
+        [evaluator.argument_vector(inputs, with_errors=False), evaluator.argument_vector(inputs, with_errors=True)]
+    )
     raw = evaluator.raw(args)
     nominal, real = outputs_from_raw(raw[0]), outputs_from_raw(raw[1])
     delta = {name: nominal[name] - real[name] for name in QUANTITIES if name != "rotation"}
     delta["rotation_angle"] = rotation_angle(nominal["rotation"], real["rotation"])
-    return Analysis(robot=model.robot.name, inputs=inputs, gravity=model.gravity,
-                    nominal=nominal, real=real, delta=delta)
+    return Analysis(
+        robot=model.robot.name, inputs=inputs, gravity=model.gravity, nominal=nominal, real=real, delta=delta
+    )

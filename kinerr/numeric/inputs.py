@@ -46,8 +46,15 @@ class Inputs:
     g: float = STANDARD_GRAVITY
 
     def to_dict(self) -> dict:
-        return {"q": list(self.q), "qd": list(self.qd), "qdd": list(self.qdd), "dq": list(self.dq),
-                "parameters": dict(self.parameters), "errors": dict(self.errors), "g": self.g}
+        return {
+            "q": list(self.q),
+            "qd": list(self.qd),
+            "qdd": list(self.qdd),
+            "dq": list(self.dq),
+            "parameters": dict(self.parameters),
+            "errors": dict(self.errors),
+            "g": self.g,
+        }
 
 
 def example_inputs(robot: Robot) -> Inputs:
@@ -66,8 +73,9 @@ def _checked_vector(values, n: int, label: str) -> tuple:
     return tuple(float(v) for v in values)
 
 
-def with_overrides(robot: Robot, inputs: Inputs, q=None, qd=None, qdd=None, dq=None,
-                   values: Mapping[str, float] | None = None) -> Inputs:
+def with_overrides(
+    robot: Robot, inputs: Inputs, q=None, qd=None, qdd=None, dq=None, values: Mapping[str, float] | None = None
+) -> Inputs:
     """``inputs`` with joint vectors replaced and parameters or errors set by name.
 
     ``values`` maps a parameter name (``l1``) or an error name (``dl1``) to mm.

@@ -9,14 +9,7 @@ Matplotlib is imported only where a plot is made (:mod:`kinerr.output.plots`).
 """
 
 from .analysis_tables import sensitivity_table, tolerance_table, trajectory_table
-from .codegen import (
-    LANGUAGES,
-    function_name,
-    generate,
-    generate_c_header,
-    operation_count,
-    program,
-)
+from .codegen import LANGUAGES, function_name, generate, generate_c_header, operation_count, program
 from .files import write_atomically
 from .matfile import matlab_text
 from .report import make_report, report_html
@@ -32,8 +25,28 @@ from .workspace import (
 )
 
 __all__ = [
-    "LANGUAGES", "Workspace", "analysis_from_dict", "analysis_table", "check_workspace_path", "derivation_text",
-    "fixed_locations", "frame0_strings", "function_name", "generate", "generate_c_header", "load_workspace",
-    "make_report", "matlab_text", "operation_count", "program", "report_html", "robots_table", "save_workspace",
-    "sensitivity_table", "tolerance_table", "trajectory_table", "urdf_from_robot", "write_atomically",
+    "LANGUAGES",
+    "Workspace",
+    "analysis_from_dict",
+    "analysis_table",
+    "check_workspace_path",
+    "derivation_text",
+    "fixed_locations",
+    "frame0_strings",
+    "function_name",
+    "generate",
+    "generate_c_header",
+    "load_workspace",
+    "make_report",
+    "matlab_text",
+    "operation_count",
+    "program",
+    "report_html",
+    "robots_table",
+    "save_workspace",
+    "sensitivity_table",
+    "tolerance_table",
+    "trajectory_table",
+    "urdf_from_robot",
+    "write_atomically",
 ]

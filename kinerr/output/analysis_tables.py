@@ -5,12 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinerr.analysis import (
-    NORMAL_BOUND_SIGMAS,
-    SensitivityAnalysis,
-    ToleranceAnalysis,
-    TrajectoryResult,
-)
+from kinerr.analysis import NORMAL_BOUND_SIGMAS, SensitivityAnalysis, ToleranceAnalysis, TrajectoryResult
 from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS
 
 
@@ -19,17 +14,23 @@ def _values(values) -> str:
 
 
 def _configuration(inputs) -> list[str]:
-    return [f"  q   = {_values(inputs.q)}  (deg | mm)",
-            f"  qd  = {_values(inputs.qd)}  (deg/s | mm/s)",
-            f"  qdd = {_values(inputs.qdd)}  (deg/s^2 | mm/s^2)"]
+    return [
+        f"  q   = {_values(inputs.q)}  (deg | mm)",
+        f"  qd  = {_values(inputs.qd)}  (deg/s | mm/s)",
+        f"  qdd = {_values(inputs.qdd)}  (deg/s^2 | mm/s^2)",
+    ]
 
 
 def sensitivity_table(analysis: SensitivityAnalysis, title: str, top: int | None = None) -> str:
     """For each quantity, the errors ranked by ``|S_j e_j|``, then the linear
     prediction, the exact delta and their difference."""
-    lines = [f"{title}: first-order error model, end effector in frame {{0}}", *_configuration(analysis.inputs),
-             "  errors: " + ", ".join(f"{e.name} = {v:g} {e.unit}" for e, v in zip(analysis.errors, analysis.values)),
-             "  delta = nominal - real ~ sum_j S_j e_j,  S_j = d(delta)/d(e_j) at e = 0", ""]
+    lines = [
+        f"{title}: first-order error model, end effector in frame {{0}}",
+        *_configuration(analysis.inputs),
+        "  errors: " + ", ".join(f"{e.name} = {v:g} {e.unit}" for e, v in zip(analysis.errors, analysis.values)),
+        "  delta = nominal - real ~ sum_j S_j e_j,  S_j = d(delta)/d(e_j) at e = 0",
+        "",
+    ]
     contributions, linear, difference = analysis.contributions, analysis.linear, analysis.difference
     header = f"{'rank':>4}  {'error':<8}{'value':>10}  {'unit':<5}{'x':>15}{'y':>15}{'z':>15}{'|S_j e_j|':>15}"
     for name in DELTA_QUANTITIES:
@@ -38,13 +39,18 @@ def sensitivity_table(analysis: SensitivityAnalysis, title: str, top: int | None
         ranking = analysis.ranking(name)
         for rank, j in enumerate(ranking[:top] if top else ranking, start=1):
             e, c = analysis.errors[j], contributions[name][:, j]
-            lines.append(f"{rank:>4}  {e.name:<8}{analysis.values[j]:>10g}  {e.unit:<5}"
-                         + "".join(f"{x:>15.6f}" for x in c) + f"{np.linalg.norm(c):>15.6f}")
+            lines.append(
+                f"{rank:>4}  {e.name:<8}{analysis.values[j]:>10g}  {e.unit:<5}"
+                + "".join(f"{x:>15.6f}" for x in c)
+                + f"{np.linalg.norm(c):>15.6f}"
+            )
         lines.append("-" * len(header))
-        for label, vec in (("linear prediction", linear[name]), ("exact delta", analysis.exact[name]),
-                           ("exact - linear", difference[name])):
-            lines.append(f"      {label:<23}" + "".join(f"{x:>15.6f}" for x in vec)
-                         + f"{np.linalg.norm(vec):>15.6f}")
+        for label, vec in (
+            ("linear prediction", linear[name]),
+            ("exact delta", analysis.exact[name]),
+            ("exact - linear", difference[name]),
+        ):
+            lines.append(f"      {label:<23}" + "".join(f"{x:>15.6f}" for x in vec) + f"{np.linalg.norm(vec):>15.6f}")
         lines.append("")
     lines.append("orientation: rotation vector theta of R_nominal R_real^T = exp([theta]x), deg")
     return "\n".join(lines)
@@ -52,25 +58,39 @@ def sensitivity_table(analysis: SensitivityAnalysis, title: str, top: int | None
 
 def tolerance_table(analysis: ToleranceAnalysis, title: str) -> str:
     """Tolerances, then statistics of ``|delta|`` beside the first-order worst case."""
-    lines = [f"{title}: Monte Carlo tolerance analysis, end effector in frame {{0}}",
-             *_configuration(analysis.inputs),
-             f"  {analysis.samples} samples, seed {analysis.seed}",
-             "  tolerances: " + ", ".join(f"{e.name} {t.describe(e.unit)}"
-                                          for e, t in zip(analysis.tolerances.errors, analysis.tolerances.entries)
-                                          if t.value > 0),
-             ""]
-    header = (f"{'|delta|':<24}{'unit':<9}{'mean':>12}{'std':>12}{'p95':>12}{'p99':>12}{'max':>12}"
-              f"{'worst case':>13}{'wc/max':>8}")
+    lines = [
+        f"{title}: Monte Carlo tolerance analysis, end effector in frame {{0}}",
+        *_configuration(analysis.inputs),
+        f"  {analysis.samples} samples, seed {analysis.seed}",
+        "  tolerances: "
+        + ", ".join(
+            f"{e.name} {t.describe(e.unit)}"
+            for e, t in zip(analysis.tolerances.errors, analysis.tolerances.entries)
+            if t.value > 0
+        ),
+        "",
+    ]
+    header = (
+        f"{'|delta|':<24}{'unit':<9}{'mean':>12}{'std':>12}{'p95':>12}{'p99':>12}{'max':>12}"
+        f"{'worst case':>13}{'wc/max':>8}"
+    )
     lines += [header, "-" * len(header)]
     for name in DELTA_QUANTITIES:
         s, bound = analysis.statistics[name], analysis.worst_case[name]
         ratio = f"{bound / s.max:>8.3f}" if s.max > 0 else f"{'-':>8}"
-        lines.append(f"{LABELS[name]:<24}{DELTA_UNITS[name]:<9}{s.mean:>12.6g}{s.std:>12.6g}{s.p95:>12.6g}"
-                     f"{s.p99:>12.6g}{s.max:>12.6g}{bound:>13.6g}{ratio}")
+        lines.append(
+            f"{LABELS[name]:<24}{DELTA_UNITS[name]:<9}{s.mean:>12.6g}{s.std:>12.6g}{s.p95:>12.6g}"
+            f"{s.p99:>12.6g}{s.max:>12.6g}{bound:>13.6g}{ratio}"
+        )
     lines.append("-" * len(header))
-    lines.append("worst case: || sum_j |S_j| h_j ||, first-order model, h_j = the bound t_j"
-                 + ("" if analysis.tolerances.strict else
-                    f" or {NORMAL_BOUND_SIGMAS:g} sigma_j (normal tolerances: not a strict bound)"))
+    lines.append(
+        "worst case: || sum_j |S_j| h_j ||, first-order model, h_j = the bound t_j"
+        + (
+            ""
+            if analysis.tolerances.strict
+            else f" or {NORMAL_BOUND_SIGMAS:g} sigma_j (normal tolerances: not a strict bound)"
+        )
+    )
     lines.append("delta = nominal - real; orientation: rotation angle of R_nominal^T R_real")
     return "\n".join(lines)
 
@@ -79,17 +99,21 @@ def trajectory_table(result: TrajectoryResult, files: list[str], count: int = 3)
     """Per quantity: the largest ``|delta|``, when, the RMS, and the top error sources."""
     tr = result.trajectory
     summary = result.summary(count)
-    lines = [f"{result.title} ({result.robot}): trajectory of {len(tr)} samples, t = {tr.t[0]:g} .. {tr.t[-1]:g} s",
-             f"  {tr.source}",
-             "  errors: " + ", ".join(f"{e.name} = {v:g} {e.unit}" for e, v in zip(result.errors, result.values)),
-             ""]
+    lines = [
+        f"{result.title} ({result.robot}): trajectory of {len(tr)} samples, t = {tr.t[0]:g} .. {tr.t[-1]:g} s",
+        f"  {tr.source}",
+        "  errors: " + ", ".join(f"{e.name} = {v:g} {e.unit}" for e, v in zip(result.errors, result.values)),
+        "",
+    ]
     header = f"{'|delta|':<24}{'unit':<9}{'max':>12}{'at t (s)':>10}{'rms':>12}   top sources (max |S_j e_j|)"
     lines += [header, "-" * len(header)]
     for name in DELTA_QUANTITIES:
         s = summary[name]
         sources = ", ".join(f"{x['error']} ({x['max_contribution']:.4g})" for x in s["top_sources"])
-        lines.append(f"{LABELS[name]:<24}{DELTA_UNITS[name]:<9}{s['max']:>12.6g}{s['t_at_max']:>10.4g}"
-                     f"{s['rms']:>12.6g}   {sources}")
+        lines.append(
+            f"{LABELS[name]:<24}{DELTA_UNITS[name]:<9}{s['max']:>12.6g}{s['t_at_max']:>10.4g}"
+            f"{s['rms']:>12.6g}   {sources}"
+        )
     lines.append("-" * len(header))
     lines.append("delta = nominal - real")
     lines += [f"wrote {f}" for f in files]

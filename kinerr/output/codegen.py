@@ -25,27 +25,122 @@ import re
 from dataclasses import dataclass
 
 import symengine as se
-import sympy
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.octave import OctaveCodePrinter
 
 from kinerr.errors import KinerrError
 from kinerr.numeric import error_symbols
+from kinerr.robot import to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
 LANGUAGES = ("python", "c", "matlab")
 #: Names the generated code uses itself, and words of Python, C and MATLAB.
 _RESERVED = set(QUANTITIES) | {
-    "q", "qd", "qdd", "params", "errors", "g", "out", "zero", "numpy",
-    "and", "as", "assert", "break", "class", "continue", "def", "del", "elif", "else", "except", "finally",
-    "for", "from", "global", "if", "import", "in", "is", "lambda", "nonlocal", "not", "or", "pass", "raise",
-    "return", "try", "while", "with", "yield", "None", "True", "False", "auto", "case", "char", "const",
-    "default", "do", "double", "enum", "extern", "float", "goto", "inline", "int", "long", "register",
-    "restrict", "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned",
-    "void", "volatile", "end", "function", "otherwise", "parfor", "persistent", "spmd", "endfunction",
-    "sin", "cos", "tan", "sqrt", "pow", "exp", "log", "abs", "fabs", "atan2", "pi", "M_PI", "i", "j", "e",
-    "y0", "y1", "yn", "j0", "j1", "jn", "gamma", "erf", "round", "floor", "ceil", "rem", "mod",
+    "q",
+    "qd",
+    "qdd",
+    "params",
+    "errors",
+    "g",
+    "out",
+    "zero",
+    "numpy",
+    "and",
+    "as",
+    "assert",
+    "break",
+    "class",
+    "continue",
+    "def",
+    "del",
+    "elif",
+    "else",
+    "except",
+    "finally",
+    "for",
+    "from",
+    "global",
+    "if",
+    "import",
+    "in",
+    "is",
+    "lambda",
+    "nonlocal",
+    "not",
+    "or",
+    "pass",
+    "raise",
+    "return",
+    "try",
+    "while",
+    "with",
+    "yield",
+    "None",
+    "True",
+    "False",
+    "auto",
+    "case",
+    "char",
+    "const",
+    "default",
+    "do",
+    "double",
+    "enum",
+    "extern",
+    "float",
+    "goto",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "short",
+    "signed",
+    "sizeof",
+    "static",
+    "struct",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "end",
+    "function",
+    "otherwise",
+    "parfor",
+    "persistent",
+    "spmd",
+    "endfunction",
+    "sin",
+    "cos",
+    "tan",
+    "sqrt",
+    "pow",
+    "exp",
+    "log",
+    "abs",
+    "fabs",
+    "atan2",
+    "pi",
+    "M_PI",
+    "i",
+    "j",
+    "e",
+    "y0",
+    "y1",
+    "yn",
+    "j0",
+    "j1",
+    "jn",
+    "gamma",
+    "erf",
+    "round",
+    "floor",
+    "ceil",
+    "rem",
+    "mod",
 }
 _SIZES = {"position": 3, "rotation": 9, "v": 3, "omega": 3, "v_dot": 3, "omega_dot": 3}
 
@@ -74,8 +169,13 @@ def function_name(model: KinematicModel) -> str:
 def program(model: KinematicModel) -> Program:
     """Common-subexpression elimination over all outputs of ``model``."""
     s = model.symbols
-    inputs = {"q": s.q, "qd": s.qd, "qdd": s.qdd, "params": s.params,
-              "errors": tuple(e.symbol for e in error_symbols(model))}
+    inputs = {
+        "q": s.q,
+        "qd": s.qd,
+        "qdd": s.qdd,
+        "params": s.params,
+        "errors": tuple(e.symbol for e in error_symbols(model)),
+    }
     if model.gravity:
         inputs["g"] = (s.g,)
     replacements, reduced = se.cse(model.flat_outputs())
@@ -84,13 +184,13 @@ def program(model: KinematicModel) -> Program:
     inputs = {group: tuple(renaming.get(x, x) for x in symbols) for group, symbols in inputs.items()}
     taken = {str(x) for group in inputs.values() for x in group}
     prefix = "t"
-    while any(n.startswith(prefix) and n[len(prefix):].isdigit() for n in taken):
+    while any(n.startswith(prefix) and n[len(prefix) :].isdigit() for n in taken):
         prefix += "t"
     renaming.update({old: se.Symbol(f"{prefix}{k}") for k, (old, _) in enumerate(replacements)})
     temporaries = tuple((renaming[old], expr.subs(renaming)) for old, expr in replacements)
     outputs, k = {}, 0
     for name in QUANTITIES:
-        outputs[name] = tuple(e.subs(renaming) for e in reduced[k:k + _SIZES[name]])
+        outputs[name] = tuple(e.subs(renaming) for e in reduced[k : k + _SIZES[name]])
         k += _SIZES[name]
     return Program(name=function_name(model), inputs=inputs, temporaries=temporaries, outputs=outputs)
 
@@ -111,25 +211,32 @@ def operation_count(prog: Program) -> int:
 
 
 def _sympy(expr):
-    return sympy.sympify(expr)
+    return to_sympy(expr)
 
 
 # ---------------------------------------------------------------- Python
 
+
 def _python(prog: Program) -> str:
     printer = NumPyPrinter({"fully_qualified_modules": True})
     groups = list(prog.inputs)
-    lines = ['"""Generated by kinerr: the end effector of one robot in frame {0}.',
-             "",
-             "Units: rad (revolute joints, angle errors), mm; outputs mm, rad/s.",
-             '"""', "", "import numpy", "", "",
-             f"def {prog.name}({', '.join(groups)}):",
-             f'    """position, rotation, v, omega, v_dot, omega_dot from {", ".join(groups)}.',
-             "",
-             "    Each argument's last axis holds its values (q: n joints, ...); the",
-             "    leading axes are broadcast, so arrays of configurations evaluate at once.",
-             "    Returns a dict of arrays of shape (..., 3), rotation (..., 3, 3).",
-             '    """']
+    lines = [
+        '"""Generated by kinerr: the end effector of one robot in frame {0}.',
+        "",
+        "Units: rad (revolute joints, angle errors), mm; outputs mm, rad/s.",
+        '"""',
+        "",
+        "import numpy",
+        "",
+        "",
+        f"def {prog.name}({', '.join(groups)}):",
+        f'    """position, rotation, v, omega, v_dot, omega_dot from {", ".join(groups)}.',
+        "",
+        "    Each argument's last axis holds its values (q: n joints, ...); the",
+        "    leading axes are broadcast, so arrays of configurations evaluate at once.",
+        "    Returns a dict of arrays of shape (..., 3), rotation (..., 3, 3).",
+        '    """',
+    ]
     for group, symbols in prog.inputs.items():
         lines.append(f"    {group} = numpy.asarray({group}, dtype=float)")
         for k, symbol in enumerate(symbols):
@@ -149,6 +256,7 @@ def _python(prog: Program) -> str:
 
 # ---------------------------------------------------------------- C
 
+
 def _c_signature(prog: Program) -> str:
     args = [f"const double {group}[{max(len(symbols), 1)}]" for group, symbols in prog.inputs.items()]
     args += [f"double {name}[{_SIZES[name]}]" for name in QUANTITIES]
@@ -158,21 +266,37 @@ def _c_signature(prog: Program) -> str:
 def generate_c_header(prog: Program) -> str:
     guard = prog.name.upper() + "_H"
     groups = ", ".join(f"{g} ({len(s)})" for g, s in prog.inputs.items())
-    return "\n".join([
-        f"#ifndef {guard}", f"#define {guard}", "",
-        "/* Generated by kinerr. The end effector in frame {0} from " + groups + ".",
-        " * Units: rad (revolute joints, angle errors), mm; outputs mm, mm/s, mm/s^2,",
-        " * rad/s, rad/s^2; rotation row by row. */",
-        _c_signature(prog) + ";", "", f"#endif /* {guard} */", ""])
+    return "\n".join(
+        [
+            f"#ifndef {guard}",
+            f"#define {guard}",
+            "",
+            "/* Generated by kinerr. The end effector in frame {0} from " + groups + ".",
+            " * Units: rad (revolute joints, angle errors), mm; outputs mm, mm/s, mm/s^2,",
+            " * rad/s, rad/s^2; rotation row by row. */",
+            _c_signature(prog) + ";",
+            "",
+            f"#endif /* {guard} */",
+            "",
+        ]
+    )
 
 
 def _c(prog: Program, header_name: str | None = None) -> str:
     printer = C99CodePrinter()
-    lines = [f"/* Generated by kinerr: {operation_count(prog)} operations after common-subexpression",
-             " * elimination. C99, needs only libm. */",
-             "#include <math.h>", f'#include "{header_name or prog.name + ".h"}"', "",
-             "#ifndef M_PI /* not in C99 itself */", "#define M_PI 3.14159265358979323846", "#endif", "",
-             _c_signature(prog), "{"]
+    lines = [
+        f"/* Generated by kinerr: {operation_count(prog)} operations after common-subexpression",
+        " * elimination. C99, needs only libm. */",
+        "#include <math.h>",
+        f'#include "{header_name or prog.name + ".h"}"',
+        "",
+        "#ifndef M_PI /* not in C99 itself */",
+        "#define M_PI 3.14159265358979323846",
+        "#endif",
+        "",
+        _c_signature(prog),
+        "{",
+    ]
     for group, symbols in prog.inputs.items():
         lines += [f"    const double {symbol} = {group}[{k}];" for k, symbol in enumerate(symbols)]
     lines += [f"    const double {symbol} = {printer.doprint(_sympy(expr))};" for symbol, expr in prog.temporaries]
@@ -187,21 +311,24 @@ def _c(prog: Program, header_name: str | None = None) -> str:
 
 # ---------------------------------------------------------------- MATLAB
 
+
 def _matlab(prog: Program) -> str:
     printer = OctaveCodePrinter({"inline": True})
     outs = ", ".join(QUANTITIES)
     groups = ", ".join(prog.inputs)
-    lines = [f"function [{outs}] = {prog.name}({groups})",
-             f"% {prog.name.upper()} end effector in frame {{0}}, generated by kinerr.",
-             "%   Units: rad (revolute joints, angle errors), mm; outputs mm, mm/s, mm/s^2,",
-             "%   rad/s, rad/s^2. Vectors are returned as 3x1, rotation as 3x3."]
+    lines = [
+        f"function [{outs}] = {prog.name}({groups})",
+        f"% {prog.name.upper()} end effector in frame {{0}}, generated by kinerr.",
+        "%   Units: rad (revolute joints, angle errors), mm; outputs mm, mm/s, mm/s^2,",
+        "%   rad/s, rad/s^2. Vectors are returned as 3x1, rotation as 3x3.",
+    ]
     for group, symbols in prog.inputs.items():
         lines += [f"  {symbol} = {group}({k + 1});" for k, symbol in enumerate(symbols)]
     lines += [f"  {symbol} = {printer.doprint(_sympy(expr))};" for symbol, expr in prog.temporaries]
     for name, exprs in prog.outputs.items():
         values = [printer.doprint(_sympy(e)) for e in exprs]
         if name == "rotation":
-            rows = ["; ".join(", ".join(values[3 * r:3 * r + 3]) for r in range(3))]
+            rows = ["; ".join(", ".join(values[3 * r : 3 * r + 3]) for r in range(3))]
             lines.append(f"  {name} = [{rows[0]}];")
         else:
             lines.append(f"  {name} = [{'; '.join(values)}];")
@@ -209,8 +336,7 @@ def _matlab(prog: Program) -> str:
     return "\n".join(lines) + "\n"
 
 
-def generate(model: KinematicModel, lang: str, header_name: str | None = None,
-             name: str | None = None) -> str:
+def generate(model: KinematicModel, lang: str, header_name: str | None = None, name: str | None = None) -> str:
     """Source code of the full model in ``lang`` (``python``, ``c`` or ``matlab``).
 
     ``name`` is the function's name (default :func:`function_name`). For C

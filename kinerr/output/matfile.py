@@ -25,7 +25,7 @@ import numpy as np
 import sympy
 
 from kinerr.errors import KinerrError
-from kinerr.robot import parse_printed_expression
+from kinerr.robot import parse_printed_expression, to_sympy
 from kinerr.symbolic import QUANTITIES
 
 FORMAT_VERSION = 1
@@ -36,11 +36,10 @@ SHORT = {"position": "p", "rotation": "R", "v": "v", "omega": "w", "v_dot": "vd"
 def matlab_text(expr) -> str:
     """An expression as MATLAB text (``^`` for powers), for ``str2sym``.
 
-    >>> import sympy
-    >>> matlab_text(sympy.sympify("l1**2*sin(q1 + dq1)"))
+    >>> matlab_text(parse_printed_expression("l1**2*sin(q1 + dq1)"))
     'l1^2*sin(dq1 + q1)'
     """
-    return sympy.sstr(sympy.sympify(expr), order="none").replace("**", "^")
+    return sympy.sstr(to_sympy(expr), order="none").replace("**", "^")
 
 
 def variable_names(n_joints: int) -> dict:
@@ -60,17 +59,28 @@ def mat_bytes(model, analysis=None) -> bytes:
     from scipy.io import savemat
 
     names = variable_names(model.robot.n)
-    data = {"kinerr_workspace": FORMAT_VERSION, "robot": model.robot.name, "robot_source": model.robot.source,
-            "gravity": int(model.gravity)}
+    data = {
+        "kinerr_workspace": FORMAT_VERSION,
+        "robot": model.robot.name,
+        "robot_source": model.robot.source,
+        "gravity": int(model.gravity),
+    }
     for name in QUANTITIES:
         matrix = model.frame0[name]
         data[names[name] + "_sym"] = _cell([matlab_text(e) for e in matrix], matrix.shape)
     if analysis is not None:
         inputs = analysis.inputs
-        data.update({"q": np.array(inputs.q), "qd": np.array(inputs.qd), "qdd": np.array(inputs.qdd),
-                     "dq": np.array(inputs.dq), "g": inputs.g,
-                     "parameters": {k: v for k, v in inputs.parameters},
-                     "errors": {k: v for k, v in inputs.errors}})
+        data.update(
+            {
+                "q": np.array(inputs.q),
+                "qd": np.array(inputs.qd),
+                "qdd": np.array(inputs.qdd),
+                "dq": np.array(inputs.dq),
+                "g": inputs.g,
+                "parameters": dict(inputs.parameters),
+                "errors": dict(inputs.errors),
+            }
+        )
         for name in QUANTITIES:
             data[names[name] + "_nominal"] = np.asarray(analysis.nominal[name])
             data[names[name] + "_real"] = np.asarray(analysis.real[name])
@@ -112,25 +122,46 @@ def read_mat(path: str | Path) -> dict:
             base = f"{SHORT[name]}_{suffix}"
             cell = data[base + "_sym"]
             shape = (3, 3) if name == "rotation" else (3, 1)
-            frame0[name] = sympy.Matrix(shape[0], shape[1], [
-                sympy.sympify(parse_printed_expression(_text(c).replace("^", "**"))) for c in cell.reshape(-1)])
+            frame0[name] = sympy.Matrix(
+                shape[0],
+                shape[1],
+                [to_sympy(parse_printed_expression(_text(c).replace("^", "**"))) for c in cell.reshape(-1)],
+            )
             if base + "_nominal" in data:
                 for result in numbers:
                     value = np.asarray(data[f"{base}_{result}"], dtype=float)
                     key = "rotation_angle" if (name == "rotation" and result == "delta") else name
-                    numbers[result][key] = (value.reshape(3, 3) if value.size == 9 else
-                                            float(value.reshape(-1)[0]) if value.size == 1 else value.reshape(-1))
+                    numbers[result][key] = (
+                        value.reshape(3, 3)
+                        if value.size == 9
+                        else float(value.reshape(-1)[0])
+                        if value.size == 1
+                        else value.reshape(-1)
+                    )
         analysis = None
         if numbers["nominal"]:
-            analysis = {"robot": _text(data["robot"]),
-                        "inputs": {"q": data["q"].reshape(-1).tolist(), "qd": data["qd"].reshape(-1).tolist(),
-                                   "qdd": data["qdd"].reshape(-1).tolist(), "dq": data["dq"].reshape(-1).tolist(),
-                                   "parameters": _struct(data.get("parameters")), "errors": _struct(data.get("errors")),
-                                   "g": float(np.asarray(data["g"]).reshape(-1)[0])},
-                        **{k: {q: (v.tolist() if isinstance(v, np.ndarray) else v) for q, v in d.items()}
-                           for k, d in numbers.items()}}
-        return {"robot": _text(data["robot"]), "robot_source": _text(data.get("robot_source", "")),
-                "gravity": bool(int(np.asarray(data["gravity"]).reshape(-1)[0])), "frame0": frame0,
-                "analysis": analysis}
+            analysis = {
+                "robot": _text(data["robot"]),
+                "inputs": {
+                    "q": data["q"].reshape(-1).tolist(),
+                    "qd": data["qd"].reshape(-1).tolist(),
+                    "qdd": data["qdd"].reshape(-1).tolist(),
+                    "dq": data["dq"].reshape(-1).tolist(),
+                    "parameters": _struct(data.get("parameters")),
+                    "errors": _struct(data.get("errors")),
+                    "g": float(np.asarray(data["g"]).reshape(-1)[0]),
+                },
+                **{
+                    k: {q: (v.tolist() if isinstance(v, np.ndarray) else v) for q, v in d.items()}
+                    for k, d in numbers.items()
+                },
+            }
+        return {
+            "robot": _text(data["robot"]),
+            "robot_source": _text(data.get("robot_source", "")),
+            "gravity": bool(int(np.asarray(data["gravity"]).reshape(-1)[0])),
+            "frame0": frame0,
+            "analysis": analysis,
+        }
     except (KeyError, IndexError, ValueError, TypeError, KinerrError) as exc:
         raise KinerrError(f"{str(path)!r} is not a valid kinerr workspace: {exc}") from None

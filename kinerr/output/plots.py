@@ -18,8 +18,14 @@ from kinerr.analysis import ToleranceAnalysis, TrajectoryResult
 from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS
 
 _DPI = 110
-_SHORT = {"position": "position", "orientation": "orientation", "v": "v", "omega": "w", "v_dot": "vd",
-          "omega_dot": "wd"}
+_SHORT = {
+    "position": "position",
+    "orientation": "orientation",
+    "v": "v",
+    "omega": "w",
+    "v_dot": "vd",
+    "omega_dot": "wd",
+}
 
 
 def _png(figure: Figure) -> bytes:
@@ -88,8 +94,11 @@ def tolerance_png(analysis: ToleranceAnalysis) -> bytes:
     axes = figure.subplots(1, len(DELTA_QUANTITIES))
     for ax, name in zip(axes, DELTA_QUANTITIES):
         stats = analysis.statistics[name]
-        ax.bar(["mean", "p99", "max", "bound"], [stats.mean, stats.p99, stats.max, analysis.worst_case[name]],
-               color=["tab:blue", "tab:blue", "tab:red", "0.5"])
+        ax.bar(
+            ["mean", "p99", "max", "bound"],
+            [stats.mean, stats.p99, stats.max, analysis.worst_case[name]],
+            color=["tab:blue", "tab:blue", "tab:red", "0.5"],
+        )
         ax.set_title(_SHORT[name], fontsize="medium")
         ax.set_ylabel(DELTA_UNITS[name])
         ax.tick_params(axis="x", labelsize="small")

@@ -37,17 +37,8 @@ from kinerr.analysis import (
     sensitivity_analysis,
 )
 from kinerr.display import compact_form
-from kinerr.numeric import (
-    DELTA_QUANTITIES,
-    DELTA_UNITS,
-    LABELS,
-    UNITS,
-    Analysis,
-    Evaluator,
-    Inputs,
-    analyze,
-)
-from kinerr.robot import JointType
+from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS, UNITS, Analysis, Evaluator, Inputs, analyze
+from kinerr.robot import JointType, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
 #: Rows of the sensitivity ranking shown per quantity.
@@ -83,8 +74,14 @@ class Report:
     plots: dict  # name -> PNG bytes
 
 
-_SYMBOL_LABELS = {"position": ("p", ""), "rotation": ("R", ""), "v": ("v", ""), "omega": ("ω", ""),
-                  "v_dot": ("v", "\u0307"), "omega_dot": ("ω", "\u0307")}
+_SYMBOL_LABELS = {
+    "position": ("p", ""),
+    "rotation": ("R", ""),
+    "v": ("v", ""),
+    "omega": ("ω", ""),
+    "v_dot": ("v", "\u0307"),
+    "omega_dot": ("ω", "\u0307"),
+}
 
 
 def _display_symbols(expr: sympy.Basic) -> sympy.Basic:
@@ -101,8 +98,7 @@ def model_equations(model: KinematicModel, form: str) -> tuple:
     """The base-frame equations, ``form`` ``"compact"`` (sigma form) or ``"full"``."""
     out = []
     for name in QUANTITIES:
-        labels = ([f"{a + 1}{b + 1}" for a in range(3) for b in range(3)] if name == "rotation"
-                  else ["x", "y", "z"])
+        labels = [f"{a + 1}{b + 1}" for a in range(3) for b in range(3)] if name == "rotation" else ["x", "y", "z"]
         if form == "compact":
             cf = compact_form(model.sympy(name))
             entries, where = list(cf.expr), tuple(cf.where)
@@ -112,8 +108,16 @@ def model_equations(model: KinematicModel, form: str) -> tuple:
     return tuple(out)
 
 
-def make_report(model: KinematicModel, inputs: Inputs, tolerances: Tolerances | None, samples: int, seed: int,
-                trajectory: JointTrajectory | None, equation_form: str = "compact", progress=None) -> Report:
+def make_report(
+    model: KinematicModel,
+    inputs: Inputs,
+    tolerances: Tolerances | None,
+    samples: int,
+    seed: int,
+    trajectory: JointTrajectory | None,
+    equation_form: str = "compact",
+    progress=None,
+) -> Report:
     """Compute every part of the report (``tolerances`` None or all zero: no
     tolerance section; ``trajectory`` None: no trajectory section)."""
     from . import plots  # matplotlib, imported only for reports and trajectories
@@ -123,22 +127,34 @@ def make_report(model: KinematicModel, inputs: Inputs, tolerances: Tolerances | 
     analysis = analyze(model, inputs, evaluator)
     sensitivity = sensitivity_analysis(model, inputs, evaluator, sensitivity_evaluator)
     names = [e.name for e in sensitivity.errors]
-    figures = {"sensitivity_v": plots.sensitivity_png(
-        names, np.linalg.norm(sensitivity.contributions["v"], axis=0), "v",
-        f"{model.robot.title}: contributions to |delta v| at the example")}
+    figures = {
+        "sensitivity_v": plots.sensitivity_png(
+            names,
+            np.linalg.norm(sensitivity.contributions["v"], axis=0),
+            "v",
+            f"{model.robot.title}: contributions to |delta v| at the example",
+        )
+    }
     tolerance = None
     if tolerances is not None and tolerances.any:
-        tolerance = monte_carlo(model, inputs, tolerances, samples, seed, evaluator, sensitivity_evaluator,
-                                progress)
+        tolerance = monte_carlo(model, inputs, tolerances, samples, seed, evaluator, sensitivity_evaluator, progress)
         figures["tolerance"] = plots.tolerance_png(tolerance)
     trajectory_result = None
     if trajectory is not None:
         trajectory_result = evaluate_trajectory(model, trajectory, inputs, evaluator, sensitivity_evaluator)
         figures["delta_norms"] = plots.delta_norms_png(trajectory_result)
         figures["contributions"] = plots.contributions_png(trajectory_result)
-    return Report(model=model, inputs=inputs, equations=model_equations(model, equation_form),
-                  equation_form=equation_form, analysis=analysis, sensitivity=sensitivity, tolerance=tolerance,
-                  trajectory=trajectory_result, plots=figures)
+    return Report(
+        model=model,
+        inputs=inputs,
+        equations=model_equations(model, equation_form),
+        equation_form=equation_form,
+        analysis=analysis,
+        sensitivity=sensitivity,
+        tolerance=tolerance,
+        trajectory=trajectory_result,
+        plots=figures,
+    )
 
 
 # ------------------------------------------------------------------ HTML
@@ -150,7 +166,8 @@ h1 { font-size: 1.6em; } h2 { border-bottom: 1px solid #bbb; margin-top: 2em; } 
 table { border-collapse: collapse; margin: 0.5em 0 1em; font-size: 0.92em; }
 th, td { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: right; }
 th { background: #f0f0f0; } td.text, th.text { text-align: left; }
-.eq { overflow-x: auto; padding: 0.25em 0; } .eq math { math-style: normal; font-size: 1.1em; } .where { margin-left: 2em; color: #333; }
+.eq { overflow-x: auto; padding: 0.25em 0; } .eq math { math-style: normal; font-size: 1.1em; }
+.where { margin-left: 2em; color: #333; }
 img { max-width: 100%; border: 1px solid #ddd; } .note { color: #555; font-size: 0.92em; }
 details summary { cursor: pointer; font-weight: bold; margin: 0.5em 0; }
 """
@@ -165,12 +182,14 @@ def _number(x: float, digits: int = 6) -> str:
 
 
 def _table(header: list[str], rows: list[list], text_columns: int = 1) -> str:
-    head = "".join(f'<th class="text">{_e(h)}</th>' if k < text_columns else f"<th>{_e(h)}</th>"
-                   for k, h in enumerate(header))
+    head = "".join(
+        f'<th class="text">{_e(h)}</th>' if k < text_columns else f"<th>{_e(h)}</th>" for k, h in enumerate(header)
+    )
     body = []
     for row in rows:
-        cells = "".join(f'<td class="text">{_e(c)}</td>' if k < text_columns else f"<td>{_e(c)}</td>"
-                        for k, c in enumerate(row))
+        cells = "".join(
+            f'<td class="text">{_e(c)}</td>' if k < text_columns else f"<td>{_e(c)}</td>" for k, c in enumerate(row)
+        )
         body.append(f"<tr>{cells}</tr>")
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
 
@@ -178,17 +197,18 @@ def _table(header: list[str], rows: list[list], text_columns: int = 1) -> str:
 def _math(lhs: str, expr) -> str:
     text = str(expr)
     if len(text) > MAX_FULL_CHARACTERS:
-        return (f'<div class="eq"><math><mrow>{lhs}<mo>=</mo><mtext>(an expression of {len(text)} characters, '
-                "not shown: see kinerr derive)</mtext></mrow></math></div>")
-    body = mathml(_display_symbols(sympy.sympify(expr)), printer="presentation")
+        return (
+            f'<div class="eq"><math><mrow>{lhs}<mo>=</mo><mtext>(an expression of {len(text)} characters, '
+            "not shown: see kinerr derive)</mtext></mrow></math></div>"
+        )
+    body = mathml(_display_symbols(to_sympy(expr)), printer="presentation")
     return f'<div class="eq"><math><mrow>{lhs}<mo>=</mo>{body}</mrow></math></div>'
 
 
 def _lhs(quantity: str, component: str) -> str:
     letter, accent = _SYMBOL_LABELS[quantity]
     base = f"<mi>{letter}</mi>" if not accent else f'<mover accent="true"><mi>{letter}</mi><mo>{accent}</mo></mover>'
-    return (f"<mmultiscripts>{base}<mi>{_e(component)}</mi><none/><mprescripts/><none/><mn>0</mn>"
-            "</mmultiscripts>")
+    return f"<mmultiscripts>{base}<mi>{_e(component)}</mi><none/><mprescripts/><none/><mn>0</mn></mmultiscripts>"
 
 
 def _where_lhs(name: str) -> str:
@@ -205,44 +225,77 @@ def _robot_section(report: Report) -> str:
     robot = report.model.robot
     rows = []
     for i, joint in enumerate(robot.joints, start=1):
-        rows.append([f"{i}", joint.type.value, ", ".join(str(c) for c in joint.axis),
-                     ", ".join(str(c) for c in joint.fixed.origin),
-                     ", ".join(f"{float(a) * 180 / np.pi:g}" for a in joint.fixed.rpy)])
-    rows.append(["tool", "fixed", "", ", ".join(str(c) for c in robot.tool.origin),
-                 ", ".join(f"{float(a) * 180 / np.pi:g}" for a in robot.tool.rpy)])
-    tolerances = dict(zip([e.name for e in report.tolerance.tolerances.errors],
-                          report.tolerance.tolerances.entries)) if report.tolerance else {}
-    errors = [[e.name, e.unit, _number(v),
-               tolerances[e.name].describe(e.unit) if e.name in tolerances and tolerances[e.name].value > 0
-               else "none"]
-              for e, v in zip(report.sensitivity.errors, report.sensitivity.values)]
+        rows.append(
+            [
+                f"{i}",
+                joint.type.value,
+                ", ".join(str(c) for c in joint.axis),
+                ", ".join(str(c) for c in joint.fixed.origin),
+                ", ".join(f"{float(a) * 180 / np.pi:g}" for a in joint.fixed.rpy),
+            ]
+        )
+    rows.append(
+        [
+            "tool",
+            "fixed",
+            "",
+            ", ".join(str(c) for c in robot.tool.origin),
+            ", ".join(f"{float(a) * 180 / np.pi:g}" for a in robot.tool.rpy),
+        ]
+    )
+    tolerances = (
+        dict(zip([e.name for e in report.tolerance.tolerances.errors], report.tolerance.tolerances.entries))
+        if report.tolerance
+        else {}
+    )
+    errors = [
+        [
+            e.name,
+            e.unit,
+            _number(v),
+            tolerances[e.name].describe(e.unit) if e.name in tolerances and tolerances[e.name].value > 0 else "none",
+        ]
+        for e, v in zip(report.sensitivity.errors, report.sensitivity.values)
+    ]
     types = "".join("R" if j.type is JointType.REVOLUTE else "P" for j in robot.joints)
-    return "".join([
-        '<section id="robot"><h2>Robot</h2>',
-        f"<p>{_e(robot.title)} (<code>{_e(robot.name)}</code>, from <code>{_e(robot.source)}</code>): "
-        f"{robot.n} joints ({types}), error model <code>{_e(robot.error_model)}</code>.</p>",
-        "<h3>Kinematic chain</h3>",
-        _table(["link", "joint", "axis k_i in {i}", "origin of {i} in {i-1} (mm)", "rpy (deg)"], rows, 5),
-        "<h3>Parameters</h3>",
-        _table(["parameter", "nominal (mm or deg)"], [[k, _number(v)] for k, v in robot.parameters]),
-        "<h3>Errors</h3>",
-        _table(["error", "unit", "example value", "tolerance"], errors, 2),
-        "</section>"])
+    return "".join(
+        [
+            '<section id="robot"><h2>Robot</h2>',
+            f"<p>{_e(robot.title)} (<code>{_e(robot.name)}</code>, from <code>{_e(robot.source)}</code>): "
+            f"{robot.n} joints ({types}), error model <code>{_e(robot.error_model)}</code>.</p>",
+            "<h3>Kinematic chain</h3>",
+            _table(["link", "joint", "axis k_i in {i}", "origin of {i} in {i-1} (mm)", "rpy (deg)"], rows, 5),
+            "<h3>Parameters</h3>",
+            _table(["parameter", "nominal (mm or deg)"], [[k, _number(v)] for k, v in robot.parameters]),
+            "<h3>Errors</h3>",
+            _table(["error", "unit", "example value", "tolerance"], errors, 2),
+            "</section>",
+        ]
+    )
 
 
 def _equations_section(report: Report) -> str:
     form = report.equation_form
-    parts = ['<section id="equations"><h2>Equations of the end effector in frame {0}</h2>',
-             '<p class="note">Angles in radians inside the expressions, lengths in mm; every joint and '
-             "length appears at its real value (q + dq, l + dl); the nominal model is the same with every "
-             "error 0. " + ("Compact form: repeated subexpressions named σ<sub>k</sub> (defined under "
-                            "“where”), as in the seed study." if form == "compact" else
-                            "Full expressions (open each quantity).") + "</p>"]
+    parts = [
+        '<section id="equations"><h2>Equations of the end effector in frame {0}</h2>',
+        '<p class="note">Angles in radians inside the expressions, lengths in mm; every joint and '
+        "length appears at its real value (q + dq, l + dl); the nominal model is the same with every "
+        "error 0. "
+        + (
+            "Compact form: repeated subexpressions named σ<sub>k</sub> (defined under “where”), as in the seed study."
+            if form == "compact"
+            else "Full expressions (open each quantity)."
+        )
+        + "</p>",
+    ]
     for eq in report.equations:
         body = "".join(_math(_lhs(eq.quantity, label), expr) for label, expr in eq.components)
         if eq.where:
-            body += '<p class="where">where:</p><div class="where">' + "".join(
-                _math(_where_lhs(name), expr) for name, expr in eq.where) + "</div>"
+            body += (
+                '<p class="where">where:</p><div class="where">'
+                + "".join(_math(_where_lhs(name), expr) for name, expr in eq.where)
+                + "</div>"
+            )
         title = f"{_e(eq.quantity)}" + (f" ({len(eq.where)} σ definitions)" if eq.where else "")
         if form == "compact":
             parts.append(f"<h3>{title}</h3>{body}")
@@ -258,41 +311,68 @@ def _example_section(report: Report) -> str:
     rows = []
     for name in ("position", "v", "omega", "v_dot", "omega_dot"):
         for k, axis in enumerate("xyz"):
-            rows.append([LABELS[name] if k == 0 else "", UNITS[name] if k == 0 else "", axis,
-                         f"{a.nominal[name][k]:.6f}", f"{a.real[name][k]:.6f}", f"{a.delta[name][k]:.6f}"])
-    config = "; ".join(f"{label} = [{', '.join(_number(v) for v in vec)}]"
-                       for label, vec in (("q", inp.q), ("qd", inp.qd), ("qdd", inp.qdd), ("dq", inp.dq)))
-    return "".join([
-        '<section id="example"><h2>Example configuration: nominal, real, delta</h2>',
-        f"<p>{_e(config)} (deg | mm, per s, per s²); errors: "
-        f"{_e(', '.join(f'{k} = {_number(v)}' for k, v in inp.errors))}.</p>",
-        _table(["quantity", "unit", "", "nominal", "real", "delta"], rows, 3),
-        f"<p>Orientation error: angle of R<sub>nominal</sub><sup>T</sup> R<sub>real</sub> = "
-        f"{a.delta['rotation_angle']:.6f} deg. delta = nominal − real.</p></section>"])
+            rows.append(
+                [
+                    LABELS[name] if k == 0 else "",
+                    UNITS[name] if k == 0 else "",
+                    axis,
+                    f"{a.nominal[name][k]:.6f}",
+                    f"{a.real[name][k]:.6f}",
+                    f"{a.delta[name][k]:.6f}",
+                ]
+            )
+    config = "; ".join(
+        f"{label} = [{', '.join(_number(v) for v in vec)}]"
+        for label, vec in (("q", inp.q), ("qd", inp.qd), ("qdd", inp.qdd), ("dq", inp.dq))
+    )
+    return "".join(
+        [
+            '<section id="example"><h2>Example configuration: nominal, real, delta</h2>',
+            f"<p>{_e(config)} (deg | mm, per s, per s²); errors: "
+            f"{_e(', '.join(f'{k} = {_number(v)}' for k, v in inp.errors))}.</p>",
+            _table(["quantity", "unit", "", "nominal", "real", "delta"], rows, 3),
+            f"<p>Orientation error: angle of R<sub>nominal</sub><sup>T</sup> R<sub>real</sub> = "
+            f"{a.delta['rotation_angle']:.6f} deg. delta = nominal − real.</p></section>",
+        ]
+    )
 
 
 def _sensitivity_section(report: Report) -> str:
     s = report.sensitivity
     contributions, linear, difference = s.contributions, s.linear, s.difference
-    parts = ['<section id="sensitivity"><h2>Sensitivity: which error matters most</h2>',
-             '<p class="note">First-order model: delta ≈ Σ<sub>j</sub> S<sub>j</sub> e<sub>j</sub> with '
-             "S<sub>j</sub> = ∂(nominal − real)/∂e<sub>j</sub> at e = 0 (symbolic derivatives); errors ranked "
-             "by |S<sub>j</sub> e<sub>j</sub>| at the example configuration and errors.</p>"]
+    parts = [
+        '<section id="sensitivity"><h2>Sensitivity: which error matters most</h2>',
+        '<p class="note">First-order model: delta ≈ Σ<sub>j</sub> S<sub>j</sub> e<sub>j</sub> with '
+        "S<sub>j</sub> = ∂(nominal − real)/∂e<sub>j</sub> at e = 0 (symbolic derivatives); errors ranked "
+        "by |S<sub>j</sub> e<sub>j</sub>| at the example configuration and errors.</p>",
+    ]
     for name in DELTA_QUANTITIES:
         unit = DELTA_UNITS[name]
         ranking = s.ranking(name)
         rows = []
         for rank, j in enumerate(ranking[:RANKING_ROWS], start=1):
             e, c = s.errors[j], contributions[name][:, j]
-            rows.append([str(rank), e.name, f"{_number(s.values[j])} {e.unit}", *(f"{x:.6f}" for x in c),
-                         f"{np.linalg.norm(c):.6f}"])
-        for label, vec in (("linear prediction", linear[name]), ("exact delta", s.exact[name]),
-                           ("exact − linear", difference[name])):
+            rows.append(
+                [
+                    str(rank),
+                    e.name,
+                    f"{_number(s.values[j])} {e.unit}",
+                    *(f"{x:.6f}" for x in c),
+                    f"{np.linalg.norm(c):.6f}",
+                ]
+            )
+        for label, vec in (
+            ("linear prediction", linear[name]),
+            ("exact delta", s.exact[name]),
+            ("exact − linear", difference[name]),
+        ):
             rows.append(["", label, "", *(f"{x:.6f}" for x in vec), f"{np.linalg.norm(vec):.6f}"])
         more = len(ranking) - RANKING_ROWS
-        parts.append(f"<h3>{_e(LABELS[name])} ({_e(unit)})</h3>"
-                     + _table(["rank", "error", "value", "x", "y", "z", "|S_j e_j|"], rows, 3)
-                     + (f'<p class="note">… and {more} smaller contributions.</p>' if more > 0 else ""))
+        parts.append(
+            f"<h3>{_e(LABELS[name])} ({_e(unit)})</h3>"
+            + _table(["rank", "error", "value", "x", "y", "z", "|S_j e_j|"], rows, 3)
+            + (f'<p class="note">… and {more} smaller contributions.</p>' if more > 0 else "")
+        )
     parts.append(_image("sensitivity_v", report.plots["sensitivity_v"], "contributions to |delta v|"))
     parts.append("</section>")
     return "".join(parts)
@@ -301,23 +381,38 @@ def _sensitivity_section(report: Report) -> str:
 def _tolerance_section(report: Report) -> str:
     t = report.tolerance
     if t is None:
-        return ('<section id="tolerance"><h2>Tolerance analysis</h2><p>No tolerances: the robot file has no '
-                "[tolerances] table and none were given.</p></section>")
+        return (
+            '<section id="tolerance"><h2>Tolerance analysis</h2><p>No tolerances: the robot file has no '
+            "[tolerances] table and none were given.</p></section>"
+        )
     rows = []
     for name in DELTA_QUANTITIES:
         st, bound = t.statistics[name], t.worst_case[name]
-        rows.append([LABELS[name], DELTA_UNITS[name], *(_number(x) for x in (st.mean, st.std, st.p95, st.p99, st.max)),
-                     _number(bound), f"{bound / st.max:.3f}" if st.max > 0 else "–"])
-    described = ", ".join(f"{e.name} {tol.describe(e.unit)}" for e, tol in zip(t.tolerances.errors, t.tolerances.entries)
-                          if tol.value > 0)
-    strict = ("" if t.tolerances.strict else " Normal tolerances enter the bound at 3 σ, so it is not strict.")
-    return "".join([
-        '<section id="tolerance"><h2>Tolerance analysis (Monte Carlo)</h2>',
-        f"<p>{t.samples} samples, seed {t.seed}; tolerances: {_e(described)}. Errors without a tolerance are 0.</p>",
-        _table(["|delta|", "unit", "mean", "std", "p95", "p99", "max", "worst case", "worst case / max"], rows, 2),
-        f'<p class="note">Worst case: ‖Σ<sub>j</sub> |S<sub>j</sub>| h<sub>j</sub>‖ from the first-order model, '
-        f"h<sub>j</sub> the bound of error j.{strict}</p>",
-        _image("tolerance", report.plots["tolerance"], "tolerance statistics"), "</section>"])
+        rows.append(
+            [
+                LABELS[name],
+                DELTA_UNITS[name],
+                *(_number(x) for x in (st.mean, st.std, st.p95, st.p99, st.max)),
+                _number(bound),
+                f"{bound / st.max:.3f}" if st.max > 0 else "–",
+            ]
+        )
+    described = ", ".join(
+        f"{e.name} {tol.describe(e.unit)}" for e, tol in zip(t.tolerances.errors, t.tolerances.entries) if tol.value > 0
+    )
+    strict = "" if t.tolerances.strict else " Normal tolerances enter the bound at 3 σ, so it is not strict."
+    return "".join(
+        [
+            '<section id="tolerance"><h2>Tolerance analysis (Monte Carlo)</h2>',
+            f"<p>{t.samples} samples, seed {t.seed}; tolerances: {_e(described)}. "
+            "Errors without a tolerance are 0.</p>",
+            _table(["|delta|", "unit", "mean", "std", "p95", "p99", "max", "worst case", "worst case / max"], rows, 2),
+            f'<p class="note">Worst case: ‖Σ<sub>j</sub> |S<sub>j</sub>| h<sub>j</sub>‖ from the first-order model, '
+            f"h<sub>j</sub> the bound of error j.{strict}</p>",
+            _image("tolerance", report.plots["tolerance"], "tolerance statistics"),
+            "</section>",
+        ]
+    )
 
 
 def _trajectory_section(report: Report) -> str:
@@ -325,32 +420,56 @@ def _trajectory_section(report: Report) -> str:
     if r is None:
         return ""
     summary = r.summary()
-    rows = [[LABELS[name], DELTA_UNITS[name], _number(s["max"]), _number(s["t_at_max"], 4), _number(s["rms"]),
-             ", ".join(f"{x['error']} ({x['max_contribution']:.4g})" for x in s["top_sources"])]
-            for name, s in summary.items()]
+    rows = [
+        [
+            LABELS[name],
+            DELTA_UNITS[name],
+            _number(s["max"]),
+            _number(s["t_at_max"], 4),
+            _number(s["rms"]),
+            ", ".join(f"{x['error']} ({x['max_contribution']:.4g})" for x in s["top_sources"]),
+        ]
+        for name, s in summary.items()
+    ]
     tr = r.trajectory
-    return "".join([
-        '<section id="trajectory"><h2>Trajectory</h2>',
-        f"<p>{len(tr)} samples, t = {tr.t[0]:g} … {tr.t[-1]:g} s; {_e(tr.source)}; the example's errors.</p>",
-        _table(["|delta|", "unit", "max", "at t (s)", "rms", "top sources (max |S_j e_j|)"], rows, 2),
-        _image("delta_norms", report.plots["delta_norms"], "|delta| along the trajectory"),
-        _image("contributions", report.plots["contributions"], "top error sources along the trajectory"),
-        "</section>"])
+    return "".join(
+        [
+            '<section id="trajectory"><h2>Trajectory</h2>',
+            f"<p>{len(tr)} samples, t = {tr.t[0]:g} … {tr.t[-1]:g} s; {_e(tr.source)}; the example's errors.</p>",
+            _table(["|delta|", "unit", "max", "at t (s)", "rms", "top sources (max |S_j e_j|)"], rows, 2),
+            _image("delta_norms", report.plots["delta_norms"], "|delta| along the trajectory"),
+            _image("contributions", report.plots["contributions"], "top error sources along the trajectory"),
+            "</section>",
+        ]
+    )
 
 
 def report_html(report: Report) -> str:
     """The report as one HTML document (no script, no external resource)."""
     robot = report.model.robot
     title = f"kinerr report: {robot.title}"
-    sections = [_robot_section(report), _equations_section(report), _example_section(report),
-                _sensitivity_section(report), _tolerance_section(report), _trajectory_section(report)]
-    contents = [("robot", "Robot"), ("equations", "Equations"), ("example", "Example"),
-                ("sensitivity", "Sensitivity"), ("tolerance", "Tolerance analysis")]
+    sections = [
+        _robot_section(report),
+        _equations_section(report),
+        _example_section(report),
+        _sensitivity_section(report),
+        _tolerance_section(report),
+        _trajectory_section(report),
+    ]
+    contents = [
+        ("robot", "Robot"),
+        ("equations", "Equations"),
+        ("example", "Example"),
+        ("sensitivity", "Sensitivity"),
+        ("tolerance", "Tolerance analysis"),
+    ]
     if report.trajectory is not None:
         contents.append(("trajectory", "Trajectory"))
     nav = " · ".join(f'<a href="#{k}">{_e(v)}</a>' for k, v in contents)
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<title>{_e(title)}</title><style>{_STYLE}</style></head><body>"
-            f"<h1>{_e(title)}</h1><p class=\"note\">Frame {{0}} is the base; delta = nominal − real; lengths in "
-            "mm, angles in degrees at the interface. Generated by kinerr.</p>"
-            f"<nav>{nav}</nav>{''.join(sections)}</body></html>\n")
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f"<title>{_e(title)}</title><style>{_STYLE}</style></head><body>"
+        f'<h1>{_e(title)}</h1><p class="note">Frame {{0}} is the base; delta = nominal − real; lengths in '
+        "mm, angles in degrees at the interface. Generated by kinerr.</p>"
+        f"<nav>{nav}</nav>{''.join(sections)}</body></html>\n"
+    )

@@ -5,8 +5,13 @@ from __future__ import annotations
 from kinerr.numeric import UNITS, Analysis
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
-_LABELS = {"position": "position", "v": "linear velocity v", "omega": "angular velocity w",
-           "v_dot": "linear acceleration vd", "omega_dot": "angular acceleration wd"}
+_LABELS = {
+    "position": "position",
+    "v": "linear velocity v",
+    "omega": "angular velocity w",
+    "v_dot": "linear acceleration vd",
+    "omega_dot": "angular acceleration wd",
+}
 
 
 def _vector_text(values) -> str:
@@ -16,15 +21,17 @@ def _vector_text(values) -> str:
 def analysis_table(analysis: Analysis, title: str | None = None) -> str:
     """The nominal / real / delta table of an :class:`Analysis`, with units."""
     inp = analysis.inputs
-    lines = [f"{title or analysis.robot}: end effector in frame {{0}}"
-             + ("  (vd_0 = [0, 0, g])" if analysis.gravity else ""),
-             f"  q   = {_vector_text(inp.q)}  (deg | mm)",
-             f"  qd  = {_vector_text(inp.qd)}  (deg/s | mm/s)",
-             f"  qdd = {_vector_text(inp.qdd)}  (deg/s^2 | mm/s^2)",
-             f"  dq  = {_vector_text(inp.dq)}  (deg | mm)",
-             "  parameters: " + ", ".join(f"{k} = {v:g}" for k, v in inp.parameters) + "  (mm)",
-             "  errors:     " + ", ".join(f"{k} = {v:g}" for k, v in inp.errors) + "  (mm; deg for angle errors)",
-             ""]
+    lines = [
+        f"{title or analysis.robot}: end effector in frame {{0}}"
+        + ("  (vd_0 = [0, 0, g])" if analysis.gravity else ""),
+        f"  q   = {_vector_text(inp.q)}  (deg | mm)",
+        f"  qd  = {_vector_text(inp.qd)}  (deg/s | mm/s)",
+        f"  qdd = {_vector_text(inp.qdd)}  (deg/s^2 | mm/s^2)",
+        f"  dq  = {_vector_text(inp.dq)}  (deg | mm)",
+        "  parameters: " + ", ".join(f"{k} = {v:g}" for k, v in inp.parameters) + "  (mm)",
+        "  errors:     " + ", ".join(f"{k} = {v:g}" for k, v in inp.errors) + "  (mm; deg for angle errors)",
+        "",
+    ]
     header = f"{'quantity':<24}{'unit':<9}{'':<3}{'nominal':>18}{'real':>18}{'delta':>18}"
     lines += [header, "-" * len(header)]
     for name in QUANTITIES:
@@ -33,8 +40,10 @@ def analysis_table(analysis: Analysis, title: str | None = None) -> str:
         for k, axis in enumerate("xyz"):
             label = _LABELS[name] if k == 0 else ""
             unit = UNITS[name] if k == 0 else ""
-            lines.append(f"{label:<24}{unit:<9}{axis:<3}{analysis.nominal[name][k]:>18.6f}"
-                         f"{analysis.real[name][k]:>18.6f}{analysis.delta[name][k]:>18.6f}")
+            lines.append(
+                f"{label:<24}{unit:<9}{axis:<3}{analysis.nominal[name][k]:>18.6f}"
+                f"{analysis.real[name][k]:>18.6f}{analysis.delta[name][k]:>18.6f}"
+            )
     lines.append("-" * len(header))
     lines.append(f"orientation error: angle of R_nominal^T R_real = {analysis.delta['rotation_angle']:.6f} deg")
     lines.append("delta = nominal - real")
@@ -43,10 +52,11 @@ def analysis_table(analysis: Analysis, title: str | None = None) -> str:
 
 def derivation_text(model: KinematicModel) -> str:
     """Every base-frame expression of ``model``, one component a line."""
-    units = {"position": "mm", "rotation": "", "v": "mm/s", "omega": "rad/s",
-             "v_dot": "mm/s^2", "omega_dot": "rad/s^2"}
-    lines = [f"{model.robot.title} ({model.robot.name}): end effector in frame {{0}}, "
-             "angles in rad inside the expressions", ""]
+    units = {"position": "mm", "rotation": "", "v": "mm/s", "omega": "rad/s", "v_dot": "mm/s^2", "omega_dot": "rad/s^2"}
+    lines = [
+        f"{model.robot.title} ({model.robot.name}): end effector in frame {{0}}, angles in rad inside the expressions",
+        "",
+    ]
     for name in QUANTITIES:
         M = model.frame0[name]
         unit = f" [{units[name]}]" if units[name] else ""

@@ -21,12 +21,7 @@ import numpy as np
 
 from kinerr.numeric import Inputs, example_inputs
 from kinerr.robot import MM_PER_M, JointType, Robot, yourdfpy_module
-from kinerr.symbolic import (
-    fixed_location,
-    make_symbols,
-    matrix_from_axis_angle,
-    model_terms,
-)
+from kinerr.symbolic import fixed_location, make_symbols, matrix_from_axis_angle, model_terms
 
 
 def _motion(joint, dq: float) -> np.ndarray:
@@ -45,8 +40,9 @@ def fixed_locations(robot: Robot, inputs: Inputs, real: bool) -> list[np.ndarray
     every error of ``inputs`` (joint errors folded in when ``real``)."""
     symbols = make_symbols(robot.n, robot.parameter_names, robot.error_names)
     real_subs, cell_errors, frame_errors = model_terms(robot, symbols)
-    values = dict(zip(symbols.params, (v * (math.pi / 180 if p in robot.angle_parameters else 1.0)
-                                       for p, v in inputs.parameters)))
+    values = dict(
+        zip(symbols.params, (v * (math.pi / 180 if p in robot.angle_parameters else 1.0) for p, v in inputs.parameters))
+    )
     named = dict(inputs.errors)
     units = dict(robot.error_units)
     for symbol in symbols.dparams:
@@ -75,25 +71,35 @@ def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = Fal
     locations = fixed_locations(robot, inputs, real)
     links = [yourdfpy.Link(name=f"link{i}") for i in range(robot.n + 1)] + [yourdfpy.Link(name="tool")]
     joints = []
-    for i, (M, joint) in enumerate(zip(locations, list(robot.joints) + [None]), start=1):
+    for i, (M, joint) in enumerate(zip(locations, [*list(robot.joints), None]), start=1):
         origin = M.copy()
         origin[:3, 3] /= MM_PER_M
         parent = f"link{i - 1}"
         if joint is None:
-            joints.append(yourdfpy.Joint(name="tool_joint", type="fixed", parent=parent, child="tool",
-                                         origin=origin))
+            joints.append(yourdfpy.Joint(name="tool_joint", type="fixed", parent=parent, child="tool", origin=origin))
             continue
         revolute = joint.type is JointType.REVOLUTE
-        limit = yourdfpy.Limit(effort=0.0, velocity=0.0, lower=-math.pi if revolute else -1.0,
-                               upper=math.pi if revolute else 1.0)
-        joints.append(yourdfpy.Joint(name=f"joint{i}", type="revolute" if revolute else "prismatic",
-                                     parent=parent, child=f"link{i}", origin=origin,
-                                     axis=np.array([float(c) for c in joint.axis]), limit=limit))
-    model = yourdfpy.URDF(robot=yourdfpy.Robot(name=robot.name + ("-real" if real else ""), links=links,
-                                               joints=joints),
-                          build_scene_graph=False, load_meshes=False)
+        limit = yourdfpy.Limit(
+            effort=0.0, velocity=0.0, lower=-math.pi if revolute else -1.0, upper=math.pi if revolute else 1.0
+        )
+        joints.append(
+            yourdfpy.Joint(
+                name=f"joint{i}",
+                type="revolute" if revolute else "prismatic",
+                parent=parent,
+                child=f"link{i}",
+                origin=origin,
+                axis=np.array([float(c) for c in joint.axis]),
+                limit=limit,
+            )
+        )
+    model = yourdfpy.URDF(
+        robot=yourdfpy.Robot(name=robot.name + ("-real" if real else ""), links=links, joints=joints),
+        build_scene_graph=False,
+        load_meshes=False,
+    )
     text = model.write_xml_string()
     return text.decode("utf-8") if isinstance(text, bytes) else text
 
 
-__all__ = ["urdf_from_robot", "fixed_locations"]
+__all__ = ["fixed_locations", "urdf_from_robot"]

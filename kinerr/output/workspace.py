@@ -24,7 +24,7 @@ import sympy
 
 from kinerr.errors import KinerrError
 from kinerr.numeric import Analysis, Inputs
-from kinerr.robot import parse_printed_expression
+from kinerr.robot import parse_printed_expression, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
 from .files import write_atomically
@@ -43,10 +43,14 @@ def frame0_strings(model: KinematicModel) -> dict:
 
 
 def workspace_dict(model: KinematicModel, analysis: Analysis | None = None) -> dict:
-    return {"kinerr_workspace": FORMAT_VERSION, "robot": model.robot.name,
-            "robot_source": model.robot.source, "gravity": model.gravity,
-            "frame0": frame0_strings(model),
-            "analysis": analysis.to_dict() if analysis is not None else None}
+    return {
+        "kinerr_workspace": FORMAT_VERSION,
+        "robot": model.robot.name,
+        "robot_source": model.robot.source,
+        "gravity": model.gravity,
+        "frame0": frame0_strings(model),
+        "analysis": analysis.to_dict() if analysis is not None else None,
+    }
 
 
 WORKSPACE_SUFFIXES = (".json", ".mat")
@@ -84,14 +88,27 @@ class Workspace:
 def analysis_from_dict(data: dict) -> Analysis:
     """The :class:`~kinerr.numeric.Analysis` of a saved workspace's numbers."""
     inp = data["inputs"]
-    inputs = Inputs(q=tuple(inp["q"]), qd=tuple(inp["qd"]), qdd=tuple(inp["qdd"]), dq=tuple(inp["dq"]),
-                    parameters=tuple(inp["parameters"].items()), errors=tuple(inp["errors"].items()),
-                    g=float(inp.get("g", 9806.65)))
+    inputs = Inputs(
+        q=tuple(inp["q"]),
+        qd=tuple(inp["qd"]),
+        qdd=tuple(inp["qdd"]),
+        dq=tuple(inp["dq"]),
+        parameters=tuple(inp["parameters"].items()),
+        errors=tuple(inp["errors"].items()),
+        g=float(inp.get("g", 9806.65)),
+    )
 
     def arrays(d):
         return {k: (float(v) if k == "rotation_angle" else np.asarray(v, dtype=float)) for k, v in d.items()}
-    return Analysis(robot=str(data.get("robot", "")), inputs=inputs, gravity=bool(data.get("gravity", False)),
-                    nominal=arrays(data["nominal"]), real=arrays(data["real"]), delta=arrays(data["delta"]))
+
+    return Analysis(
+        robot=str(data.get("robot", "")),
+        inputs=inputs,
+        gravity=bool(data.get("gravity", False)),
+        nominal=arrays(data["nominal"]),
+        real=arrays(data["real"]),
+        delta=arrays(data["delta"]),
+    )
 
 
 def load_workspace(path: str | Path) -> Workspace:
@@ -111,10 +128,13 @@ def load_workspace(path: str | Path) -> Workspace:
         for name in QUANTITIES:
             rows = data["frame0"][name]
             rows = rows if name == "rotation" else [[e] for e in rows]
-            frame0[name] = sympy.Matrix([[sympy.sympify(parse_printed_expression(e)) for e in row]
-                                         for row in rows])
-        return Workspace(robot=str(data["robot"]), robot_source=str(data.get("robot_source", "")),
-                         gravity=bool(data.get("gravity", False)), frame0=frame0,
-                         analysis=data.get("analysis"))
+            frame0[name] = sympy.Matrix([[to_sympy(parse_printed_expression(e)) for e in row] for row in rows])
+        return Workspace(
+            robot=str(data["robot"]),
+            robot_source=str(data.get("robot_source", "")),
+            gravity=bool(data.get("gravity", False)),
+            frame0=frame0,
+            analysis=data.get("analysis"),
+        )
     except (KeyError, TypeError, KinerrError) as exc:
         raise KinerrError(f"{str(path)!r} is not a valid kinerr workspace: {exc}") from None

@@ -8,30 +8,40 @@ import and the built-in robot files (:mod:`kinerr.robot.builtin`).
 Imports: :mod:`kinerr.errors` only (no other kinerr layer).
 """
 
-from .description import (
-    Example,
-    FixedTransform,
-    Joint,
-    JointType,
-    Robot,
-    Step,
-    StepKind,
-)
+from .description import Example, FixedTransform, Joint, JointType, Robot, Step, StepKind
 from .errormodels import FRAME_ERRORS, ErrorModel, frame_error_names
-from .expr import (
-    exact_number,
-    number_from_text,
-    parse_expression,
-    parse_printed_expression,
-)
+from .expr import exact_number, number_from_text, parse_expression, parse_printed_expression, to_symengine, to_sympy
 from .library import builtin_robot_names, load_robot
 from .names import error_name, joint_symbol_names, reserved_names
 from .schema import robot_from_dict, robot_from_toml_text
 from .urdf import MM_PER_M, robot_text_from_urdf, rpy_from_matrix, yourdfpy_module
 
 __all__ = [
-    "FRAME_ERRORS", "MM_PER_M", "ErrorModel", "Example", "FixedTransform", "Joint", "JointType", "Robot", "Step",
-    "StepKind", "builtin_robot_names", "error_name", "exact_number", "frame_error_names", "joint_symbol_names",
-    "load_robot", "number_from_text", "parse_expression", "parse_printed_expression", "reserved_names",
-    "robot_from_dict", "robot_from_toml_text", "robot_text_from_urdf", "rpy_from_matrix", "yourdfpy_module",
+    "FRAME_ERRORS",
+    "MM_PER_M",
+    "ErrorModel",
+    "Example",
+    "FixedTransform",
+    "Joint",
+    "JointType",
+    "Robot",
+    "Step",
+    "StepKind",
+    "builtin_robot_names",
+    "error_name",
+    "exact_number",
+    "frame_error_names",
+    "joint_symbol_names",
+    "load_robot",
+    "number_from_text",
+    "parse_expression",
+    "parse_printed_expression",
+    "reserved_names",
+    "robot_from_dict",
+    "robot_from_toml_text",
+    "robot_text_from_urdf",
+    "rpy_from_matrix",
+    "to_symengine",
+    "to_sympy",
+    "yourdfpy_module",
 ]

@@ -161,8 +161,9 @@ class Robot:
         for each parameter ``p`` (the ``"parameters"`` model)."""
         if self.geometric_errors is not None:
             return self.geometric_errors
-        return tuple((error_name(name), "deg" if name in self.angle_parameters else "mm")
-                     for name, _ in self.parameters)
+        return tuple(
+            (error_name(name), "deg" if name in self.angle_parameters else "mm") for name, _ in self.parameters
+        )
 
     @property
     def error_names(self) -> tuple[str, ...]:

@@ -57,7 +57,7 @@ import symengine as se
 from kinerr.errors import KinerrError
 
 from .description import Step, StepKind
-from .expr import exact_number, parse_expression
+from .expr import exact_number, parse_expression, to_symengine
 
 #: Columns of a DH row, in the order the convention applies them.
 COLUMNS = {"standard": ("theta", "d", "a", "alpha"), "modified": ("alpha", "a", "theta", "d")}
@@ -160,7 +160,7 @@ def read_table(key: str, rows: list, symbols: Mapping, source: str) -> tuple[DHT
 
 
 def _nominal(value: se.Basic, nominal: Mapping) -> float:
-    return float(se.sympify(value).subs(nominal))
+    return float(to_symengine(value).subs(nominal))
 
 
 def nearly_parallel(alpha: se.Basic, nominal: Mapping) -> bool:
@@ -174,11 +174,13 @@ def fixed_steps(table: DHTable, i: int, nominal: Mapping) -> tuple:
     ``nominal`` maps parameter symbols to nominal values (for the beta test)."""
     rot, trans = StepKind.ROTATION, StepKind.TRANSLATION
     row = table.rows[i - 1]
-    z_steps = (Step(rot, _Z, row.theta, None if row.revolute else f"dtheta{i}"),
-               Step(trans, _Z, row.d, f"dd{i}" if row.revolute else None))
+    z_steps = (
+        Step(rot, _Z, row.theta, None if row.revolute else f"dtheta{i}"),
+        Step(trans, _Z, row.d, f"dd{i}" if row.revolute else None),
+    )
     if table.convention is Convention.MODIFIED:
         beta = (Step(rot, _Y, se.Integer(0), f"dbeta{i}"),) if nearly_parallel(row.alpha, nominal) else ()
-        return beta + (Step(rot, _X, row.alpha, f"dalpha{i}"), Step(trans, _X, row.a, f"da{i}")) + z_steps
+        return (*beta, Step(rot, _X, row.alpha, f"dalpha{i}"), Step(trans, _X, row.a, f"da{i}"), *z_steps)
     if i == 1:
         return z_steps
     return x_steps(table, i - 1) + z_steps

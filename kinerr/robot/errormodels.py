@@ -60,8 +60,7 @@ def read_error_model(data: Mapping, source: str) -> tuple[ErrorModel, tuple[str,
     try:
         model = ErrorModel(text)
     except ValueError:
-        raise KinerrError(f"{source}: errors: unknown error model {text!r} "
-                          "(use parameters, dh or full)") from None
+        raise KinerrError(f"{source}: errors: unknown error model {text!r} (use parameters, dh or full)") from None
     excluded = data.get("exclude_errors", [])
     if not isinstance(excluded, list) or not all(isinstance(e, str) for e in excluded):
         raise KinerrError(f"{source}: exclude_errors: expected a list of error names")
@@ -77,8 +76,14 @@ def chosen_model(file_model: tuple, override: str | None, source: str) -> tuple[
     return model, () if model is not file_model[0] else file_model[1]
 
 
-def model_errors(model: ErrorModel, excluded: Sequence[str], n: int, parameter_units: Sequence,
-                 dh_errors: Sequence | None, source: str) -> tuple[tuple[str, str], ...]:
+def model_errors(
+    model: ErrorModel,
+    excluded: Sequence[str],
+    n: int,
+    parameter_units: Sequence,
+    dh_errors: Sequence | None,
+    source: str,
+) -> tuple[tuple[str, str], ...]:
     """(name, unit) of every geometric error of ``model``, less ``excluded``.
 
     ``parameter_units`` is (parameter, unit) in file order; ``dh_errors`` is
@@ -87,8 +92,10 @@ def model_errors(model: ErrorModel, excluded: Sequence[str], n: int, parameter_u
         errors = tuple(("d" + name, unit) for name, unit in parameter_units)
     elif model is ErrorModel.DH:
         if dh_errors is None:
-            raise KinerrError(f"{source}: errors: the 'dh' error model needs a [[dh]] or "
-                              "[[modified_dh]] table (this chain is given by [[joints]])")
+            raise KinerrError(
+                f"{source}: errors: the 'dh' error model needs a [[dh]] or "
+                "[[modified_dh]] table (this chain is given by [[joints]])"
+            )
         errors = tuple(dh_errors)
     else:
         errors = tuple((f"{prefix}{i}", unit) for i in range(1, n + 2) for prefix, unit in FRAME_ERRORS)
@@ -96,10 +103,13 @@ def model_errors(model: ErrorModel, excluded: Sequence[str], n: int, parameter_u
     for name in excluded:
         if name not in names:
             if name.startswith("dq") and name[2:].isdigit():
-                raise KinerrError(f"{source}: exclude_errors: {name!r} is a joint error; "
-                                  "joint errors are always in the model")
-            raise KinerrError(f"{source}: exclude_errors: {name!r} is not an error of the "
-                              f"{model.value!r} model (its errors: {', '.join(names)})")
+                raise KinerrError(
+                    f"{source}: exclude_errors: {name!r} is a joint error; joint errors are always in the model"
+                )
+            raise KinerrError(
+                f"{source}: exclude_errors: {name!r} is not an error of the "
+                f"{model.value!r} model (its errors: {', '.join(names)})"
+            )
     return tuple((name, unit) for name, unit in errors if name not in set(excluded))
 
 
@@ -107,5 +117,7 @@ def check_names(errors: Sequence, parameter_names: Sequence[str], reserved: set[
     """Error names must differ from the parameters and the joint symbols."""
     for name, _ in errors:
         if name in parameter_names or name in reserved:
-            raise KinerrError(f"{source}: the error {name!r} of the error model has the name of a "
-                              "parameter or a joint symbol; rename the parameter")
+            raise KinerrError(
+                f"{source}: the error {name!r} of the error model has the name of a "
+                "parameter or a joint symbol; rename the parameter"
+            )

@@ -34,6 +34,7 @@ from collections.abc import Mapping
 from fractions import Fraction
 
 import symengine as se
+import sympy
 
 from kinerr.errors import KinerrError
 
@@ -84,8 +85,10 @@ def _tokenize(text: str) -> list[tuple[str, str]]:
         match = _TOKEN.match(text, pos)
         if match is None or match.end() == pos:
             bad = text[pos:].lstrip()[:1] or text[pos]
-            raise KinerrError(f"expression {text!r}: character {bad!r} is not allowed "
-                              "(only numbers, parameter names, + - * / **, parentheses and pi)")
+            raise KinerrError(
+                f"expression {text!r}: character {bad!r} is not allowed "
+                "(only numbers, parameter names, + - * / **, parentheses and pi)"
+            )
         kind = match.lastgroup
         tokens.append((kind, match.group(kind)))
         pos = match.end()
@@ -93,8 +96,9 @@ def _tokenize(text: str) -> list[tuple[str, str]]:
 
 
 class _Parser:
-    def __init__(self, text: str, names: Mapping[str, se.Basic], functions: Mapping | None = None,
-                 any_symbol: bool = False):
+    def __init__(
+        self, text: str, names: Mapping[str, se.Basic], functions: Mapping | None = None, any_symbol: bool = False
+    ):
         self.text = text
         self.names = names
         self.functions = functions or {}
@@ -217,3 +221,33 @@ def parse_printed_expression(text: str) -> se.Basic:
     2*l1**2*sin(dq1 + q1)
     """
     return _Parser(text, {}, functions=PRINTED_FUNCTIONS, any_symbol=True).parse()
+
+
+def to_sympy(expr) -> sympy.Basic:
+    """A SymEngine, SymPy or numeric expression (or matrix) as SymPy, for display.
+
+    Text is refused: kinerr reads text only with :func:`parse_expression` and
+    :func:`parse_printed_expression`, never with SymPy's parser (it runs ``eval``).
+
+    >>> to_sympy(se.Symbol("l1") * 2)
+    2*l1
+    >>> to_sympy("l1")
+    Traceback (most recent call last):
+    ...
+    TypeError: to_sympy converts expressions, not text: 'l1'
+    """
+    if isinstance(expr, (str, bytes)):
+        raise TypeError(f"to_sympy converts expressions, not text: {expr!r}")
+    return sympy.sympify(expr, strict=True)  # noqa: TID251 (strict: no text, nor containers of text)
+
+
+def to_symengine(expr) -> se.Basic:
+    """A SymPy, SymEngine or numeric expression as SymEngine; text is refused
+    (:func:`to_sympy`).
+
+    >>> to_symengine(sympy.Symbol("l1") + 1)
+    1 + l1
+    """
+    if isinstance(expr, (str, bytes)):
+        raise TypeError(f"to_symengine converts expressions, not text: {expr!r}")
+    return se.sympify(expr)  # noqa: TID251 (not text: checked above)

@@ -38,5 +38,7 @@ def load_robot(spec: str | Path, error_model: str | None = None) -> Robot:
         except (OSError, UnicodeDecodeError) as exc:
             raise KinerrError(f"cannot read robot file {spec_text!r}: {exc}") from None
         return robot_from_toml_text(text, spec_text, error_model)
-    raise KinerrError(f"unknown robot {spec_text!r}; built-in robots: {', '.join(builtin_robot_names())} "
-                      "(or give the path of a .toml robot file)")
+    raise KinerrError(
+        f"unknown robot {spec_text!r}; built-in robots: {', '.join(builtin_robot_names())} "
+        "(or give the path of a .toml robot file)"
+    )

@@ -34,7 +34,6 @@ The TOML schema (every key is checked; unknown keys are rejected)::
     dl1 = 0.05                       # +-0.05 mm, or { sigma = 0.02 } for a normal law
 """
 
-
 from __future__ import annotations
 
 import math
@@ -50,15 +49,23 @@ from .description import Example, FixedTransform, Joint, JointType, Robot
 from .expr import exact_number, parse_expression
 from .names import error_name, reserved_names
 
-_TOP_KEYS = {"name", "title", "parameters", "joints", "tool", "example", "tolerances",
-             "dh", "modified_dh", "errors", "exclude_errors"}
+_TOP_KEYS = {
+    "name",
+    "title",
+    "parameters",
+    "joints",
+    "tool",
+    "example",
+    "tolerances",
+    "dh",
+    "modified_dh",
+    "errors",
+    "exclude_errors",
+}
 _JOINT_KEYS = {"type", "axis", "origin", "rpy", "name"}
 _TOOL_KEYS = {"origin", "rpy"}
 _EXAMPLE_KEYS = {"q", "qd", "qdd", "dq", "errors"}
-_NAMED_AXES = {
-    "x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1),
-    "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1),
-}
+_NAMED_AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1)}
 _AXIS_TOLERANCE = 1e-9
 
 
@@ -133,12 +140,15 @@ def _example(table, n: int, error_names: tuple[str, ...], where: str) -> Example
     if table is None:
         table = {}
     _check_keys(table, _EXAMPLE_KEYS, where)
-    vectors = {key: _number_list(table[key], n, f"{where}.{key}") if key in table else (0.0,) * n
-               for key in ("q", "qd", "qdd", "dq")}
+    vectors = {
+        key: _number_list(table[key], n, f"{where}.{key}") if key in table else (0.0,) * n
+        for key in ("q", "qd", "qdd", "dq")
+    }
     errors_table = table.get("errors", {})
     _check_keys(errors_table, set(error_names), f"{where}.errors")
-    errors = tuple((name, _finite_number(errors_table.get(name, 0.0), f"{where}.errors.{name}"))
-                   for name in error_names)
+    errors = tuple(
+        (name, _finite_number(errors_table.get(name, 0.0), f"{where}.errors.{name}")) for name in error_names
+    )
     return Example(errors=errors, **vectors)
 
 
@@ -162,8 +172,9 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
     dh_data = dh.table_in(data, source)
     joints_data = data.get("joints") if dh_data is None else dh_data[1]
     if not isinstance(joints_data, list) or not joints_data:
-        raise KinerrError(f"{source}: joints: expected at least one [[joints]] table "
-                          "(or a [[dh]] or [[modified_dh]] table)")
+        raise KinerrError(
+            f"{source}: joints: expected at least one [[joints]] table (or a [[dh]] or [[modified_dh]] table)"
+        )
     n = len(joints_data)
     file_model = errormodels.read_error_model(data, source)
     error_model, excluded = errormodels.chosen_model(file_model, error_model, source)
@@ -183,8 +194,7 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
     names = dict(parameters)
     clashes = sorted(set(names) & {error_name(p) for p in names})
     if clashes:
-        raise KinerrError(f"{source}: parameters.{clashes[0]}: the name is the error of parameter "
-                          f"{clashes[0][1:]!r}")
+        raise KinerrError(f"{source}: parameters.{clashes[0]}: the name is the error of parameter {clashes[0][1:]!r}")
     symbols = {pname: se.Symbol(pname) for pname in names}
 
     joints = []
@@ -198,8 +208,9 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
             raise KinerrError(f"{where}: unknown joint type {jtype_text!r} (use revolute or prismatic)") from None
         if "axis" not in jtable:
             raise KinerrError(f"{where}: axis is missing")
-        joints.append(Joint(type=jtype, axis=_axis(jtable["axis"], f"{where}: axis"),
-                            fixed=_fixed(jtable, symbols, where)))
+        joints.append(
+            Joint(type=jtype, axis=_axis(jtable["axis"], f"{where}: axis"), fixed=_fixed(jtable, symbols, where))
+        )
 
     tool_table = data.get("tool", {})
     _check_keys(tool_table, _TOOL_KEYS, f"{source}: tool")
@@ -213,11 +224,16 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
             raise KinerrError(f"{source}: parameters.{both[0]}: used both as an angle and as a length")
         angle_parameters = frozenset(angle_names)
         nominal = {symbols[p]: math.radians(v) if p in angle_parameters else v for p, v in names.items()}
-        joints = [Joint(type=JointType.REVOLUTE if row.revolute else JointType.PRISMATIC,
-                        axis=(se.Integer(0), se.Integer(0), se.Integer(1)),
-                        fixed=FixedTransform(origin=(se.Integer(0),) * 3, rpy=(se.Integer(0),) * 3,
-                                             steps=dh.fixed_steps(table, i, nominal)))
-                  for i, row in enumerate(table.rows, start=1)]
+        joints = [
+            Joint(
+                type=JointType.REVOLUTE if row.revolute else JointType.PRISMATIC,
+                axis=(se.Integer(0), se.Integer(0), se.Integer(1)),
+                fixed=FixedTransform(
+                    origin=(se.Integer(0),) * 3, rpy=(se.Integer(0),) * 3, steps=dh.fixed_steps(table, i, nominal)
+                ),
+            )
+            for i, row in enumerate(table.rows, start=1)
+        ]
         tool = FixedTransform(origin=tool.origin, rpy=tool.rpy, steps=dh.tool_steps(table))
         dh_errors = dh.error_units(table, nominal)
     parameter_units = [(p, "deg" if p in angle_parameters else "mm") for p in names]
@@ -233,10 +249,19 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
     tolerances = data.get("tolerances", {})
     if not isinstance(tolerances, Mapping):
         raise KinerrError(f"{source}: tolerances: expected a table")
-    return Robot(name=name, title=title, parameters=tuple(parameters), joints=tuple(joints),
-                 tool=tool, example=example, source=source, tolerances=tuple(tolerances.items()),
-                 error_model=error_model.value, geometric_errors=geometric_errors,
-                 angle_parameters=angle_parameters)
+    return Robot(
+        name=name,
+        title=title,
+        parameters=tuple(parameters),
+        joints=tuple(joints),
+        tool=tool,
+        example=example,
+        source=source,
+        tolerances=tuple(tolerances.items()),
+        error_model=error_model.value,
+        geometric_errors=geometric_errors,
+        angle_parameters=angle_parameters,
+    )
 
 
 def robot_from_toml_text(text: str, source: str = "<memory>", error_model: str | None = None) -> Robot:

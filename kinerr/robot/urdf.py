@@ -68,8 +68,13 @@ def _load(path: str | Path):
         raise KinerrError(f"{path}: malformed URDF: the root element is <{root.tag}>, not <robot>")
     yourdfpy = yourdfpy_module()
     try:
-        return yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False, load_meshes=False,
-                                  build_collision_scene_graph=False, load_collision_meshes=False)
+        return yourdfpy.URDF.load(
+            io.BytesIO(data),
+            build_scene_graph=False,
+            load_meshes=False,
+            build_collision_scene_graph=False,
+            load_collision_meshes=False,
+        )
     except Exception as exc:  # yourdfpy raises KeyError, AttributeError, ... on bad elements
         raise KinerrError(f"{path}: malformed URDF: {type(exc).__name__}: {exc}") from None
 
@@ -84,8 +89,10 @@ def _chain(urdf, base: str | None, tip: str | None, path) -> list:
     parent_joint, children = {}, {}
     for j in joints:
         if j.child in parent_joint:
-            raise KinerrError(f"{path}: link {j.child!r} is the child of two joints "
-                              f"({parent_joint[j.child].name!r}, {j.name!r}): not a tree")
+            raise KinerrError(
+                f"{path}: link {j.child!r} is the child of two joints "
+                f"({parent_joint[j.child].name!r}, {j.name!r}): not a tree"
+            )
         parent_joint[j.child] = j
         children.setdefault(j.parent, []).append(j)
     known = set(links) | set(parent_joint) | set(children)
@@ -102,17 +109,18 @@ def _chain(urdf, base: str | None, tip: str | None, path) -> list:
         while children.get(tip):
             below = children[tip]
             if len(below) > 1:
-                raise KinerrError(f"{path}: link {tip!r} branches into "
-                                  f"{', '.join(repr(j.child) for j in below)}; a serial chain is required "
-                                  "(give --tip to choose one branch)")
+                raise KinerrError(
+                    f"{path}: link {tip!r} branches into "
+                    f"{', '.join(repr(j.child) for j in below)}; a serial chain is required "
+                    "(give --tip to choose one branch)"
+                )
             seen.append(below[0])
             tip = below[0].child
         return seen
     chain, link = [], tip
     while link != base:
         if link not in parent_joint:
-            raise KinerrError(f"{path}: no path from link {base!r} to link {tip!r} "
-                              f"({tip!r} is not below {base!r})")
+            raise KinerrError(f"{path}: no path from link {base!r} to link {tip!r} ({tip!r} is not below {base!r})")
         chain.append(parent_joint[link])
         link = parent_joint[link].parent
     return chain[::-1]
@@ -158,22 +166,29 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
     chain = _chain(urdf, base, tip, path)
     for j in chain:
         if j.type not in _MOVING and j.type != "fixed":
-            raise KinerrError(f"{path}: joint {j.name!r} is {j.type!r}; the chain may hold only revolute, "
-                              "continuous, prismatic and fixed joints")
+            raise KinerrError(
+                f"{path}: joint {j.name!r} is {j.type!r}; the chain may hold only revolute, "
+                "continuous, prismatic and fixed joints"
+            )
     moving = [j for j in chain if j.type in _MOVING]
     if not moving:
-        raise KinerrError(f"{path}: the chain from {chain[0].parent if chain else base!r} to "
-                          f"{chain[-1].child if chain else tip!r} has no moving joint")
+        raise KinerrError(
+            f"{path}: the chain from {chain[0].parent if chain else base!r} to "
+            f"{chain[-1].child if chain else tip!r} has no moving joint"
+        )
     first = chain[0].parent if chain else base
     last = chain[-1].child
-    lines = [f"# Imported from {Path(path).name} by kinerr import-urdf: the chain from link",
-             f"# {first!r} to link {last!r}. URDF metres are converted to mm, radians to degrees.",
-             "# Every origin coordinate is a parameter x<i>, y<i>, z<i> of frame {i} (mm; the tool is",
-             "# {n+1}); fixed joints are folded into the next origin. Joint limits are not kept.",
-             "",
-             f"name = {_quote(_identifier(urdf.robot.name))}",
-             f"title = {_quote(urdf.robot.name + ' (from URDF)')}",
-             "", "[parameters]"]
+    lines = [
+        f"# Imported from {Path(path).name} by kinerr import-urdf: the chain from link",
+        f"# {first!r} to link {last!r}. URDF metres are converted to mm, radians to degrees.",
+        "# Every origin coordinate is a parameter x<i>, y<i>, z<i> of frame {i} (mm; the tool is",
+        "# {n+1}); fixed joints are folded into the next origin. Joint limits are not kept.",
+        "",
+        f"name = {_quote(_identifier(urdf.robot.name))}",
+        f"title = {_quote(urdf.robot.name + ' (from URDF)')}",
+        "",
+        "[parameters]",
+    ]
     frames, pending, tables = [], np.eye(4), []
     for j in chain:
         origin = np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=float)
@@ -195,9 +210,12 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
             if norm == 0.0:
                 raise KinerrError(f"{path}: joint {joint.name!r} has a zero axis")
             axis = axis / norm
-            key = tuple(int(round(c)) for c in axis)
-            axis_text = (_quote(_NAMED_AXES[key]) if key in _NAMED_AXES and np.allclose(axis, key, atol=1e-15)
-                         else "[" + ", ".join(repr(float(c)) for c in axis) + "]")
+            key = tuple(round(c) for c in axis)
+            axis_text = (
+                _quote(_NAMED_AXES[key])
+                if key in _NAMED_AXES and np.allclose(axis, key, atol=1e-15)
+                else "[" + ", ".join(repr(float(c)) for c in axis) + "]"
+            )
             jtype = _MOVING[joint.type]
             table += [f"name = {_quote(joint.name)}", f"type = {_quote(jtype)}", f"axis = {axis_text}"]
             examples["q"].append(0.0)
@@ -206,6 +224,9 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
         table += [f'origin = ["x{i}", "y{i}", "z{i}"]', f"rpy = [{', '.join(rpy)}]"]
         tables += table
     lines += tables
-    lines += ["", "[example]                 # q in deg (mm for prismatic joints); errors are 0",
-              *(f"{k} = [{', '.join(repr(v) for v in vals)}]" for k, vals in examples.items())]
+    lines += [
+        "",
+        "[example]                 # q in deg (mm for prismatic joints); errors are 0",
+        *(f"{k} = [{', '.join(repr(v) for v in vals)}]" for k, vals in examples.items()),
+    ]
     return "\n".join(lines) + "\n"

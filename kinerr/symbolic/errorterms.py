@@ -29,6 +29,7 @@ def model_terms(robot, symbols) -> tuple[dict, dict, list]:
     elif model is ErrorModel.DH:
         cell_errors = by_name
     else:
-        frame_errors = [frame_error_location([by_name.get(name, 0) for name in frame_error_names(i)])
-                        for i in range(1, robot.n + 2)]
+        frame_errors = [
+            frame_error_location([by_name.get(name, 0) for name in frame_error_names(i)]) for i in range(1, robot.n + 2)
+        ]
     return real, cell_errors, frame_errors

@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 
 import symengine as se
 
-from kinerr.robot import FixedTransform, Joint, JointType, Step, StepKind
+from kinerr.robot import FixedTransform, Joint, JointType, Step, StepKind, to_symengine
 
 
 def matrix_from_axis_angle(axis: Sequence, angle) -> se.Matrix:
@@ -37,7 +37,7 @@ def matrix_from_axis_angle(axis: Sequence, angle) -> se.Matrix:
     [0, sin(t), cos(t)]
     <BLANKLINE>
     """
-    k = se.Matrix(3, 1, [se.sympify(c) for c in axis])
+    k = se.Matrix(3, 1, [to_symengine(c) for c in axis])
     c, s = se.cos(angle), se.sin(angle)
     return c * se.eye(3) + s * skew_matrix(k) + (1 - c) * (k * k.T)
 
@@ -53,7 +53,7 @@ def skew_matrix(w) -> se.Matrix:
     [-2, 1, 0]
     <BLANKLINE>
     """
-    wx, wy, wz = (se.sympify(w[k]) for k in range(3))
+    wx, wy, wz = (to_symengine(w[k]) for k in range(3))
     return se.Matrix([[0, -wz, wy], [wz, 0, -wx], [-wy, wx, 0]])
 
 
@@ -100,14 +100,14 @@ def step_location(step: Step, real: Mapping, errors: Mapping | None = None) -> s
     """``Trans(k, v)`` or ``Rot(k, v)`` of one elementary step at ``v = value + error``
     (mm or rad; the error only where ``errors`` has the step's error name);
     None for the identity (``v = 0``)."""
-    value = se.sympify(step.value).subs(real)
+    value = to_symengine(step.value).subs(real)
     if errors and step.error in errors:
         value = value + errors[step.error]
     if value == 0:
         return None
     if step.kind is StepKind.ROTATION:
         return location_matrix(matrix_from_axis_angle(step.axis, value), se.zeros(3, 1))
-    return location_matrix(se.eye(3), se.Matrix(3, 1, [se.sympify(c) * value for c in step.axis]))
+    return location_matrix(se.eye(3), se.Matrix(3, 1, [to_symengine(c) * value for c in step.axis]))
 
 
 def frame_error_location(errors: Sequence) -> se.Matrix:
@@ -124,7 +124,7 @@ def frame_error_location(errors: Sequence) -> se.Matrix:
 def fixed_location(fixed: FixedTransform, real: Mapping, errors: Mapping | None = None) -> se.Matrix:
     """``S_1 ... S_k Trans(origin) Rot(rpy)`` with every parameter at its real
     value and the DH cell ``errors`` (name -> symbol) added to their steps (mm, rad)."""
-    r = se.Matrix(3, 1, [se.sympify(c).subs(real) for c in fixed.origin])
+    r = se.Matrix(3, 1, [to_symengine(c).subs(real) for c in fixed.origin])
     T = location_matrix(matrix_from_rpy(fixed.rpy), r)
     for step in reversed(fixed.steps):
         T_step = step_location(step, real, errors)
@@ -133,8 +133,9 @@ def fixed_location(fixed: FixedTransform, real: Mapping, errors: Mapping | None 
     return T
 
 
-def joint_location(joint: Joint, q_real, real: Mapping, errors: Mapping | None = None,
-                   frame_error: se.Matrix | None = None) -> se.Matrix:
+def joint_location(
+    joint: Joint, q_real, real: Mapping, errors: Mapping | None = None, frame_error: se.Matrix | None = None
+) -> se.Matrix:
     """Location matrix ``T(i-1,i)`` of joint ``i`` at the real coordinate ``q_real``.
 
     Revolute: ``R = R_fixed Rot(k, q)``, ``r = origin``.

@@ -50,8 +50,9 @@ def base_state(gravity=None) -> LinkState:
     return LinkState(w=zero, v=zero, wd=zero, vd=vd)
 
 
-def propagate(prev: LinkState, R: se.Matrix, r: se.Matrix,
-              joint_type: JointType | None = None, axis=None, qd=0, qdd=0) -> LinkState:
+def propagate(
+    prev: LinkState, R: se.Matrix, r: se.Matrix, joint_type: JointType | None = None, axis=None, qd=0, qdd=0
+) -> LinkState:
     """One step of the recursion, from ``{i-1}`` to ``{i}``.
 
     Parameters

@@ -21,17 +21,10 @@ from dataclasses import dataclass
 import symengine as se
 import sympy
 
-from kinerr.robot import Robot
+from kinerr.robot import Robot, to_sympy
 
 from .errorterms import model_terms
-from .geometry import (
-    fixed_location,
-    forward_chain,
-    inverse_location,
-    joint_location,
-    rotation_part,
-    translation_part,
-)
+from .geometry import fixed_location, forward_chain, inverse_location, joint_location, rotation_part, translation_part
 from .kinematics import LinkState, base_frame_state, base_state, propagate
 from .symbols import ModelSymbols, make_symbols
 
@@ -90,7 +83,7 @@ class KinematicModel:
 
     def sympy(self, quantity: str) -> sympy.Matrix:
         """A base-frame quantity as a SymPy matrix, for display."""
-        return sympy.Matrix(self.frame0[quantity].tolist()).applyfunc(sympy.sympify)
+        return sympy.Matrix(self.frame0[quantity].tolist()).applyfunc(to_sympy)
 
 
 def derive_model(robot: Robot, gravity: bool = False) -> KinematicModel:
@@ -110,8 +103,10 @@ def derive_model(robot: Robot, gravity: bool = False) -> KinematicModel:
     symbols: ModelSymbols = make_symbols(robot.n, robot.parameter_names, robot.error_names)
     real, cell_errors, frame_errors = model_terms(robot, symbols)
 
-    T_parent = [joint_location(joint, q + dq, real, cell_errors, frame_error)
-                for joint, q, dq, frame_error in zip(robot.joints, symbols.q, symbols.dq, frame_errors)]
+    T_parent = [
+        joint_location(joint, q + dq, real, cell_errors, frame_error)
+        for joint, q, dq, frame_error in zip(robot.joints, symbols.q, symbols.dq, frame_errors)
+    ]
     T_last = fixed_location(robot.tool, real, cell_errors)
     T_parent.append(T_last if frame_errors[-1] is None else T_last * frame_errors[-1])
     T_base = forward_chain(T_parent)
@@ -122,14 +117,26 @@ def derive_model(robot: Robot, gravity: bool = False) -> KinematicModel:
         r = translation_part(T_step)
         if i < robot.n:
             joint = robot.joints[i]
-            states.append(propagate(states[-1], R_i_prev, r, joint.type, joint.axis,
-                                    symbols.qd[i], symbols.qdd[i]))
+            states.append(propagate(states[-1], R_i_prev, r, joint.type, joint.axis, symbols.qd[i], symbols.qdd[i]))
         else:
             states.append(propagate(states[-1], R_i_prev, r))
 
     T_tool = T_base[-1]
     tool0 = base_frame_state(rotation_part(T_tool), states[-1])
-    frame0 = {"position": translation_part(T_tool), "rotation": rotation_part(T_tool),
-              "v": tool0.v, "omega": tool0.w, "v_dot": tool0.vd, "omega_dot": tool0.wd}
-    return KinematicModel(robot=robot, symbols=symbols, gravity=gravity, T_parent=tuple(T_parent),
-                          T_base=tuple(T_base), states=tuple(states), frame0=frame0)
+    frame0 = {
+        "position": translation_part(T_tool),
+        "rotation": rotation_part(T_tool),
+        "v": tool0.v,
+        "omega": tool0.w,
+        "v_dot": tool0.vd,
+        "omega_dot": tool0.wd,
+    }
+    return KinematicModel(
+        robot=robot,
+        symbols=symbols,
+        gravity=gravity,
+        T_parent=tuple(T_parent),
+        T_base=tuple(T_base),
+        states=tuple(states),
+        frame0=frame0,
+    )

@@ -50,12 +50,9 @@ class ModelSymbols:
         return self.dq + self.dparams
 
 
-
-
-
-
-def make_symbols(n_joints: int, parameter_names: tuple[str, ...],
-                 error_names: tuple[str, ...] | None = None) -> ModelSymbols:
+def make_symbols(
+    n_joints: int, parameter_names: tuple[str, ...], error_names: tuple[str, ...] | None = None
+) -> ModelSymbols:
     """Symbols for a chain of ``n_joints`` joints, the given parameters and
     geometric errors (default: ``d<p>`` for each parameter ``p``)."""
     if error_names is None:
