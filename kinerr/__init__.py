@@ -23,6 +23,7 @@ This module re-exports the user-facing API:
 
 from ._version import __version__
 from .analysis import (
+    Profile,
     evaluate_trajectory,
     model_tolerances,
     monte_carlo,
@@ -34,9 +35,12 @@ from .display import compact_form, derivation
 from .errors import KinerrError
 from .numeric import (
     Analysis,
+    BatchEvaluator,
     BatchResult,
+    Evaluator,
     Inputs,
     analyze,
+    error_symbols,
     evaluate_batch,
     example_inputs,
     iter_batches,
@@ -49,10 +53,13 @@ from .symbolic import QUANTITIES, KinematicModel, derive_model
 __all__ = [
     "QUANTITIES",
     "Analysis",
+    "BatchEvaluator",
     "BatchResult",
+    "Evaluator",
     "Inputs",
     "KinematicModel",
     "KinerrError",
+    "Profile",
     "Robot",
     "__version__",
     "analyze",
@@ -60,6 +67,7 @@ __all__ = [
     "compact_form",
     "derivation",
     "derive_model",
+    "error_symbols",
     "evaluate_batch",
     "evaluate_trajectory",
     "example_inputs",
