@@ -8,9 +8,11 @@ and ``tool``, joints ``joint1`` .. ``joint<n>`` and the fixed ``tool_joint``.
 Each joint origin is the numeric ``Fixed_i`` of the model (its DH steps,
 origin and rpy, and with ``real`` every error of the error model, the joint
 error ``dq_i`` folded in as ``Fixed_i Motion_i(dq_i)``, so that URDF joint
-value ``q`` is kinerr's real coordinate ``q + dq``). Joint limits are
-placeholders (``±pi`` rad, ``±1`` m, effort and velocity 0): kinerr does not
-know them.
+value ``q`` is kinerr's real coordinate ``q + dq``). Joint limits are the
+robot's ``limits`` (deg to rad, mm to m; they bound the URDF joint value,
+which is kinerr's ``q``); a joint without limits gets placeholders (``±pi``
+rad, ``±1`` m). Effort and velocity are always 0 placeholders: kinerr does
+not know them.
 """
 
 from __future__ import annotations
@@ -79,9 +81,13 @@ def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = Fal
             joints.append(yourdfpy.Joint(name="tool_joint", type="fixed", parent=parent, child="tool", origin=origin))
             continue
         revolute = joint.type is JointType.REVOLUTE
-        limit = yourdfpy.Limit(
-            effort=0.0, velocity=0.0, lower=-math.pi if revolute else -1.0, upper=math.pi if revolute else 1.0
-        )
+        if joint.limits is None:
+            lower, upper = (-math.pi, math.pi) if revolute else (-1.0, 1.0)
+        elif revolute:
+            lower, upper = (math.radians(v) for v in joint.limits)
+        else:
+            lower, upper = (v / MM_PER_M for v in joint.limits)
+        limit = yourdfpy.Limit(effort=0.0, velocity=0.0, lower=lower, upper=upper)
         joints.append(
             yourdfpy.Joint(
                 name=f"joint{i}",

@@ -16,6 +16,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 
+import numpy as np
 import symengine as se
 
 from .names import error_name
@@ -86,11 +87,16 @@ class Joint:
     """One joint and the fixed transform that precedes its motion.
 
     ``T(i-1,i) = Trans(origin) Rot(rpy) Motion(k, q_i + dq_i)``.
+
+    ``limits`` is the range ``(lo, hi)`` of the coordinate ``q_i`` in
+    interface units, deg (revolute) or mm (prismatic), ``lo < hi``, both
+    finite; None when the robot file gives none.
     """
 
     type: JointType
     axis: tuple
     fixed: FixedTransform
+    limits: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -170,6 +176,15 @@ class Robot:
         """Names of the geometric errors of the error model (``d<p>`` for each
         parameter ``p`` in the ``"parameters"`` model)."""
         return tuple(name for name, _ in self.error_units)
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """(n, 2) float array of ``[lo, hi]`` per joint, deg (revolute) or mm
+        (prismatic); ``[-inf, inf]`` for a joint without limits. A new array
+        at each call."""
+        return np.array(
+            [j.limits if j.limits is not None else (-np.inf, np.inf) for j in self.joints], dtype=float
+        ).reshape(self.n, 2)
 
     def joint_is_revolute(self) -> tuple[bool, ...]:
         return tuple(j.type is JointType.REVOLUTE for j in self.joints)

@@ -63,7 +63,7 @@ from .expr import exact_number, parse_expression, to_symengine
 COLUMNS = {"standard": ("theta", "d", "a", "alpha"), "modified": ("alpha", "a", "theta", "d")}
 #: The TOML key of each convention's table.
 TABLE_KEYS = {"dh": "standard", "modified_dh": "modified"}
-_ROW_KEYS = {"type", "name", "theta", "d", "a", "alpha"}
+_ROW_KEYS = {"type", "name", "theta", "d", "a", "alpha", "limits"}  # limits: read by kinerr.robot.schema
 _ANGLE_COLUMNS = ("theta", "alpha")
 #: Consecutive axes closer to parallel than this get Hayati's beta (modified DH).
 NEARLY_PARALLEL_DEG = 1.0

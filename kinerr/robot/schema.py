@@ -16,15 +16,18 @@ The TOML schema (every key is checked; unknown keys are rejected)::
     origin = [0, "l1", 0]            # origin of {i} in {i-1}: numbers or expressions
     rpy = [0, 0, 0]                  # optional fixed rotation, degrees,
                                      # R = Rz(yaw) Ry(pitch) Rx(roll)
+    limits = [-170, 170]             # optional joint range [lo, hi] of q: deg (revolute)
+                                     # or mm (prismatic); finite numbers, lo < hi
     # instead of [[joints]]: [[dh]] or [[modified_dh]] rows with theta, d, a,
-    # alpha (deg, mm; numbers or expressions) and an optional type; see kinerr.robot.dh
+    # alpha (deg, mm; numbers or expressions), an optional type and optional
+    # limits (as above); see kinerr.robot.dh
     errors = "parameters"            # optional: "parameters", "dh" or "full" (kinerr.robot.errormodels)
     exclude_errors = ["dl0"]         # optional: errors left out of the model
     [tool]                           # fixed frame {n+1} in {n}; optional
     origin = [0, "l4", 0]
     rpy = [0, 0, 0]
     [example]                        # default numbers for `kinerr analyze`; optional
-    q = [...]                        # deg (revolute) or mm (prismatic)
+    q = [...]                        # deg (revolute) or mm (prismatic); within the limits
     qd = [...]                       # per second
     qdd = [...]                      # per second squared
     dq = [...]                       # joint errors, same units as q
@@ -32,6 +35,12 @@ The TOML schema (every key is checked; unknown keys are rejected)::
     dl1 = 0.1
     [tolerances]                     # optional; read by kinerr.analysis.tolerance
     dl1 = 0.05                       # +-0.05 mm, or { sigma = 0.02 } for a normal law
+
+Joint limits are kept as given, in interface units, on :attr:`Joint.limits`
+(None where a joint has none); :attr:`Robot.joint_limits` is the (n, 2) array
+of them with ``-inf, inf`` for a joint without limits. They bound the
+coordinate ``q`` (the controller's value; the real joint is at ``q + dq``),
+and the example ``q`` must lie within them (ends included).
 """
 
 from __future__ import annotations
@@ -62,7 +71,7 @@ _TOP_KEYS = {
     "errors",
     "exclude_errors",
 }
-_JOINT_KEYS = {"type", "axis", "origin", "rpy", "name"}
+_JOINT_KEYS = {"type", "axis", "origin", "rpy", "name", "limits"}
 _TOOL_KEYS = {"origin", "rpy"}
 _EXAMPLE_KEYS = {"q", "qd", "qdd", "dq", "errors"}
 _NAMED_AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1)}
@@ -134,6 +143,27 @@ def _fixed(table, names, where: str) -> FixedTransform:
 
 def _number_list(value, length: int, where: str) -> tuple:
     return tuple(_finite_number(v, f"{where}[{k}]") for k, v in enumerate(_vector(value, length, where)))
+
+
+def _limits(table: Mapping, revolute: bool, where: str) -> tuple[float, float] | None:
+    """The ``limits = [lo, hi]`` of a joint table or DH row (deg or mm), or None."""
+    if "limits" not in table:
+        return None
+    lo, hi = _number_list(table["limits"], 2, f"{where}: limits")
+    if not lo < hi:
+        unit = "deg" if revolute else "mm"
+        raise KinerrError(f"{where}: limits: the lower limit {lo:g} {unit} is not below the upper limit {hi:g} {unit}")
+    return lo, hi
+
+
+def _check_example_limits(q: tuple, joints: list, where: str) -> None:
+    for i, (value, joint) in enumerate(zip(q, joints), start=1):
+        if joint.limits is not None and not joint.limits[0] <= value <= joint.limits[1]:
+            unit = "deg" if joint.type is JointType.REVOLUTE else "mm"
+            lo, hi = joint.limits
+            raise KinerrError(
+                f"{where}.q: joint {i}: q{i} = {value:g} {unit} is outside its limits [{lo:g}, {hi:g}] {unit}"
+            )
 
 
 def _example(table, n: int, error_names: tuple[str, ...], where: str) -> Example:
@@ -209,7 +239,12 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
         if "axis" not in jtable:
             raise KinerrError(f"{where}: axis is missing")
         joints.append(
-            Joint(type=jtype, axis=_axis(jtable["axis"], f"{where}: axis"), fixed=_fixed(jtable, symbols, where))
+            Joint(
+                type=jtype,
+                axis=_axis(jtable["axis"], f"{where}: axis"),
+                fixed=_fixed(jtable, symbols, where),
+                limits=_limits(jtable, jtype is JointType.REVOLUTE, where),
+            )
         )
 
     tool_table = data.get("tool", {})
@@ -217,7 +252,8 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
     tool = _fixed(tool_table, symbols, f"{source}: tool")
     angle_parameters, dh_errors = frozenset(), None
     if dh_data is not None:
-        table, angle_names, length_names = dh.read_table(*dh_data, symbols, source)
+        key, rows = dh_data
+        table, angle_names, length_names = dh.read_table(key, rows, symbols, source)
         length_names |= {str(s) for c in tool.origin for s in c.free_symbols}
         both = sorted(angle_names & length_names)
         if both:
@@ -231,6 +267,7 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
                 fixed=FixedTransform(
                     origin=(se.Integer(0),) * 3, rpy=(se.Integer(0),) * 3, steps=dh.fixed_steps(table, i, nominal)
                 ),
+                limits=_limits(rows[i - 1], row.revolute, f"{source}: {key} row {i}"),
             )
             for i, row in enumerate(table.rows, start=1)
         ]
@@ -246,6 +283,7 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
         kept = {k: v for k, v in example_table.get("errors", {}).items() if k in error_names}
         example_table = dict(example_table, errors=kept)
     example = _example(example_table, n, error_names, f"{source}: example")
+    _check_example_limits(example.q, joints, f"{source}: example")
     tolerances = data.get("tolerances", {})
     if not isinstance(tolerances, Mapping):
         raise KinerrError(f"{source}: tolerances: expected a table")

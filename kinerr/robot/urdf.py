@@ -16,7 +16,12 @@ Import (:func:`robot_text_from_urdf`): the chain from ``base`` to ``tip``;
 ``fixed`` joints are folded into the origin of the next moving joint (or,
 after the last one, into the ``[tool]``). Every origin coordinate becomes a
 parameter ``x<i>, y<i>, z<i>`` (mm; frame ``{i}``, the tool being ``{n+1}``),
-so the file's ``"parameters"`` error model has an error for each.
+so the file's ``"parameters"`` error model has an error for each. The
+``<limit lower upper>`` of a revolute or prismatic joint becomes its
+``limits`` (rad to deg, m to mm; a missing bound is 0, as in the URDF
+specification, and a range with ``lower >= upper`` is not kept); continuous
+joints have none. The example ``q`` is 0, or the middle of the limits of a
+joint whose range does not hold 0.
 
 Export, which needs the symbolic model, is in :mod:`kinerr.output.urdf`.
 """
@@ -156,6 +161,19 @@ def _quote(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
+def _limits(joint) -> tuple[float, float] | None:
+    """The joint's ``<limit lower upper>`` in deg or mm, or None (continuous
+    joints, no ``<limit>``, or ``lower >= upper``)."""
+    if joint.type not in ("revolute", "prismatic") or joint.limit is None:
+        return None
+    lower, upper = (0.0 if v is None else float(v) for v in (joint.limit.lower, joint.limit.upper))
+    if not (math.isfinite(lower) and math.isfinite(upper) and lower < upper):
+        return None
+    if joint.type == "revolute":
+        return _clean(math.degrees(lower)), _clean(math.degrees(upper))
+    return _clean(lower * MM_PER_M), _clean(upper * MM_PER_M)
+
+
 def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | None = None) -> str:
     """The robot-file (TOML) text of the chain from link ``base`` to ``tip``.
 
@@ -182,7 +200,8 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
         f"# Imported from {Path(path).name} by kinerr import-urdf: the chain from link",
         f"# {first!r} to link {last!r}. URDF metres are converted to mm, radians to degrees.",
         "# Every origin coordinate is a parameter x<i>, y<i>, z<i> of frame {i} (mm; the tool is",
-        "# {n+1}); fixed joints are folded into the next origin. Joint limits are not kept.",
+        "# {n+1}); fixed joints are folded into the next origin. The limits of revolute and",
+        "# prismatic joints are kept (deg, mm); continuous joints have none.",
         "",
         f"name = {_quote(_identifier(urdf.robot.name))}",
         f"title = {_quote(urdf.robot.name + ' (from URDF)')}",
@@ -218,7 +237,11 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
             )
             jtype = _MOVING[joint.type]
             table += [f"name = {_quote(joint.name)}", f"type = {_quote(jtype)}", f"axis = {axis_text}"]
-            examples["q"].append(0.0)
+            limits = _limits(joint)
+            if limits is not None:
+                table.append(f"limits = [{limits[0]!r}, {limits[1]!r}]")
+            inside = limits is None or limits[0] <= 0.0 <= limits[1]
+            examples["q"].append(0.0 if inside else _clean((limits[0] + limits[1]) / 2))
             examples["qd"].append(30.0 if jtype == "revolute" else 100.0)
             examples["qdd"].append(10.0 if jtype == "revolute" else 50.0)
         table += [f'origin = ["x{i}", "y{i}", "z{i}"]', f"rpy = [{', '.join(rpy)}]"]
