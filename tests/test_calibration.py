@@ -21,6 +21,7 @@ from kinerr.analysis import (
     rotation_exp,
     simulate,
 )
+from kinerr.analysis.calibration import POSE_FRAME_UNKNOWNS
 from kinerr.errors import KinerrError
 from kinerr.robot import load_robot
 from kinerr.symbolic import derive_model
@@ -312,3 +313,143 @@ def test_random_poses_and_simulated_noise(fanuc):
     b = simulate(fanuc, q[:5], None, noise_mm=0.1, seed=3)
     np.testing.assert_array_equal(a.measured, b.measured)
     assert not np.array_equal(a.measured, a.exact)
+
+
+# ---------------------------------------------------------------- pose (orientation) data
+
+T_FRAME = frame([30.0, 10.0, -50.0], T_TRUE)  # target frame [R_t, t] in {n+1}
+START_T_FRAME = T_FRAME @ frame([1.0, -0.5, 0.8], [1.0, -2.0, 1.5])
+
+
+@pytest.mark.parametrize("name", ["fanuc", "puma"])
+def test_pose_jacobian_matches_central_differences(name, request):
+    from kinerr.analysis.calibration import corrected_target_frame, rotation_log
+
+    mm = request.getfixturevalue(name)
+    q = random_poses(mm, 5, seed=7)
+    m = mm.n_errors
+    errors = np.random.default_rng(1).normal(0.0, 0.3, m)
+    correction = np.array([0.3, -0.2, 0.5, 2.0, -3.0, 1.5, 1.0, -2.0, 0.7])  # b and c
+    J = measurement_jacobian(mm, q, errors, B_TRUE, T_FRAME, correction=correction, pose=True)
+    assert J.shape == (6 * len(q), m + 12)
+    x0 = np.concatenate([errors, correction[:6], T_TRUE, correction[6:]])
+
+    def f(x):
+        target = T_FRAME.copy()
+        target[:3, 3] = x[m + 6 : m + 9]
+        target = corrected_target_frame(target, x[m + 9 :])
+        return predict(mm, q, x[:m], corrected_base_frame(B_TRUE, x[m : m + 6]), target, pose=True)
+
+    R0 = np.transpose(f(x0)[:, :3, :3], (0, 2, 1))
+    h = 1e-4
+    for k in range(m + 12):
+        step = np.zeros(m + 12)
+        step[k] = h
+        plus, minus = f(x0 + step), f(x0 - step)
+        d_pos = (plus[:, :3, 3] - minus[:, :3, 3]) / (2 * h)
+        d_rot = (rotation_log(R0 @ plus[:, :3, :3]) - rotation_log(R0 @ minus[:, :3, :3])) / (2 * h) / DEG
+        fd = np.hstack([d_pos, d_rot]).reshape(-1)
+        np.testing.assert_allclose(J[:, k], fd, rtol=0, atol=1e-6 * max(1.0, np.abs(J).max()), err_msg=mm.pose_names[k])
+    # the position rows are those of position data
+    np.testing.assert_allclose(
+        J.reshape(len(q), 6, -1)[:, :3, : m + 9].reshape(-1, m + 9),
+        measurement_jacobian(mm, q, errors, B_TRUE, T_TRUE, correction=correction[:6]),
+        atol=1e-12,
+    )
+
+
+def test_fanuc_pose_identifiability(fanuc):
+    # Pose data add three unknowns, the target's rotation c, and identify them (rank 15 -> 18),
+    # but no error: dq1, dq5, dl0, dl4 stay dependent. dq5 does NOT become identifiable: a
+    # rotation about J5 (the y axis of {5}, along which the tool offset l4 lies) is a constant
+    # change of the target frame, t -> Ry(dq5) t and R_t -> Ry(dq5) R_t, which the six target
+    # unknowns absorb exactly, whatever the data (with R_t0 = I: dq5 = t_ry + the turn of t).
+    # Likewise dq1 = B_rz, dl0 = B_tz, dl4 = t_y.
+    q = random_poses(fanuc, 50, seed=11)
+    target = np.eye(4)
+    target[:3, 3] = T_TRUE
+    a = identifiability(fanuc, q, base_frame=B_TRUE, target=target, pose=True)
+    assert a.names[-12:] == POSE_FRAME_UNKNOWNS
+    assert a.rank == 18
+    assert set(a.identifiable) == {"dq2", "dq3", "dq4", "dl1", "dl2", "dl3"} | set(POSE_FRAME_UNKNOWNS)
+    assert set(a.dependent) == {"dq1", "dq5", "dl0", "dl4"}
+    assert a.dependent["dq5"] == pytest.approx(
+        {"t_x": T_TRUE[2] * DEG, "t_z": -T_TRUE[0] * DEG, "t_ry": 1.0}, rel=1e-9, abs=1e-9
+    )
+    # what pose data do make identifiable: with the target at the flange origin (t = 0, on the
+    # J5 axis) position data do not see dq5 at all (zero column), pose data do (through t_ry)
+    position = identifiability(fanuc, q, base_frame=B_TRUE, target=[0, 0, 0])
+    pose = identifiability(fanuc, q, base_frame=B_TRUE, target=None, pose=True)
+    assert position.zero == ("dq5",)
+    assert pose.zero == ()
+    assert pose.dependent["dq5"] == pytest.approx({"t_ry": 1.0}, abs=1e-9)
+
+
+def test_puma_pose_data_see_the_wrist(puma):
+    # The PUMA's flange frame origin is its wrist centre: with t = 0, position data see none of
+    # the wrist's errors (dq4, dq5, dalpha4, dalpha5 are zero columns), pose data identify them.
+    q = random_poses(puma, 50, seed=12)
+    position = identifiability(puma, q, base_frame=B_TRUE, target=[0, 0, 0])
+    pose = identifiability(puma, q, base_frame=B_TRUE, target=None, pose=True)
+    assert {"dq4", "dq5", "dalpha4", "dalpha5"} <= set(position.zero)
+    assert {"dq4", "dq5", "dalpha4", "dalpha5"} <= set(pose.identifiable)
+    assert pose.rank == 29
+    assert position.rank == 20
+
+
+@pytest.mark.parametrize("name", ["fanuc", "puma"])
+@pytest.mark.parametrize("weighted", [False, True])
+def test_noise_free_pose_identification_is_exact(name, weighted, request):
+    mm = request.getfixturevalue(name)
+    q = random_poses(mm, 40, seed=21)
+    sigmas = {"sigma_mm": np.full(40, 0.01), "sigma_deg": 0.005} if weighted else {}
+    a = identifiability(mm, q, base_frame=B_TRUE, target=T_FRAME, pose=True, **sigmas)
+    keep = a.identifiable_mask()[: mm.n_errors]
+    errors = np.where(keep, np.random.default_rng(22).normal(0.0, 0.1, mm.n_errors), 0.0)
+    data = simulate(mm, q, errors, B_TRUE, T_FRAME, pose=True)
+    assert data.pose
+    assert data.poses.shape == (40, 4, 4)
+    result = identify(mm, q, data.poses, START_B, START_T_FRAME, pose=True, **sigmas)
+    assert result.success
+    assert result.pose
+    assert set(result.fitted) == set(a.identifiable)
+    np.testing.assert_allclose(result.errors[keep], errors[keep], rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(result.errors[~keep], 0.0)
+    np.testing.assert_allclose(result.base_frame, B_TRUE, atol=1e-8)
+    np.testing.assert_allclose(result.target_frame, T_FRAME, atol=1e-8)
+    assert result.rms < 1e-9
+    assert result.rms_deg < 1e-9
+    # the pair (positions, rotations) is the same data; registration is the baseline
+    pair = identify(mm, q, (data.measured, data.measured_rotation), START_B, START_T_FRAME, pose=True, **sigmas)
+    np.testing.assert_allclose(pair.errors, result.errors, atol=1e-10)
+    baseline = register(mm, q, data.poses, START_B, START_T_FRAME, pose=True, **sigmas)
+    assert baseline.fitted == POSE_FRAME_UNKNOWNS
+    assert baseline.rms > 1e3 * max(result.rms, 1e-12)
+
+
+def test_noisy_pose_identification_weighted(fanuc):
+    q = random_poses(fanuc, 80, seed=41)
+    sig = {"sigma_mm": 0.01, "sigma_deg": 0.005}
+    a = identifiability(fanuc, q, base_frame=B_TRUE, target=T_FRAME, pose=True, **sig)
+    keep = a.identifiable_mask()[: fanuc.n_errors]
+    errors = np.where(keep, np.random.default_rng(42).normal(0.0, 0.1, fanuc.n_errors), 0.0)
+    data = simulate(fanuc, q, errors, B_TRUE, T_FRAME, noise_mm=0.01, seed=43, pose=True, noise_deg=0.005)
+    assert np.degrees(data.measured_rotation[0] @ data.exact_rotation[0].T).std() > 0
+    result = identify(fanuc, q, data.poses, START_B, START_T_FRAME, pose=True, **sig)
+    se = result.standard_errors[: fanuc.n_errors]
+    assert np.all(np.abs(result.errors[keep] - errors[keep]) < 4 * se[keep])
+    assert result.orientation_residuals.std() == pytest.approx(0.005, rel=0.25)
+    assert 0.005 < result.rms < 0.03
+    assert 0.003 < result.rms_deg < 0.015
+
+
+def test_pose_bad_arguments(fanuc):
+    q = random_poses(fanuc, 4, seed=1)
+    with pytest.raises(KinerrError, match="pose measurements"):
+        identify(fanuc, q, np.zeros((4, 3)), pose=True)
+    with pytest.raises(KinerrError, match="sigma_mm"):
+        identify(fanuc, q, np.zeros((4, 3)), sigma_mm=[1.0, 2.0])
+    with pytest.raises(KinerrError, match="sigma_deg"):
+        identify(fanuc, q, np.tile(np.eye(4), (4, 1, 1)), pose=True, sigma_deg=-1.0)
+    with pytest.raises(KinerrError, match="correction"):
+        measurement_jacobian(fanuc, q, pose=True, correction=np.zeros(7))

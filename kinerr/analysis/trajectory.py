@@ -34,9 +34,7 @@ along the motion. Units of the results as in :mod:`kinerr.numeric.deltas`.
 
 from __future__ import annotations
 
-import csv
 import enum
-import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +46,7 @@ from kinerr.numeric import DELTA_QUANTITIES, Evaluator, Inputs, deltas, norms, o
 from kinerr.robot import number_from_text
 from kinerr.symbolic import KinematicModel
 
+from .csvdata import csv_text, numeric_table, read_text
 from .sensitivity import SensitivityEvaluator, error_values, first_order_model
 
 #: Fewest samples for the spline derivatives.
@@ -167,10 +166,6 @@ def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.nda
 # ------------------------------------------------------------------ CSV input
 
 
-def _cell(text: str, where: str) -> float:
-    return number_from_text(text, where)
-
-
 def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointTrajectory:
     """Read a joint trajectory: a header row, then one row per sample.
 
@@ -179,26 +174,13 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
     s^2), in any order. A missing group is computed from the spline (module
     docstring). Error messages name the line of the file.
     """
-    reader = csv.reader(io.StringIO(text))
-    rows = [(number, row) for number, row in enumerate(reader, start=1) if any(c.strip() for c in row)]
-    if not rows:
-        raise KinerrError(f"{source}: the file is empty (expected a header row t, q1..q{n})")
-    header_line, header = rows[0]
-    names = [c.strip() for c in header]
     groups = {
         "q": [f"q{i}" for i in range(1, n + 1)],
         "qd": [f"qd{i}" for i in range(1, n + 1)],
         "qdd": [f"qdd{i}" for i in range(1, n + 1)],
     }
     allowed = {"t", *groups["q"], *groups["qd"], *groups["qdd"]}
-    for name in names:
-        if name not in allowed:
-            raise KinerrError(
-                f"{source}, line {header_line}: unknown column {name!r} "
-                f"(columns: t, q1..q{n}, optional qd1..qd{n} and qdd1..qdd{n})"
-            )
-        if names.count(name) > 1:
-            raise KinerrError(f"{source}, line {header_line}: column {name!r} appears twice")
+    names, data, lines = numeric_table(text, source, allowed, f"t, q1..q{n}, optional qd1..qd{n} and qdd1..qdd{n}")
     missing = [c for c in ["t"] + groups["q"] if c not in names]
     for key in ("qd", "qdd"):
         present = [c for c in groups[key] if c in names]
@@ -209,19 +191,13 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
             f"{source}: missing columns {', '.join(missing)} (need t, q1..q{n}; "
             f"qd and qdd columns are optional, but all or none of each)"
         )
-    data = np.empty((len(rows) - 1, len(names)))
-    previous_t = None
-    for k, (line, row) in enumerate(rows[1:]):
-        if len(row) != len(names):
-            raise KinerrError(f"{source}, line {line}: expected {len(names)} cells, got {len(row)}")
-        data[k] = [_cell(c, f"{source}, line {line}, column {name}") for c, name in zip(row, names)]
-        t = data[k, names.index("t")]
-        if previous_t is not None and not t > previous_t:
+    times = data[:, names.index("t")]
+    for k in range(1, len(times)):
+        if not times[k] > times[k - 1]:
             raise KinerrError(
-                f"{source}, line {line}: time {t:g} s is not after the previous row's "
-                f"{previous_t:g} s (t must increase strictly)"
+                f"{source}, line {lines[k]}: time {times[k]:g} s is not after the previous row's "
+                f"{times[k - 1]:g} s (t must increase strictly)"
             )
-        previous_t = t
     if len(data) < 2:
         raise KinerrError(f"{source}: a trajectory needs at least 2 rows of samples, got {len(data)}")
     column = {name: data[:, k] for k, name in enumerate(names)}
@@ -241,12 +217,7 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
 
 def read_trajectory_csv(path: str | Path, n: int) -> JointTrajectory:
     """Read a trajectory CSV file (see :func:`trajectory_from_csv_text`)."""
-    try:
-        text = Path(path).read_text("utf-8")
-    except FileNotFoundError:
-        raise KinerrError(f"trajectory file {str(path)!r} not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise KinerrError(f"cannot read trajectory file {str(path)!r}: {exc}") from None
+    text = read_text(path, "trajectory file")
     return trajectory_from_csv_text(text, n, str(path))
 
 
@@ -346,7 +317,7 @@ def waypoints_from_text(text: str, n: int) -> list[list[float]]:
             continue
         point = []
         for item in part.split(","):
-            point.append(_cell(item, f"--waypoints, waypoint {k}"))
+            point.append(number_from_text(item, f"--waypoints, waypoint {k}"))
         if len(point) != n:
             raise KinerrError(f"--waypoints, waypoint {k}: expected {n} values (one per joint), got {len(point)}")
         points.append(point)
@@ -459,16 +430,6 @@ def evaluate_trajectory(
 # ------------------------------------------------------------------ CSV output
 
 
-def _csv_text(header: list[str], columns: list[np.ndarray]) -> str:
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(header)
-    table = np.column_stack(columns)
-    for row in table:
-        writer.writerow([f"{x:.12g}" for x in row])
-    return buffer.getvalue()
-
-
 def _joint_columns(trajectory: JointTrajectory) -> tuple[list[str], list[np.ndarray]]:
     n = trajectory.q.shape[1]
     header = ["t"] + [f"{key}{i}" for key in ("q", "qd", "qdd") for i in range(1, n + 1)]
@@ -493,7 +454,7 @@ def results_csv(result: TrajectoryResult) -> str:
     for name, size in result.delta_norms.items():
         header.append(f"abs_delta_{name}")
         columns.append(size)
-    return _csv_text(header, columns)
+    return csv_text(header, columns, digits=12)
 
 
 def contributions_csv(result: TrajectoryResult) -> str:
@@ -503,4 +464,4 @@ def contributions_csv(result: TrajectoryResult) -> str:
         for j, e in enumerate(result.errors):
             header.append(f"{name}_{e.name}")
             columns.append(result.contributions[name][:, j])
-    return _csv_text(header, columns)
+    return csv_text(header, columns, digits=12)

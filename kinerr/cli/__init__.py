@@ -16,14 +16,18 @@ from kinerr.errors import KinerrError
 
 from . import (
     analyze,
+    calibrate,
     codegen,
     derive,
     export_urdf,
+    identifiability,
     import_urdf,
+    plan_poses,
     report,
     robots,
     sensitivity,
     show,
+    simulate_measurements,
     tolerance,
     trajectory,
 )
@@ -41,6 +45,10 @@ COMMANDS = (
     report,
     import_urdf,
     export_urdf,
+    simulate_measurements,
+    identifiability,
+    plan_poses,
+    calibrate,
 )
 
 #: Options whose value is a comma-separated vector that may start with '-'.

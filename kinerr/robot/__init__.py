@@ -8,10 +8,10 @@ import and the built-in robot files (:mod:`kinerr.robot.builtin`).
 Imports: :mod:`kinerr.errors` only (no other kinerr layer).
 """
 
-from .description import Example, FixedTransform, Joint, JointType, Robot, Step, StepKind
+from .description import CalibrationRecord, Example, FixedTransform, Joint, JointType, Robot, Step, StepKind
 from .errormodels import FRAME_ERRORS, ErrorModel, frame_error_names
 from .expr import exact_number, number_from_text, parse_expression, parse_printed_expression, to_symengine, to_sympy
-from .library import builtin_robot_names, load_robot
+from .library import builtin_robot_names, load_robot, robot_file_text
 from .names import error_name, joint_symbol_names, reserved_names
 from .schema import robot_from_dict, robot_from_toml_text
 from .urdf import MM_PER_M, robot_text_from_urdf, rpy_from_matrix, yourdfpy_module
@@ -19,6 +19,7 @@ from .urdf import MM_PER_M, robot_text_from_urdf, rpy_from_matrix, yourdfpy_modu
 __all__ = [
     "FRAME_ERRORS",
     "MM_PER_M",
+    "CalibrationRecord",
     "ErrorModel",
     "Example",
     "FixedTransform",
@@ -37,6 +38,7 @@ __all__ = [
     "parse_expression",
     "parse_printed_expression",
     "reserved_names",
+    "robot_file_text",
     "robot_from_dict",
     "robot_from_toml_text",
     "robot_text_from_urdf",

@@ -111,6 +111,32 @@ class Example:
 
 
 @dataclass(frozen=True)
+class CalibrationRecord:
+    """What a calibration found beside the errors (a robot file's ``[calibration]``).
+
+    Attributes
+    ----------
+    base_frame : tuple of 4 tuples of 4 floats
+        ``B``: instrument coordinates from ``{0}`` coordinates, mm.
+    target : tuple of 3 floats
+        The measured point in the tool frame ``{n+1}``, mm.
+    target_rotation : tuple of 3 tuples of 3 floats, or None
+        The target frame's orientation in ``{n+1}`` (pose data only).
+    measurements : str
+        The measurement file's name; ``sha256`` its SHA-256 digest.
+    rms_mm : tuple of (str, float)
+        RMS position residuals (``fit_before``, ``fit_after``, ...), mm.
+    """
+
+    base_frame: tuple
+    target: tuple
+    target_rotation: tuple | None = None
+    measurements: str = ""
+    sha256: str = ""
+    rms_mm: tuple = ()
+
+
+@dataclass(frozen=True)
 class Robot:
     """A serial robot with revolute and prismatic joints.
 
@@ -137,6 +163,8 @@ class Robot:
     tolerances : tuple of (str, value)
         The raw ``[tolerances]`` entries in file order; their meaning and
         checks are in :mod:`kinerr.analysis.tolerance`.
+    calibration : CalibrationRecord or None
+        The file's ``[calibration]`` table (written by ``kinerr calibrate -o``).
     """
 
     name: str
@@ -150,6 +178,7 @@ class Robot:
     error_model: str = "parameters"
     geometric_errors: tuple | None = None
     angle_parameters: frozenset = frozenset()
+    calibration: CalibrationRecord | None = field(default=None, hash=False)
 
     @property
     def n(self) -> int:

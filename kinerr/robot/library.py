@@ -19,26 +19,34 @@ def builtin_robot_names() -> tuple[str, ...]:
     return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
 
 
+def robot_file_text(spec: str | Path) -> tuple[str, str]:
+    """The TOML text of a built-in robot (by name) or of a robot file (by
+    path), and its source label (``builtin:<name>`` or the path)."""
+    spec_text = str(spec)
+    if spec_text.startswith("builtin:") and spec_text[8:] in builtin_robot_names():
+        spec_text = spec_text[8:]
+    if spec_text in builtin_robot_names():
+        text = resources.files("kinerr.robot.builtin").joinpath(spec_text + ".toml").read_text("utf-8")
+        return text, f"builtin:{spec_text}"
+    path = Path(spec_text)
+    if path.suffix.lower() == ".toml" or path.exists() or "/" in spec_text:
+        try:
+            return path.read_text("utf-8"), spec_text
+        except FileNotFoundError:
+            raise KinerrError(f"robot file {spec_text!r} not found") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise KinerrError(f"cannot read robot file {spec_text!r}: {exc}") from None
+    raise KinerrError(
+        f"unknown robot {spec_text!r}; built-in robots: {', '.join(builtin_robot_names())} "
+        "(or give the path of a .toml robot file)"
+    )
+
+
 def load_robot(spec: str | Path, error_model: str | None = None) -> Robot:
     """A built-in robot by name, or a robot file by path.
 
     >>> load_robot("fanuc-lr-mate-100ib").n
     5
     """
-    spec_text = str(spec)
-    if spec_text in builtin_robot_names():
-        text = resources.files("kinerr.robot.builtin").joinpath(spec_text + ".toml").read_text("utf-8")
-        return robot_from_toml_text(text, f"builtin:{spec_text}", error_model)
-    path = Path(spec_text)
-    if path.suffix.lower() == ".toml" or path.exists() or "/" in spec_text:
-        try:
-            text = path.read_text("utf-8")
-        except FileNotFoundError:
-            raise KinerrError(f"robot file {spec_text!r} not found") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise KinerrError(f"cannot read robot file {spec_text!r}: {exc}") from None
-        return robot_from_toml_text(text, spec_text, error_model)
-    raise KinerrError(
-        f"unknown robot {spec_text!r}; built-in robots: {', '.join(builtin_robot_names())} "
-        "(or give the path of a .toml robot file)"
-    )
+    text, source = robot_file_text(spec)
+    return robot_from_toml_text(text, source, error_model)

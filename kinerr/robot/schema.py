@@ -35,6 +35,13 @@ The TOML schema (every key is checked; unknown keys are rejected)::
     dl1 = 0.1
     [tolerances]                     # optional; read by kinerr.analysis.tolerance
     dl1 = 0.05                       # +-0.05 mm, or { sigma = 0.02 } for a normal law
+    [calibration]                    # optional; written by `kinerr calibrate -o`
+    base_frame = [[1, 0, 0, 0], ...] # B, 4x4: instrument coordinates from {0}, mm
+    target = [0, 0, 50]              # the measured point in {n+1}, mm
+    target_rotation = [[...], ...]   # optional, 3x3: the target frame in {n+1} (pose data)
+    measurements = "data.csv"        # optional: the measurement file and its SHA-256
+    sha256 = "..."
+    rms_mm = { fit_before = 0.5, fit_after = 0.01 }   # optional
 
 Joint limits are kept as given, in interface units, on :attr:`Joint.limits`
 (None where a joint has none); :attr:`Robot.joint_limits` is the (n, 2) array
@@ -50,11 +57,12 @@ import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 
+import numpy as np
 import symengine as se
 
 from ..errors import KinerrError
 from . import dh, errormodels
-from .description import Example, FixedTransform, Joint, JointType, Robot
+from .description import CalibrationRecord, Example, FixedTransform, Joint, JointType, Robot
 from .expr import exact_number, parse_expression
 from .names import error_name, reserved_names
 
@@ -70,7 +78,10 @@ _TOP_KEYS = {
     "modified_dh",
     "errors",
     "exclude_errors",
+    "calibration",
 }
+_CALIBRATION_KEYS = {"base_frame", "target", "target_rotation", "measurements", "sha256", "rms_mm"}
+_ROTATION_TOLERANCE = 1e-6
 _JOINT_KEYS = {"type", "axis", "origin", "rpy", "name", "limits"}
 _TOOL_KEYS = {"origin", "rpy"}
 _EXAMPLE_KEYS = {"q", "qd", "qdd", "dq", "errors"}
@@ -182,6 +193,46 @@ def _example(table, n: int, error_names: tuple[str, ...], where: str) -> Example
     return Example(errors=errors, **vectors)
 
 
+def _matrix(value, rows: int, where: str) -> tuple:
+    return tuple(_number_list(row, rows, f"{where}[{k}]") for k, row in enumerate(_vector(value, rows, where)))
+
+
+def _check_rotation(R, where: str) -> None:
+    R = np.array(R, dtype=float)
+    if np.abs(R.T @ R - np.eye(3)).max() > _ROTATION_TOLERANCE or np.linalg.det(R) < 0:
+        raise KinerrError(f"{where}: not a rotation matrix (R^T R = I and det R = 1 within {_ROTATION_TOLERANCE:g})")
+
+
+def _calibration(table, where: str) -> CalibrationRecord | None:
+    if table is None:
+        return None
+    _check_keys(table, _CALIBRATION_KEYS, where)
+    for key in ("base_frame", "target"):
+        if key not in table:
+            raise KinerrError(f"{where}: {key} is missing")
+    B = _matrix(table["base_frame"], 4, f"{where}.base_frame")
+    if B[3] != (0.0, 0.0, 0.0, 1.0):
+        raise KinerrError(f"{where}.base_frame: the last row must be [0, 0, 0, 1]")
+    _check_rotation([row[:3] for row in B[:3]], f"{where}.base_frame")
+    rotation = None
+    if "target_rotation" in table:
+        rotation = _matrix(table["target_rotation"], 3, f"{where}.target_rotation")
+        _check_rotation(rotation, f"{where}.target_rotation")
+    for key in ("measurements", "sha256"):
+        if not isinstance(table.get(key, ""), str):
+            raise KinerrError(f"{where}.{key}: expected a string")
+    rms = table.get("rms_mm", {})
+    _check_keys(rms, {"fit_before", "fit_after", "holdout_before", "holdout_after"}, f"{where}.rms_mm")
+    return CalibrationRecord(
+        base_frame=B,
+        target=_number_list(table["target"], 3, f"{where}.target"),
+        target_rotation=rotation,
+        measurements=table.get("measurements", ""),
+        sha256=table.get("sha256", ""),
+        rms_mm=tuple((k, _finite_number(v, f"{where}.rms_mm.{k}")) for k, v in rms.items()),
+    )
+
+
 def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | None = None) -> Robot:
     """Build a :class:`Robot` from the parsed contents of a robot file.
 
@@ -287,6 +338,7 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
     tolerances = data.get("tolerances", {})
     if not isinstance(tolerances, Mapping):
         raise KinerrError(f"{source}: tolerances: expected a table")
+    calibration = _calibration(data.get("calibration"), f"{source}: calibration")
     return Robot(
         name=name,
         title=title,
@@ -299,6 +351,7 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
         error_model=error_model.value,
         geometric_errors=geometric_errors,
         angle_parameters=angle_parameters,
+        calibration=calibration,
     )
 
 

@@ -34,39 +34,83 @@ Modules: :mod:`.model` (the compiled measurement model and its Jacobian),
 (rank, dependent parameters, observability) and :mod:`.identify` (least squares).
 """
 
-from .identifiability import Dependency, Identifiability, identifiability
+from .compensate import Compensation, CompensationModel, compensate, compensation_model
+from .identifiability import Dependency, Identifiability, identifiability, row_weights
 from .identify import LOSSES, Calibration, identify, register
+from .measurements import (
+    Measurements,
+    measurements_csv,
+    measurements_from_csv_text,
+    poses_csv,
+    poses_from_csv_text,
+    read_measurements,
+    read_poses,
+)
 from .model import (
     FRAME_UNKNOWNS,
+    POSE_FRAME_UNKNOWNS,
     MeasurementModel,
     corrected_base_frame,
+    corrected_target_frame,
     measurement_jacobian,
     measurement_model,
+    pose_data,
     predict,
     rotation_exp,
+    rotation_exp_rows,
+    rotation_log,
     unknown_names,
     unknown_units,
 )
+from .planning import PLAN_CRITERIA, PosePlan, plan_poses
 from .simulate import SimulatedData, random_poses, simulate
+from .workflow import CalibrationRun, calibrate, initial_frames, pose_limits, random_frames, split, truth_dict
 
 __all__ = [
     "FRAME_UNKNOWNS",
     "LOSSES",
+    "PLAN_CRITERIA",
+    "POSE_FRAME_UNKNOWNS",
     "Calibration",
+    "CalibrationRun",
+    "Compensation",
+    "CompensationModel",
     "Dependency",
     "Identifiability",
     "MeasurementModel",
+    "Measurements",
+    "PosePlan",
     "SimulatedData",
+    "calibrate",
+    "compensate",
+    "compensation_model",
     "corrected_base_frame",
+    "corrected_target_frame",
     "identifiability",
     "identify",
+    "initial_frames",
     "measurement_jacobian",
     "measurement_model",
+    "measurements_csv",
+    "measurements_from_csv_text",
+    "plan_poses",
+    "pose_data",
+    "pose_limits",
+    "poses_csv",
+    "poses_from_csv_text",
     "predict",
+    "random_frames",
     "random_poses",
+    "read_measurements",
+    "read_poses",
     "register",
     "rotation_exp",
+    "rotation_exp_rows",
+    "rotation_log",
+    "row_weights",
     "simulate",
+    "split",
+    "truth_dict",
     "unknown_names",
     "unknown_units",
 ]

@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from kinerr.errors import KinerrError
+
 from .model import measurement_jacobian, measurement_model
 
 
@@ -162,8 +164,11 @@ def identifiability(
     zero_tolerance: float = 1e-12,
     coefficient_tolerance: float = 1e-6,
     parameters=None,
+    pose: bool = False,
+    sigma_mm=None,
+    sigma_deg=None,
 ) -> Identifiability:
-    """Which unknowns position data at ``q_poses`` can identify, and how well.
+    """Which unknowns position (or pose) data at ``q_poses`` can identify, and how well.
 
     The identification Jacobian ``J`` (:func:`measurement_jacobian`, at
     ``errors``, ``B = base_frame``, ``t = target``) is column-scaled: every
@@ -188,6 +193,12 @@ def identifiability(
     The result depends on the target: with ``t = 0`` rotations about axes
     through the target point do not move it.
 
+    With ``pose``: pose data, six rows per pose and the three more unknowns
+    ``t_rx, t_ry, t_rz`` (:func:`measurement_jacobian` with ``pose=True``;
+    ``target`` may be a 4x4 frame). ``sigma_mm`` and ``sigma_deg`` (a number
+    or one per pose, shape (N,)) weight the rows as :func:`identify` does
+    (rows divided by them; ``jacobian`` is then the weighted one); default 1.
+
     >>> from kinerr.robot import load_robot
     >>> from kinerr.symbolic import derive_model
     >>> from kinerr.analysis.calibration import random_poses
@@ -199,8 +210,37 @@ def identifiability(
     {'B_tz': 1.0}
     """
     mm = measurement_model(model)
-    J = measurement_jacobian(mm, q_poses, errors, base_frame, target, parameters=parameters)
-    return _analyse(J, mm.names, mm.units, mm.n_errors, tolerance, zero_tolerance, coefficient_tolerance)
+    J = measurement_jacobian(mm, q_poses, errors, base_frame, target, parameters=parameters, pose=pose)
+    weights = row_weights(J.shape[0] // (6 if pose else 3), pose, sigma_mm, sigma_deg)
+    if weights is not None:
+        J = J * weights[:, None]
+    names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
+    return _analyse(J, names, units, mm.n_errors, tolerance, zero_tolerance, coefficient_tolerance)
 
 
-__all__ = ["Dependency", "Identifiability", "identifiability"]
+def _sigma(value, count: int, label: str) -> np.ndarray:
+    sigma = np.asarray(value, dtype=float)
+    sigma = np.full(count, float(sigma)) if sigma.ndim == 0 else sigma.reshape(-1)
+    if sigma.shape != (count,) or not np.all(np.isfinite(sigma)) or np.any(sigma <= 0.0):
+        raise KinerrError(f"{label}: expected a positive number or {count} positive values (one per pose)")
+    return sigma
+
+
+def row_weights(count: int, pose: bool, sigma_mm=None, sigma_deg=None):
+    """Row weights ``1 / sigma`` of the residuals of ``count`` poses, (3N,) or (6N,),
+    or None when both sigmas are None (unit weights).
+
+    Rows per pose: ``x, y, z`` weighted by ``1 / sigma_mm`` and, with ``pose``,
+    ``rx, ry, rz`` by ``1 / sigma_deg``; each a number or one value per pose (N,),
+    in mm and deg (a missing one is 1).
+    """
+    if sigma_mm is None and sigma_deg is None:
+        return None
+    s_mm = _sigma(1.0 if sigma_mm is None else sigma_mm, count, "sigma_mm")
+    if not pose:
+        return np.repeat(1.0 / s_mm, 3)
+    s_deg = _sigma(1.0 if sigma_deg is None else sigma_deg, count, "sigma_deg")
+    return np.hstack([np.repeat(1.0 / s_mm[:, None], 3, 1), np.repeat(1.0 / s_deg[:, None], 3, 1)]).reshape(-1)
+
+
+__all__ = ["Dependency", "Identifiability", "identifiability", "row_weights"]

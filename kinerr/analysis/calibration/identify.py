@@ -1,7 +1,9 @@
-"""Identification of the errors, B and t from position measurements (least squares)."""
+"""Identification of the errors, B and t (and the target's rotation) from position or pose
+measurements (weighted least squares)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,8 +11,21 @@ import scipy.optimize
 
 from kinerr.errors import KinerrError
 
-from .identifiability import Identifiability, _analyse, identifiability
-from .model import _frame, _jacobian, corrected_base_frame, measurement_jacobian, measurement_model
+from .identifiability import Identifiability, _analyse, identifiability, row_weights
+from .model import (
+    _DEG,
+    _frame,
+    _jacobian,
+    _pose_jacobian,
+    _pose_target,
+    _right_jacobian_inverse_rows,
+    corrected_base_frame,
+    measurement_jacobian,
+    measurement_model,
+    pose_data,
+    rotation_exp,
+    rotation_log,
+)
 
 #: The losses of :func:`identify` (those of ``scipy.optimize.least_squares``).
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
@@ -23,18 +38,20 @@ class Calibration:
     Attributes
     ----------
     names, units : tuple of str
-        All unknowns (:func:`unknown_names`).
+        All unknowns (:func:`unknown_names`, with ``pose`` the ``t_r*`` too).
     fitted : tuple of str
         The unknowns fitted; all others are fixed (errors at 0, ``b`` at 0,
-        ``t`` at its start value).
+        ``t`` at its start value, ``c`` at 0).
     errors : array (m,)
         The identified errors, deg and mm (0 where not fitted).
-    standard_errors : array (m + 9,)
-        Standard error of each unknown, ``sqrt(diag((J^T J)^-1) s^2)``,
-        ``s^2 = |r|^2 / (3N - fitted)``, J the Jacobian of the fitted columns at
-        the solution; 0 for unknowns not fitted.
-    values : array (m + 9,)
-        Every unknown at the solution: errors, ``b`` (mm, deg), ``t`` (mm).
+    standard_errors : array (m + 9,) or (m + 12,)
+        Standard error of each unknown, ``sqrt(diag((J^T W^2 J)^-1) s^2)``,
+        ``s^2 = |W r|^2 / (rows - fitted)``, J the Jacobian of the fitted
+        columns at the solution, ``W`` the row weights ``1 / sigma``; 0 for
+        unknowns not fitted.
+    values : array (m + 9,) or (m + 12,)
+        Every unknown at the solution: errors, ``b`` (mm, deg), ``t`` (mm) and,
+        with pose data, ``c`` (deg).
     base_frame : array (4, 4)
         ``B = B0 Trans(b_t) exp([b_r]x)``.
     target : array (3,)
@@ -47,6 +64,14 @@ class Calibration:
         The analysis that chose the fitted errors (at the start values).
     success : bool
     nfev : int
+    pose : bool
+        Fitted to pose data.
+    target_rotation : array (3, 3) or None
+        With pose data, ``R_t = R_t0 exp([c]x)``, the target's rotation in ``{n+1}``.
+    orientation_residuals : array (N, 3) or None
+        With pose data, ``log(R_pred^T R_meas)``, deg, in the target frame.
+    rms_deg, max_residual_deg : float
+        RMS and largest orientation residual angle (deg); NaN without pose data.
     """
 
     names: tuple
@@ -63,6 +88,11 @@ class Calibration:
     identifiability: Identifiability | None
     success: bool
     nfev: int
+    pose: bool = False
+    target_rotation: np.ndarray | None = None
+    orientation_residuals: np.ndarray | None = None
+    rms_deg: float = math.nan
+    max_residual_deg: float = math.nan
 
     def value(self, name: str) -> float:
         return float(self.values[self.names.index(name)])
@@ -70,16 +100,47 @@ class Calibration:
     def standard_error(self, name: str) -> float:
         return float(self.standard_errors[self.names.index(name)])
 
+    @property
+    def target_frame(self) -> np.ndarray:
+        """``[R_t, t]`` (4, 4), the target frame in ``{n+1}`` (``R_t = I`` without pose data)."""
+        T = np.eye(4)
+        if self.target_rotation is not None:
+            T[:3, :3] = self.target_rotation
+        T[:3, 3] = self.target
+        return T
 
-def _fit(mm, q, measured, B0, t0, mask, identifiability_result, loss, f_scale, method, parameters, max_nfev):
+
+def _fit(
+    mm,
+    q,
+    measured,
+    B0,
+    t0,
+    mask,
+    identifiability_result,
+    loss,
+    f_scale,
+    method,
+    parameters,
+    max_nfev,
+    pose=False,
+    Rt0=None,
+    sigma_mm=None,
+    sigma_deg=None,
+):
     if loss not in LOSSES:
         raise KinerrError(f"unknown loss {loss!r} (use {', '.join(LOSSES)})")
     if method == "lm" and loss != "linear":
         raise KinerrError("method 'lm' supports only the linear loss (use method 'trf')")
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    measured = np.asarray(measured, dtype=float).reshape(-1, 3)
+    N = q.shape[0]
+    if pose:
+        measured, measured_rotation = pose_data(measured, N)
+    else:
+        measured = np.asarray(measured, dtype=float).reshape(-1, 3)
+    weights = row_weights(N, pose, sigma_mm, sigma_deg)
     m = mm.n_errors
-    start = np.concatenate([np.zeros(m + 6), t0])
+    start = np.concatenate([np.zeros(m + 6), t0] + ([np.zeros(3)] if pose else []))
     index = np.flatnonzero(mask)
 
     def full(x):
@@ -90,16 +151,42 @@ def _fit(mm, q, measured, B0, t0, mask, identifiability_result, loss, f_scale, m
     def terms_of(values):
         return mm.robot_terms(q, values[:m], parameters)
 
+    def position_residual(values, terms):
+        p, R, _, _ = terms
+        B = corrected_base_frame(B0, values[m : m + 6])
+        predicted = (p + R @ values[m + 6 : m + 9]) @ B[:3, :3].T + B[:3, 3]
+        return predicted - measured
+
+    def rotation_residual(values, terms):
+        # log(R_meas^T R_pred), rad: the negative of the documented residual log(R_pred^T R_meas)
+        _, R, _, _ = terms
+        B = corrected_base_frame(B0, values[m : m + 6])
+        Rt = Rt0 @ rotation_exp(values[m + 9 : m + 12] * _DEG)
+        R_pred = B[:3, :3] @ R @ Rt
+        return rotation_log(np.transpose(measured_rotation, (0, 2, 1)) @ R_pred)
+
     def residual(x):
         values = full(x)
-        p, R, _, _ = terms_of(values)
-        B = corrected_base_frame(B0, values[m : m + 6])
-        predicted = (p + R @ values[m + 6 :]) @ B[:3, :3].T + B[:3, 3]
-        return (predicted - measured).reshape(-1)
+        terms = terms_of(values)
+        r = position_residual(values, terms)
+        if pose:
+            r = np.hstack([r, rotation_residual(values, terms) / _DEG])
+        r = r.reshape(-1)
+        return r if weights is None else r * weights
 
     def jacobian(x):
         values = full(x)
-        return _jacobian(terms_of(values), B0, values[m : m + 6], values[m + 6 :])[:, index]
+        terms = terms_of(values)
+        if not pose:
+            J = _jacobian(terms, B0, values[m : m + 6], values[m + 6 :])
+        else:
+            J = _pose_jacobian(terms, B0, values[m : m + 6], values[m + 6 : m + 9], Rt0, values[m + 9 :])
+            J = J.reshape(N, 6, -1)
+            # exact: d log(exp([f]x) exp([w]x)) = J_r(f)^-1 w
+            J[:, 3:, :] = _right_jacobian_inverse_rows(rotation_residual(values, terms)) @ J[:, 3:, :]
+            J = J.reshape(6 * N, -1)
+        J = J[:, index]
+        return J if weights is None else J * weights[:, None]
 
     tol = 1e-15 if loss == "linear" else 1e-12
     result = scipy.optimize.least_squares(
@@ -123,22 +210,37 @@ def _fit(mm, q, measured, B0, t0, mask, identifiability_result, loss, f_scale, m
     standard = np.zeros(values.size)
     covariance = np.linalg.pinv(J.T @ J) * s2
     standard[index] = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    distances = np.linalg.norm(r.reshape(-1, 3), axis=1)
+    terms = terms_of(values)
+    position = position_residual(values, terms)
+    distances = np.linalg.norm(position, axis=1)
+    extra = {}
+    if pose:
+        rotation = -rotation_residual(values, terms) / _DEG
+        angles = np.linalg.norm(rotation, axis=1)
+        extra = {
+            "pose": True,
+            "target_rotation": Rt0 @ rotation_exp(values[m + 9 :] * _DEG),
+            "orientation_residuals": rotation,
+            "rms_deg": float(np.sqrt(np.mean(angles**2))),
+            "max_residual_deg": float(angles.max()),
+        }
+    names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
     return Calibration(
-        names=mm.names,
-        units=mm.units,
-        fitted=tuple(mm.names[i] for i in index),
+        names=names,
+        units=units,
+        fitted=tuple(names[i] for i in index),
         errors=values[:m],
         standard_errors=standard,
         values=values,
         base_frame=corrected_base_frame(B0, values[m : m + 6]),
-        target=values[m + 6 :],
-        residuals=-r.reshape(-1, 3),
+        target=values[m + 6 : m + 9],
+        residuals=-position,
         rms=float(np.sqrt(np.mean(distances**2))),
         max_residual=float(distances.max()),
         identifiability=identifiability_result,
         success=bool(result.success),
         nfev=int(result.nfev),
+        **extra,
     )
 
 
@@ -154,8 +256,11 @@ def identify(
     tolerance: float = 1e-9,
     parameters=None,
     max_nfev: int | None = None,
+    pose: bool = False,
+    sigma_mm=None,
+    sigma_deg=None,
 ) -> Calibration:
-    """Fit the identifiable errors, ``B`` and ``t`` to position measurements.
+    """Fit the identifiable errors, ``B`` and ``t`` to position (or pose) measurements.
 
     Least squares (``scipy.optimize.least_squares``, ``method`` ``"trf"`` or
     ``"lm"``, ``loss`` one of :data:`LOSSES`) of the residuals
@@ -171,7 +276,7 @@ def identify(
     q_poses : array (N, n)
         Joint coordinates, deg or mm.
     measured : array (N, 3)
-        Measured target positions, mm, instrument frame.
+        Measured target positions, mm, instrument frame (pose data: see ``pose``).
     base_frame : array (4, 4)
         Estimate ``B0`` of ``B``; default identity.
     target : array (3,)
@@ -186,14 +291,79 @@ def identify(
     tolerance : float
         Rank tolerance of :func:`identifiability`.
 
+    pose : bool
+        Pose data: ``measured`` is (N, 4, 4) measured locations of the target
+        frame in the instrument's frame (mm) or a pair ``(positions (N, 3),
+        rotations (N, 3, 3))``; ``target`` may be a 4x4 frame ``[R_t0, t]``
+        in ``{n+1}``, the estimate of the target frame; the unknowns include
+        ``c = (t_rx, t_ry, t_rz)`` (deg), ``R_t = R_t0 exp([c]x)``. Six
+        residuals per pose: ``x, y, z`` (mm) and the rotation vector
+        ``log(R_pred^T R_meas)`` (deg, target frame), with its exact Jacobian
+        ``J_r^-1 w`` (:func:`measurement_jacobian`).
+    sigma_mm, sigma_deg : float or array (N,), optional
+        Standard deviations of the measured coordinates (mm) and of the measured
+        orientation components (deg), one number or one per pose: each residual
+        row is divided by its sigma (weighted least squares; the fitted sum is
+        ``sum (r_mm / sigma_mm)^2 + sum (r_deg / sigma_deg)^2``). Default 1 for
+        both: plain least squares of mm and deg residuals, so 1 deg of
+        orientation counts as much as 1 mm; give both for a statistically
+        weighted fit.
+
     The standard errors are those of the linearised problem at the solution,
-    ``(J^T J)^-1 s^2``, whatever the loss.
+    ``(J^T W^2 J)^-1 s^2``, whatever the loss (``f_scale`` applies to the
+    weighted residuals).
     """
     mm = measurement_model(model)
-    B0, t0 = _frame(base_frame, target)
-    analysis = identifiability(mm, q_poses, None, B0, t0, tolerance=tolerance, parameters=parameters)
+    B0, t0, Rt0 = _start_frames(base_frame, target, pose)
+    target_start = _target_start(t0, Rt0, pose)
+    analysis = identifiability(
+        mm,
+        q_poses,
+        None,
+        B0,
+        target_start,
+        tolerance=tolerance,
+        parameters=parameters,
+        pose=pose,
+        sigma_mm=sigma_mm,
+        sigma_deg=sigma_deg,
+    )
     mask = analysis.identifiable_mask()
-    return _fit(mm, q_poses, measured, B0, t0, mask, analysis, loss, f_scale, method, parameters, max_nfev)
+    return _fit(
+        mm,
+        q_poses,
+        measured,
+        B0,
+        t0,
+        mask,
+        analysis,
+        loss,
+        f_scale,
+        method,
+        parameters,
+        max_nfev,
+        pose,
+        Rt0,
+        sigma_mm,
+        sigma_deg,
+    )
+
+
+def _start_frames(base_frame, target, pose):
+    if not pose:
+        B0, t0 = _frame(base_frame, target)
+        return B0, t0, None
+    B0, _ = _frame(base_frame, None)
+    t0, Rt0 = _pose_target(target)
+    return B0, t0, Rt0
+
+
+def _target_start(t0, Rt0, pose):
+    if not pose:
+        return t0
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = Rt0, t0
+    return T
 
 
 def register(
@@ -208,17 +378,42 @@ def register(
     tolerance: float = 1e-9,
     parameters=None,
     max_nfev: int | None = None,
+    pose: bool = False,
+    sigma_mm=None,
+    sigma_deg=None,
 ) -> Calibration:
     """Registration only, the before-calibration baseline: every error 0
-    (nominal geometry), the identifiable ones of ``b`` and ``t`` fitted as in
-    :func:`identify`."""
+    (nominal geometry), the identifiable ones of ``b`` and ``t`` (and, with
+    ``pose``, ``c``) fitted as in :func:`identify` (same ``pose``, ``sigma_mm``
+    and ``sigma_deg``)."""
     mm = measurement_model(model)
-    B0, t0 = _frame(base_frame, target)
-    J = measurement_jacobian(mm, q_poses, None, B0, t0, parameters=parameters)
+    B0, t0, Rt0 = _start_frames(base_frame, target, pose)
+    J = measurement_jacobian(mm, q_poses, None, B0, _target_start(t0, Rt0, pose), parameters=parameters, pose=pose)
+    weights = row_weights(J.shape[0] // (6 if pose else 3), pose, sigma_mm, sigma_deg)
+    if weights is not None:
+        J = J * weights[:, None]
     m = mm.n_errors
-    analysis = _analyse(J[:, m:], mm.names[m:], mm.units[m:], 0, tolerance, 1e-12, 1e-6)
+    names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
+    analysis = _analyse(J[:, m:], names[m:], units[m:], 0, tolerance, 1e-12, 1e-6)
     mask = np.concatenate([np.zeros(m, dtype=bool), analysis.identifiable_mask()])
-    return _fit(mm, q_poses, measured, B0, t0, mask, analysis, loss, f_scale, method, parameters, max_nfev)
+    return _fit(
+        mm,
+        q_poses,
+        measured,
+        B0,
+        t0,
+        mask,
+        analysis,
+        loss,
+        f_scale,
+        method,
+        parameters,
+        max_nfev,
+        pose,
+        Rt0,
+        sigma_mm,
+        sigma_deg,
+    )
 
 
 __all__ = ["LOSSES", "Calibration", "identify", "register"]

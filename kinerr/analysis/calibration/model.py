@@ -28,6 +28,24 @@ the symbolic model, ``R_B (dR/de_j t + dp/de_j)`` with ``dp/de_j`` and
 ``["rotation"]``, compiled once and evaluated at any errors; its ``B`` and
 ``t`` columns are closed forms (with the right Jacobian of SO(3) for ``b_r``).
 Columns are per deg or per mm, the rows in mm.
+
+Pose (orientation) measurements (``pose=True``): the instrument also measures
+the orientation of a target frame ``{t}`` fixed to the tool, rotation ``R_t`` in
+``{n+1}``, so the measurement is the whole location
+
+.. math::
+
+    p_{meas} = B\\, T(0,n+1)\\, t, \\qquad R_{meas} = R_B\\, R(0,n+1)\\, R_t,
+    \\qquad R_t = R_{t0} \\exp([c]_\\times)
+
+with ``R_t0`` the estimate of the target's rotation (the rotation of a 4x4
+``target``; identity for a 3-vector) and ``c = (t_rx, t_ry, t_rz)`` a rotation
+vector in deg in ``{t}``: three more unknowns after ``t_x, t_y, t_z``
+(:data:`POSE_FRAME_UNKNOWNS`). The six rows of a pose are ``x, y, z`` (mm, in
+the instrument frame) and the rotation vector (deg, in the target frame
+``{t}``) of the orientation change ``R_pred^T R``: the orientation residual is
+``log(R_pred^T R_meas)`` (deg), the rotation that takes the predicted target
+frame to the measured one, expressed in the predicted target frame.
 """
 
 from __future__ import annotations
@@ -43,7 +61,10 @@ from kinerr.symbolic import KinematicModel
 
 #: Names of the instrument-frame correction ``b`` and of the target ``t``.
 FRAME_UNKNOWNS = ("B_tx", "B_ty", "B_tz", "B_rx", "B_ry", "B_rz", "t_x", "t_y", "t_z")
+#: With pose data: also the rotation vector ``c`` (deg) of the target frame's correction.
+POSE_FRAME_UNKNOWNS = (*FRAME_UNKNOWNS, "t_rx", "t_ry", "t_rz")
 _FRAME_UNITS = ("mm", "mm", "mm", "deg", "deg", "deg", "mm", "mm", "mm")
+_POSE_FRAME_UNITS = (*_FRAME_UNITS, "deg", "deg", "deg")
 _DEG = math.pi / 180.0
 
 
@@ -72,6 +93,70 @@ def _right_jacobian(theta) -> np.ndarray:
     return np.eye(3) - (1.0 - math.cos(angle)) / angle**2 * K + (angle - math.sin(angle)) / angle**3 * K @ K
 
 
+def _vee(S: np.ndarray) -> np.ndarray:
+    """The vector of the skew part of ``S`` (..., 3, 3), shape (..., 3)."""
+    return 0.5 * np.stack([S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0], S[..., 1, 0] - S[..., 0, 1]], -1)
+
+
+def rotation_exp_rows(theta) -> np.ndarray:
+    """``exp([theta_k]x)`` of every row of ``theta`` (N, 3) (rad), shape (N, 3, 3)."""
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    angle = np.linalg.norm(theta, axis=1)
+    small = angle < 1e-8
+    safe = np.where(small, 1.0, angle)
+    a = np.where(small, 1.0 - angle**2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - angle**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    K = np.zeros((theta.shape[0], 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -theta[:, 2], theta[:, 1], -theta[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = theta[:, 2], -theta[:, 1], theta[:, 0]
+    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
+
+
+def rotation_log(R) -> np.ndarray:
+    """The rotation vector (rad) ``theta`` with ``exp([theta]x) = R``, ``|theta| <= pi``.
+
+    ``R`` of shape (3, 3) gives (3,), a stack (N, 3, 3) gives (N, 3). The angle is
+    ``atan2(|v|, (tr R - 1) / 2)`` with ``v`` the vector of the skew part of ``R``
+    (accurate near 0); near 180 deg the axis comes from the symmetric part.
+    """
+    R = np.asarray(R, dtype=float)
+    single = R.ndim == 2
+    R = R.reshape(-1, 3, 3)
+    v = _vee(R)
+    s = np.linalg.norm(v, axis=1)
+    c = 0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0)
+    angle = np.arctan2(s, c)
+    small = s < 1e-12
+    factor = np.where(small, 1.0 + angle**2 / 6.0, angle / np.where(small, 1.0, s))
+    out = v * factor[:, None]
+    near_pi = (c < 0.0) & (s < 1e-6)
+    for k in np.flatnonzero(near_pi):
+        # (R + R^T) / 2 - cos I = (1 - cos) a a^T: the axis from its largest column
+        S = 0.5 * (R[k] + R[k].T) - c[k] * np.eye(3)
+        j = int(np.argmax(np.diag(S)))
+        axis = S[:, j] / np.linalg.norm(S[:, j])
+        if axis @ v[k] < 0.0:
+            axis = -axis
+        out[k] = axis * angle[k]
+    return out[0] if single else out
+
+
+def _right_jacobian_inverse_rows(theta) -> np.ndarray:
+    """``J_r(theta_k)^-1`` of every row of ``theta`` (N, 3) (rad), shape (N, 3, 3):
+    ``log(exp([theta]x) exp([d]x)) = theta + J_r^-1 d`` to first order in ``d``."""
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    angle = np.linalg.norm(theta, axis=1)
+    small = angle < 1e-4
+    safe = np.where(small, 1.0, angle)
+    coef = np.where(
+        small, 1.0 / 12.0 + angle**2 / 720.0, 1.0 / safe**2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe))
+    )
+    K = np.zeros((theta.shape[0], 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -theta[:, 2], theta[:, 1], -theta[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = theta[:, 2], -theta[:, 1], theta[:, 0]
+    return np.eye(3) + 0.5 * K + coef[:, None, None] * (K @ K)
+
+
 def corrected_base_frame(base_frame, correction) -> np.ndarray:
     """``B = B0 · Trans(b_t) · exp([b_r]x)`` for ``correction = (b_t (mm), b_r (deg))``, shape (4, 4)."""
     B0 = np.asarray(base_frame, dtype=float)
@@ -82,14 +167,25 @@ def corrected_base_frame(base_frame, correction) -> np.ndarray:
     return B0 @ step
 
 
-def unknown_names(model) -> tuple[str, ...]:
-    """Names of all unknowns: the errors (model order), then :data:`FRAME_UNKNOWNS`."""
-    return tuple(e.name for e in _errors(model)) + FRAME_UNKNOWNS
+def corrected_target_frame(target, correction) -> np.ndarray:
+    """The target frame ``[R_t0 exp([c]x), t]`` (4, 4) in ``{n+1}`` from a ``target``
+    (3-vector, mm, or 4x4 with the estimate ``R_t0``) and ``correction = c`` (deg)."""
+    t, Rt0 = _pose_target(target)
+    T = np.eye(4)
+    T[:3, :3] = Rt0 @ rotation_exp(np.asarray(correction, dtype=float).reshape(3) * _DEG)
+    T[:3, 3] = t
+    return T
 
 
-def unknown_units(model) -> tuple[str, ...]:
+def unknown_names(model, pose: bool = False) -> tuple[str, ...]:
+    """Names of all unknowns: the errors (model order), then :data:`FRAME_UNKNOWNS`
+    (:data:`POSE_FRAME_UNKNOWNS` with ``pose``)."""
+    return tuple(e.name for e in _errors(model)) + (POSE_FRAME_UNKNOWNS if pose else FRAME_UNKNOWNS)
+
+
+def unknown_units(model, pose: bool = False) -> tuple[str, ...]:
     """Interface unit of each unknown of :func:`unknown_names` (deg or mm)."""
-    return tuple(e.unit for e in _errors(model)) + _FRAME_UNITS
+    return tuple(e.unit for e in _errors(model)) + (_POSE_FRAME_UNITS if pose else _FRAME_UNITS)
 
 
 def _errors(model):
@@ -119,6 +215,8 @@ class MeasurementModel:
         self.errors = error_symbols(model)
         self.names = unknown_names(self)
         self.units = unknown_units(self)
+        self.pose_names = unknown_names(self, pose=True)
+        self.pose_units = unknown_units(self, pose=True)
         self.args = list(s.q) + [e.symbol for e in self.errors] + list(s.params)
         p = list(model.frame0["position"])
         R = list(model.frame0["rotation"])
@@ -211,21 +309,48 @@ def _frame(base_frame, target):
     return B, t
 
 
-def predict(model, q_poses, errors=None, base_frame=None, target=None, parameters=None) -> np.ndarray:
+def _pose_target(target):
+    """``t`` (3,) and ``R_t0`` (3, 3) from a target given as None, a 3-vector or a 4x4 frame."""
+    if target is None:
+        return np.zeros(3), np.eye(3)
+    T = np.asarray(target, dtype=float)
+    if T.shape == (4, 4):
+        return T[:3, 3].copy(), T[:3, :3].copy()
+    if T.size != 3:
+        raise KinerrError(f"target: expected 3 coordinates or a 4x4 frame, got shape {T.shape}")
+    return T.reshape(3), np.eye(3)
+
+
+def predict(model, q_poses, errors=None, base_frame=None, target=None, parameters=None, pose: bool = False):
     """``p_meas = B · T(0,n+1)(q + dq, l + dl) · t`` at every pose, shape (N, 3), mm.
 
     ``base_frame`` is ``B`` (4x4, instrument from ``{0}``, default identity),
     ``target`` is ``t`` in ``{n+1}`` (mm, default 0), ``errors`` in deg and mm.
+
+    With ``pose``: the measured location of the target frame, shape (N, 4, 4),
+    ``[R_B R(0,n+1) R_t, p_meas]`` in the instrument's frame (mm); ``target`` may
+    then be a 4x4 frame ``[R_t, t]`` in ``{n+1}`` (a 3-vector means ``R_t = I``).
     """
     mm = measurement_model(model)
-    B, t = _frame(base_frame, target)
+    if pose:
+        t, Rt = _pose_target(target)
+        B, _ = _frame(base_frame, None)
+    else:
+        B, t = _frame(base_frame, target)
     p, R, _, _ = mm.robot_terms(q_poses, errors, parameters)
     y = p + R @ t
-    return y @ B[:3, :3].T + B[:3, 3]
+    position = y @ B[:3, :3].T + B[:3, 3]
+    if not pose:
+        return position
+    out = np.zeros((p.shape[0], 4, 4))
+    out[:, :3, :3] = B[:3, :3] @ R @ Rt
+    out[:, :3, 3] = position
+    out[:, 3, 3] = 1.0
+    return out
 
 
 def measurement_jacobian(
-    model, q_poses, errors=None, base_frame=None, target=None, correction=None, parameters=None
+    model, q_poses, errors=None, base_frame=None, target=None, correction=None, parameters=None, pose: bool = False
 ) -> np.ndarray:
     """The identification Jacobian ``d p_meas / d x``, shape (3N, m + 9).
 
@@ -244,12 +369,38 @@ def measurement_jacobian(
         \\frac{\\partial p}{\\partial t} = R_B R
 
     (``b_r`` and angle errors per deg, i.e. the radian derivatives times pi/180).
+
+    With ``pose``: shape (6N, m + 12), columns of :func:`unknown_names` with
+    ``pose=True`` (``t_rx, t_ry, t_rz`` = ``c`` last), six rows per pose: the
+    three position rows above (mm; ``c`` does not move the point) and three
+    orientation rows (deg), the rotation vector ``w`` of the orientation change
+    in the target frame, ``dR_meas = R_meas [w]x``, i.e. the derivative of
+    ``log(R_meas(x0)^T R_meas(x))`` at ``x0``. ``target`` may be a 4x4 frame
+    (its rotation is ``R_t0``), ``correction`` is ``b`` (6) or ``(b, c)`` (9);
+    with ``R_t = R_t0 exp([c]x)``, ``R = R(0,n+1)``:
+
+    .. math::
+
+        w_{e_j} = R_t^T \\,\\mathrm{vee}\\Big(R^T \\frac{\\partial R}{\\partial e_j}\\Big),\\quad
+        w_{b_t} = 0,\\quad w_{b_r} = (R R_t)^T J_r(b_r),\\quad w_t = 0,\\quad w_c = J_r(c)
+
+    (deg per deg or per mm).
     """
     mm = measurement_model(model)
-    B0, t = _frame(base_frame, target)
-    b = np.zeros(6) if correction is None else np.asarray(correction, dtype=float)
     terms = mm.robot_terms(q_poses, errors, parameters)
-    return _jacobian(terms, B0, b, t)
+    if not pose:
+        B0, t = _frame(base_frame, target)
+        b = np.zeros(6) if correction is None else np.asarray(correction, dtype=float)
+        return _jacobian(terms, B0, b, t)
+    B0, _ = _frame(base_frame, None)
+    t, Rt0 = _pose_target(target)
+    corr = np.zeros(9)
+    if correction is not None:
+        given = np.asarray(correction, dtype=float).reshape(-1)
+        if given.size not in (6, 9):
+            raise KinerrError(f"correction: expected 6 or 9 values, got {given.size}")
+        corr[: given.size] = given
+    return _pose_jacobian(terms, B0, corr[:6], t, Rt0, corr[6:])
 
 
 def _jacobian(terms, B0, b, t) -> np.ndarray:
@@ -270,14 +421,63 @@ def _jacobian(terms, B0, b, t) -> np.ndarray:
     return J.reshape(3 * N, m + 9)
 
 
+def _pose_jacobian(terms, B0, b, t, Rt0, c) -> np.ndarray:
+    """Position and orientation rows (N, 6, m + 12) flattened to (6N, m + 12)."""
+    _, R, dp, dR = terms
+    N, m = dp.shape[0], dp.shape[2]
+    J = np.zeros((N, 6, m + 12))
+    J[:, :3, : m + 9] = _jacobian(terms, B0, b, t).reshape(N, 3, m + 9)
+    Rt = Rt0 @ rotation_exp(c * _DEG)
+    # vee(R^T dR/de_j): the body angular change of {n+1}, rad per unit
+    w = _vee(np.einsum("nba,nbcj->njac", R, dR))  # (N, m, 3)
+    J[:, 3:, :m] = np.einsum("ba,njb->naj", Rt, w) / _DEG
+    RRt = R @ Rt
+    J[:, 3:, m + 3 : m + 6] = np.transpose(RRt, (0, 2, 1)) @ _right_jacobian(b[3:6] * _DEG)
+    J[:, 3:, m + 9 : m + 12] = _right_jacobian(c * _DEG)
+    return J.reshape(6 * N, m + 12)
+
+
+def _pose_residual_rotation(R_pred, R_meas) -> np.ndarray:
+    """``log(R_pred^T R_meas)`` per pose, (N, 3), rad: measured relative to predicted, target frame."""
+    return rotation_log(np.transpose(R_pred, (0, 2, 1)) @ R_meas)
+
+
+def pose_data(measured, count: int | None = None):
+    """Positions (N, 3) and rotations (N, 3, 3) of pose measurements given as an
+    array (N, 4, 4) of locations or as a pair ``(positions, rotations)``."""
+    if isinstance(measured, (tuple, list)) and len(measured) == 2:
+        positions = np.asarray(measured[0], dtype=float).reshape(-1, 3)
+        rotations = np.asarray(measured[1], dtype=float).reshape(-1, 3, 3)
+    else:
+        T = np.asarray(measured, dtype=float)
+        if T.ndim == 2:
+            T = T[None]
+        if T.shape[1:] != (4, 4):
+            raise KinerrError(
+                f"pose measurements: expected (N, 4, 4) locations or (positions, rotations), got {T.shape}"
+            )
+        positions, rotations = T[:, :3, 3], T[:, :3, :3]
+    if positions.shape[0] != rotations.shape[0] or (count is not None and positions.shape[0] != count):
+        raise KinerrError(
+            f"pose measurements: {positions.shape[0]} positions and {rotations.shape[0]} rotations"
+            + (f" for {count} poses" if count is not None else "")
+        )
+    return positions, rotations
+
+
 __all__ = [
     "FRAME_UNKNOWNS",
+    "POSE_FRAME_UNKNOWNS",
     "MeasurementModel",
     "corrected_base_frame",
+    "corrected_target_frame",
     "measurement_jacobian",
     "measurement_model",
+    "pose_data",
     "predict",
     "rotation_exp",
+    "rotation_exp_rows",
+    "rotation_log",
     "unknown_names",
     "unknown_units",
 ]

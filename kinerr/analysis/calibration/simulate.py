@@ -1,4 +1,4 @@
-"""Simulated position measurements of a robot with errors, and random poses within joint limits."""
+"""Simulated position or pose measurements of a robot with errors, and random poses within joint limits."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 
 from kinerr.errors import KinerrError
 
-from .model import MeasurementModel, _frame, measurement_model, predict
+from .model import _DEG, MeasurementModel, _frame, _pose_target, measurement_model, predict, rotation_exp_rows
 
 
 def random_poses(model, count: int, limits=None, seed=None) -> np.ndarray:
@@ -54,6 +54,16 @@ class SimulatedData:
         The true ``t``, mm, in ``{n+1}``.
     noise_mm : float
         Standard deviation of the noise on each coordinate, mm.
+    pose : bool
+        Pose data (the next fields are None without).
+    measured_rotation : array (N, 3, 3) or None
+        ``exact_rotation · exp([n]x)``, ``n`` Gaussian (deg, in the target frame).
+    exact_rotation : array (N, 3, 3) or None
+        ``R_B · R(0,n+1) · R_t`` with the true errors.
+    target_rotation : array (3, 3) or None
+        The true ``R_t``, in ``{n+1}``.
+    noise_deg : float
+        Standard deviation of each component of ``n``, deg.
     """
 
     q: np.ndarray
@@ -63,24 +73,73 @@ class SimulatedData:
     base_frame: np.ndarray
     target: np.ndarray
     noise_mm: float
+    pose: bool = False
+    measured_rotation: np.ndarray | None = None
+    exact_rotation: np.ndarray | None = None
+    target_rotation: np.ndarray | None = None
+    noise_deg: float = 0.0
+
+    @property
+    def poses(self) -> np.ndarray:
+        """The measured locations ``[measured_rotation, measured]``, (N, 4, 4) (pose data only)."""
+        if not self.pose:
+            raise KinerrError("simulated position data have no orientation (simulate with pose=True)")
+        out = np.zeros((self.measured.shape[0], 4, 4))
+        out[:, :3, :3] = self.measured_rotation
+        out[:, :3, 3] = self.measured
+        out[:, 3, 3] = 1.0
+        return out
+
+    @property
+    def target_frame(self) -> np.ndarray:
+        """The true target frame ``[R_t, t]`` (4, 4) in ``{n+1}``."""
+        T = np.eye(4)
+        if self.target_rotation is not None:
+            T[:3, :3] = self.target_rotation
+        T[:3, 3] = self.target
+        return T
 
 
-def simulate(model, q_poses, errors, base_frame=None, target=None, noise_mm=0.0, seed=None) -> SimulatedData:
-    """Measured positions of the real robot (``errors`` given) at ``q_poses``.
+def simulate(
+    model, q_poses, errors, base_frame=None, target=None, noise_mm=0.0, seed=None, pose: bool = False, noise_deg=0.0
+) -> SimulatedData:
+    """Measured positions (or poses) of the real robot (``errors`` given) at ``q_poses``.
 
     ``p_meas = B · T(0,n+1)(q + dq, l + dl) · t + noise``, the noise independent
     Gaussian, standard deviation ``noise_mm`` on each coordinate (mm).
     ``errors`` is an array (m,) or a mapping of error names (deg, mm).
+
+    With ``pose``, also the orientation
+    ``R_meas = R_B · R(0,n+1) · R_t · exp([n]x)``, ``n`` independent Gaussian
+    components of standard deviation ``noise_deg`` (deg) in the target frame,
+    so that the orientation residual ``log(R_pred^T R_meas)`` of the true model
+    is ``n``; ``target`` may be a 4x4 frame ``[R_t, t]`` in ``{n+1}``.
     """
     mm = measurement_model(model)
-    B, t = _frame(base_frame, target)
+    if pose:
+        B, _ = _frame(base_frame, None)
+        t, Rt = _pose_target(target)
+    else:
+        B, t = _frame(base_frame, target)
     e = mm.error_vector(errors)
     q = np.atleast_2d(np.asarray(q_poses, dtype=float))
+    rng = np.random.default_rng(seed) if (noise_mm or (pose and noise_deg)) else None
     exact = predict(mm, q, e, B, t)
     measured = exact
     if noise_mm:
-        measured = exact + np.random.default_rng(seed).normal(0.0, float(noise_mm), size=exact.shape)
-    return SimulatedData(q, measured, exact, e, B, t, float(noise_mm))
+        measured = exact + rng.normal(0.0, float(noise_mm), size=exact.shape)
+    if not pose:
+        return SimulatedData(q, measured, exact, e, B, t, float(noise_mm))
+    frame = np.eye(4)
+    frame[:3, :3], frame[:3, 3] = Rt, t
+    exact_rotation = predict(mm, q, e, B, frame, pose=True)[:, :3, :3]
+    measured_rotation = exact_rotation
+    if noise_deg:
+        noise = rng.normal(0.0, float(noise_deg), size=(q.shape[0], 3)) * _DEG
+        measured_rotation = exact_rotation @ rotation_exp_rows(noise)
+    return SimulatedData(
+        q, measured, exact, e, B, t, float(noise_mm), True, measured_rotation, exact_rotation, Rt, float(noise_deg)
+    )
 
 
 __all__ = ["SimulatedData", "random_poses", "simulate"]

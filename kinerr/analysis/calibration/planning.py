@@ -1,0 +1,416 @@
+"""Optimal pose selection for calibration: an exchange algorithm on a candidate pool.
+
+``count`` poses are chosen from a pool of ``M`` candidate poses (random within
+the joint limits, or given) so as to maximise an observability criterion of
+the identification Jacobian of the chosen poses (:func:`measurement_jacobian`,
+position data: three rows per pose).
+
+Scaling and identifiable set (both fixed once, on the whole pool)
+------------------------------------------------------------------
+The Jacobian of every candidate is computed once, in one batched call. Its
+identifiable columns are those :func:`identifiability` finds on the whole pool
+(pivoted QR of the column-scaled pool Jacobian); the others are left out of
+every design. Each identifiable column ``k`` is divided by the **fixed** scale
+
+.. math::
+
+    s_k = \\lVert J^{pool}_{:,k} \\rVert \\sqrt{N / M}
+
+(``N = count``), the root mean square of the column over the pool, scaled so
+that a random design of ``N`` poses has scaled columns of unit norm on average
+(as :func:`identifiability` makes them for the design itself). With fixed
+scaling the criterion is a function of the design alone, so exchanges are well
+defined and the information matrix updates by blocks; the D-optimal design does
+not depend on the scale at all, and O1 is on the scale of the O1 of
+:func:`identifiability`, though not equal to it (that one scales by the
+design's own column norms).
+
+Criteria
+--------
+With ``A_i`` (3 x r) the scaled identifiable rows of pose ``i`` and the
+information matrix ``M = sum_{i in design} A_i^T A_i`` (r x r, dimensionless),
+
+* ``"D"``: ``log det M`` (D-optimality), i.e. ``2 sum log sigma_k`` over the
+  singular values of the scaled design Jacobian;
+* ``"O1"``: Borm and Menq's index ``(sigma_1 ... sigma_r)^(1/r) / sqrt(3N)
+  = exp(log det M / (2r)) / sqrt(3N)``.
+
+For a given ``count`` both are increasing functions of ``log det M``, so both
+choose the same poses (Sun and Hollerbach, 2008, on O1 and D-optimality); they
+differ in the value reported.
+
+Exchange (Fedorov's algorithm, in block form)
+---------------------------------------------
+Exchanging design pose ``j`` for candidate ``i`` changes ``M`` to
+``M - A_j^T A_j + A_i^T A_i``. By the matrix determinant lemma and Woodbury's
+identity, with ``D_j = A_j M^-1 A_j^T``, ``W_j = (I - D_j)^-1``,
+``P_i = A_i M^-1 A_i^T`` and ``C_ij = A_i M^-1 A_j^T`` (all 3 x 3),
+
+.. math::
+
+    \\frac{\\det M'}{\\det M} = \\det(I - D_j)\\,
+        \\det\\big(I + P_i + C_{ij} W_j C_{ij}^T\\big)
+
+so the gain of every (candidate, design pose) pair is a batched 3 x 3
+computation from one product ``A M^-1 A_design^T``; no determinant or SVD is
+recomputed per candidate. Each iteration makes the best exchange (largest gain)
+if it increases ``log det M`` by more than ``tolerance``; the algorithm stops
+when no exchange does, or after ``max_iterations`` exchanges. The criterion
+never decreases. The start is a greedy sequential design or a random one (the
+same one that is reported as the random comparison, so that the planned design
+is never worse than it). ``M`` and ``M^-1`` are recomputed from the design after
+each exchange (r x r, cheap); the criterion is carried by the update formula.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from kinerr.errors import KinerrError
+
+from .identifiability import _analyse
+from .model import measurement_jacobian, measurement_model
+from .simulate import random_poses
+
+PLAN_CRITERIA = ("O1", "D")
+PLAN_STARTS = ("random", "greedy")
+
+
+@dataclass(frozen=True)
+class PosePlan:
+    """Poses chosen for calibration by :func:`plan_poses`.
+
+    Attributes
+    ----------
+    poses : array (count, n)
+        The chosen joint coordinates, deg (revolute) or mm (prismatic).
+    indices : array (count,)
+        Their rows in the candidate pool ``candidates``.
+    criterion : str
+        ``"O1"`` or ``"D"``.
+    value : float
+        The criterion of the chosen poses (dimensionless; see the module).
+    random_value : float
+        The criterion of ``count`` random poses of the same pool and seed.
+    random_poses : array (count, n)
+        Those random poses, deg or mm.
+    random_indices : array (count,)
+    iterations : int
+        Number of exchanges made.
+    converged : bool
+        True if no exchange improves the criterion (False: stopped at the cap).
+    trace : tuple of float
+        The criterion at the start and after each exchange (non-decreasing),
+        from the block updates.
+    start : str
+        ``"random"`` or ``"greedy"``.
+    identifiable : tuple of str
+        The unknowns the criterion is computed on (identifiable on the pool).
+    unidentifiable : tuple of str
+        The other unknowns (left out).
+    column_scale : array (r,)
+        ``s_k`` of each identifiable column (its unit: mm per deg or mm per mm);
+        the scaled Jacobian is ``J[:, identifiable] / column_scale``.
+    candidates : array (M, n)
+        The candidate pool, deg or mm.
+    """
+
+    poses: np.ndarray
+    indices: np.ndarray
+    criterion: str
+    value: float
+    random_value: float
+    random_poses: np.ndarray
+    random_indices: np.ndarray
+    iterations: int
+    converged: bool
+    trace: tuple
+    start: str
+    identifiable: tuple
+    unidentifiable: tuple
+    column_scale: np.ndarray
+    candidates: np.ndarray = field(repr=False)
+
+    @property
+    def count(self) -> int:
+        return int(self.indices.size)
+
+
+def _criterion_value(logdet: float, criterion: str, r: int, count: int) -> float:
+    if criterion == "D":
+        return float(logdet)
+    if not math.isfinite(logdet):
+        return 0.0
+    return float(math.exp(logdet / (2.0 * r)) / math.sqrt(3.0 * count))
+
+
+def _logdet(M: np.ndarray) -> float:
+    sign, value = np.linalg.slogdet(M)
+    return float(value) if sign > 0 else -math.inf
+
+
+def _inverse(M: np.ndarray) -> np.ndarray | None:
+    try:
+        L = np.linalg.cholesky(M)
+    except np.linalg.LinAlgError:
+        return None
+    Linv = np.linalg.solve(L, np.eye(M.shape[0]))
+    return Linv.T @ Linv
+
+
+_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def _sym_det(q, shift=1.0):
+    """``det(shift · I + Q)`` of symmetric 3 x 3 matrices given by their six entries
+    ``q = (q00, q11, q22, q01, q02, q12)`` (arrays of any one shape)."""
+    a, b, c, d, e, f = q
+    a = a + shift
+    b = b + shift
+    c = c + shift
+    return a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e)
+
+
+class _Pool:
+    """The scaled identifiable rows of the candidates, ``A_i`` (3 x r), laid out
+    for batched products: in chunks of candidates, each a (3c, r) matrix whose
+    row ``a · c + i`` is row ``a`` of candidate ``i`` of the chunk."""
+
+    def __init__(self, A: np.ndarray, chunk: int):
+        self.A = A  # (M, 3, r)
+        self.size, _, self.r = A.shape
+        self.chunks = []
+        for start in range(0, self.size, chunk):
+            block = A[start : start + chunk]
+            c = block.shape[0]
+            self.chunks.append((start, c, np.ascontiguousarray(block.transpose(1, 0, 2)).reshape(3 * c, self.r)))
+
+    def information(self, design: np.ndarray) -> np.ndarray:
+        B = self.A[design].reshape(-1, self.r)
+        return B.T @ B
+
+    @staticmethod
+    def quadratic(rows: np.ndarray, c: int, Minv: np.ndarray):
+        """The six entries of ``A_i M^-1 A_i^T`` for the ``c`` candidates of a chunk, each (c,)."""
+        G = (rows @ Minv).reshape(3, c, -1)
+        R = rows.reshape(3, c, -1)
+        return tuple(np.einsum("ik,ik->i", G[a], R[b]) for a, b in _PAIRS)
+
+
+def _greedy(pool: _Pool, count: int) -> np.ndarray:
+    """Sequential build-up: add the candidate with the largest ``det(I + A_i M^-1 A_i^T)``,
+    starting from ``M = delta I`` (a small ridge, so that the first poses are defined)."""
+    r = pool.r
+    delta = 1e-6 * float(np.einsum("iak,iak->", pool.A, pool.A)) / pool.size
+    M = delta * np.eye(r)
+    chosen = np.zeros(pool.size, dtype=bool)
+    design = []
+    for _ in range(count):
+        Minv = np.linalg.inv(M)
+        score = np.concatenate([_sym_det(pool.quadratic(rows, c, Minv)) for _, c, rows in pool.chunks])
+        score[chosen] = -np.inf
+        i = int(np.argmax(score))
+        design.append(i)
+        chosen[i] = True
+        M = M + pool.A[i].T @ pool.A[i]
+    return np.array(design)
+
+
+def _best_exchange(pool: _Pool, design: np.ndarray, in_design: np.ndarray, Minv: np.ndarray):
+    """The best exchange ``(gain, candidate, design position)``, ``gain = det M' / det M``."""
+    r, N = pool.r, design.size
+    Ad = pool.A[design]  # (N, 3, r)
+    Gd = Ad @ Minv  # rows A_j M^-1
+    ImD = np.eye(3) - Gd @ Ad.transpose(0, 2, 1)  # I - D_j
+    removal = np.linalg.det(ImD)  # det(I - D_j) > 0 unless removing j makes M singular
+    ok = removal > 1e-12
+    # W_j = (I - D_j)^-1 = L_j L_j^T, so C_ij W_j C_ij^T = E_ij E_ij^T with E_ij = A_i (M^-1 A_j^T L_j)
+    W = np.linalg.inv(np.where(ok[:, None, None], ImD, np.eye(3)))
+    L = np.linalg.cholesky(0.5 * (W + W.transpose(0, 2, 1)))
+    Z = np.ascontiguousarray((Gd.transpose(0, 2, 1) @ L).transpose(1, 2, 0)).reshape(r, 3 * N)  # col b·N + j
+    best = (-np.inf, -1, -1)
+    for start, c, rows in pool.chunks:
+        P = pool.quadratic(rows, c, Minv)
+        E = (rows @ Z).reshape(3, c, 3, N)  # E[a, i, b, j] = (E_ij)_ab
+        q = []
+        for (a, b), p in zip(_PAIRS, P):
+            q.append(E[a, :, 0] * E[b, :, 0] + E[a, :, 1] * E[b, :, 1] + E[a, :, 2] * E[b, :, 2] + p[:, None])
+        gain = _sym_det(q) * removal
+        gain[in_design[start : start + c]] = -np.inf
+        gain[:, ~ok] = -np.inf
+        flat = int(np.argmax(gain))
+        value = float(gain.flat[flat])
+        if value > best[0]:
+            best = (value, start + flat // N, flat % N)
+    return best
+
+
+def plan_poses(
+    model,
+    count: int,
+    candidates=1000,
+    criterion: str = "O1",
+    limits=None,
+    seed=None,
+    errors=None,
+    base_frame=None,
+    target=None,
+    parameters=None,
+    start: str = "greedy",
+    max_iterations: int = 1000,
+    tolerance: float = 1e-10,
+    rank_tolerance: float = 1e-9,
+    chunk: int = 2000,
+) -> PosePlan:
+    """Choose ``count`` calibration poses from a candidate pool that maximise
+    an observability criterion (Fedorov exchange with block updates).
+
+    Parameters
+    ----------
+    model : KinematicModel or MeasurementModel
+        Pass a :class:`MeasurementModel` to reuse its compiled functions.
+    count : int
+        Number of poses to choose; at least ``ceil(r / 3)`` for ``r``
+        identifiable unknowns (three measurement rows per pose).
+    candidates : int or array (M, n)
+        A number of random candidate poses drawn uniformly within ``limits``
+        (:func:`random_poses`), or the candidate poses themselves, deg
+        (revolute) or mm (prismatic); the chosen poses are rows of it.
+    criterion : {"O1", "D"}
+        ``"D"``: ``log det(S^T S)``; ``"O1"``: ``(sigma_1 ... sigma_r)^(1/r) /
+        sqrt(3N)``, with ``S`` the Jacobian of the chosen poses restricted to the
+        identifiable columns and divided by the fixed column scale ``s_k`` (see
+        the module docstring) and ``sigma_k`` its singular values.
+    limits : array (n, 2), optional
+        Lower and upper joint limits, deg or mm; default +-180 deg (revolute),
+        +-500 mm (prismatic). Candidates given as an array must lie within them.
+    seed : int or numpy Generator, optional
+        Seeds the candidate pool and the random design (the start, with
+        ``start="random"``, and the comparison).
+    errors, base_frame, target, parameters
+        Where the Jacobian is taken (:func:`measurement_jacobian`): errors (deg,
+        mm), ``B`` (4x4), ``t`` (mm, in ``{n+1}``), nominal parameters.
+    start : {"greedy", "random"}
+        The initial design: a greedy sequential build-up (each step adds the
+        candidate with the largest ``det(I + A_i M^-1 A_i^T)``; default), or the
+        random comparison design (then ``value >= random_value`` always; a
+        singular random design falls back to the greedy one).
+    max_iterations : int
+        Cap on the number of exchanges.
+    tolerance : float
+        Smallest increase of ``log det M`` accepted for an exchange.
+    rank_tolerance : float
+        Rank tolerance of :func:`identifiability` on the pool.
+    chunk : int
+        Candidates scored at once (memory ``~ 72 chunk · count`` bytes).
+
+    Returns
+    -------
+    PosePlan
+    """
+    if criterion not in PLAN_CRITERIA:
+        raise KinerrError(f"unknown criterion {criterion!r} (known: {', '.join(PLAN_CRITERIA)})")
+    if start not in PLAN_STARTS:
+        raise KinerrError(f"unknown start {start!r} (known: {', '.join(PLAN_STARTS)})")
+    mm = measurement_model(model)
+    n = mm.model.robot.n
+    rng = np.random.default_rng(seed)
+    count = int(count)
+    if count < 1:
+        raise KinerrError(f"count must be at least 1, got {count}")
+
+    if np.ndim(candidates) == 0:
+        pool = random_poses(mm, int(candidates), limits=limits, seed=rng)
+    else:
+        pool = np.array(candidates, dtype=float, ndmin=2)
+        if pool.ndim != 2 or pool.shape[1] != n:
+            raise KinerrError(f"candidates: expected an (M, {n}) array of poses, got shape {pool.shape}")
+        if not np.all(np.isfinite(pool)):
+            raise KinerrError("candidates: every joint value must be finite")
+        if limits is not None:
+            lim = np.asarray(limits, dtype=float)
+            if lim.shape != (n, 2) or np.any(lim[:, 1] < lim[:, 0]):
+                raise KinerrError(f"limits: expected an ({n}, 2) array of (lower, upper)")
+            outside = np.any((pool < lim[:, 0]) | (pool > lim[:, 1]), axis=1)
+            if outside.any():
+                raise KinerrError(
+                    f"candidates: {int(outside.sum())} of {len(pool)} poses lie outside the joint limits "
+                    f"(first: row {int(np.argmax(outside))})"
+                )
+    M_pool = pool.shape[0]
+    if count > M_pool:
+        raise KinerrError(f"count={count} is more than the {M_pool} candidate poses")
+
+    J = measurement_jacobian(mm, pool, errors, base_frame, target, parameters=parameters)
+    analysis = _analyse(J, mm.names, mm.units, mm.n_errors, rank_tolerance, 1e-12, 1e-6)
+    mask = analysis.identifiable_mask()
+    r = int(mask.sum())
+    needed = -(-r // 3)
+    if count < needed:
+        raise KinerrError(
+            f"count={count} poses give {3 * count} measurement rows, fewer than the {r} identifiable "
+            f"parameters: at least {needed} poses are needed"
+        )
+    scale = analysis.column_norms[mask] * math.sqrt(count / M_pool)
+    pool_rows = _Pool((J[:, mask] / scale).reshape(M_pool, 3, r), max(1, int(chunk)))
+
+    random_design = np.sort(rng.choice(M_pool, size=count, replace=False))
+    random_logdet = _logdet(pool_rows.information(random_design))
+    used_start = start
+    design = random_design.copy() if start == "random" else _greedy(pool_rows, count)
+    Minv = _inverse(pool_rows.information(design))
+    if Minv is None and start == "random":
+        used_start = "greedy"
+        design = _greedy(pool_rows, count)
+        Minv = _inverse(pool_rows.information(design))
+    if Minv is None:
+        raise KinerrError(
+            f"no design of {count} poses from these candidates identifies the {r} parameters; "
+            "use more poses or more candidates"
+        )
+    logdet = _logdet(pool_rows.information(design))
+    in_design = np.zeros(M_pool, dtype=bool)
+    in_design[design] = True
+    trace = [logdet]
+    converged = False
+    iterations = 0
+    while iterations < max_iterations:
+        gain, i, j = _best_exchange(pool_rows, design, in_design, Minv)
+        if not gain > 0.0 or math.log(gain) <= tolerance:
+            converged = True
+            break
+        in_design[design[j]] = False
+        in_design[i] = True
+        design[j] = i
+        logdet += math.log(gain)
+        trace.append(logdet)
+        iterations += 1
+        Minv = _inverse(pool_rows.information(design))
+        if Minv is None:  # cannot happen with gain > 0; kept as a guard
+            break
+
+    order = np.argsort(design, kind="stable")
+    design = design[order]
+    return PosePlan(
+        poses=pool[design].copy(),
+        indices=design,
+        criterion=criterion,
+        value=_criterion_value(logdet, criterion, r, count),
+        random_value=_criterion_value(random_logdet, criterion, r, count),
+        random_poses=pool[random_design].copy(),
+        random_indices=random_design,
+        iterations=iterations,
+        converged=converged,
+        trace=tuple(_criterion_value(v, criterion, r, count) for v in trace),
+        start=used_start,
+        identifiable=analysis.identifiable,
+        unidentifiable=tuple(name for name, keep in zip(mm.names, mask) if not keep),
+        column_scale=scale,
+        candidates=pool,
+    )
+
+
+__all__ = ["PLAN_CRITERIA", "PosePlan", "plan_poses"]

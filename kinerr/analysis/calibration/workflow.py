@@ -1,0 +1,292 @@
+"""The whole calibration of a robot from a measurement file, as ``kinerr calibrate`` runs it.
+
+1. The measurements are split into a fit set and a held-out set (a random
+   fraction, seeded, or a separate validation file).
+2. A first estimate of the instrument frame ``B`` and the target ``t`` by
+   point-set registration (Kabsch) of the nominal robot's flange path on the
+   measured points, alternating with the linear least-squares ``t``.
+3. **Registration only**: the nominal geometry with ``B`` and ``t`` fitted,
+   the baseline before calibration.
+4. **Calibration**: the identifiable errors with ``B`` and ``t``
+   (:func:`~kinerr.analysis.calibration.identify`); dependent errors stay at 0.
+   With a robust loss the residual scale is estimated from a first fit and the
+   fit repeated with it.
+5. RMS and largest position residual of both fits on the fit set and on the
+   held-out set; rows whose residual distance exceeds :data:`OUTLIER_FACTOR`
+   times the median distance (and 1 µm) are listed as outliers (data rows
+   of the measurement file, 1-based, the header not counted).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from kinerr.errors import KinerrError
+
+from .identifiability import identifiability
+from .identify import Calibration, identify, register
+from .measurements import Measurements
+from .model import MeasurementModel, measurement_model, predict
+from .simulate import random_poses
+
+#: A row is an outlier when its residual distance exceeds this many times the
+#: median residual distance (about 5.4 standard deviations for Gaussian noise,
+#: whose median distance in 3D is 1.54 sigma).
+OUTLIER_FACTOR = 3.5
+#: ... and exceeds this (mm), so that noise-free data have no outliers.
+OUTLIER_FLOOR_MM = 1e-6
+#: Random poses used to find how many unknowns the robot's data can identify at best.
+GENERIC_POSES = 60
+
+
+@dataclass(frozen=True)
+class CalibrationRun:
+    """The result of :func:`calibrate` (its :meth:`to_dict` is ``kinerr calibrate``'s JSON).
+
+    Attributes
+    ----------
+    calibration, registration : Calibration
+        The fit with the errors, and the registration-only fit (nominal geometry).
+    fit, holdout : Measurements
+        The rows fitted and the rows held out (possibly none).
+    rms_mm, max_mm : dict
+        ``fit_before``, ``fit_after``, ``holdout_before``, ``holdout_after`` (None without held-out rows).
+    outliers : tuple of int
+        Data rows of the measurement file (1-based, header not counted) with a large residual.
+    """
+
+    robot: str
+    error_model: str
+    calibration: Calibration
+    registration: Calibration
+    fit: Measurements
+    holdout: Measurements
+    rms_mm: dict
+    max_mm: dict
+    outliers: tuple
+    loss: str
+
+    def error_rows(self) -> list[dict]:
+        """One row per error: name, unit, value, std, status, reason."""
+        c = self.calibration
+        m = len(c.errors)
+        why = {d.name: d for d in (c.identifiability.unidentifiable if c.identifiability else ())}
+        rows = []
+        for k in range(m):
+            name = c.names[k]
+            if name in c.fitted:
+                status, reason, std = "identified", "", float(c.standard_errors[k])
+            else:
+                status, std = "fixed", None
+                d = why.get(name)
+                if d is None or d.reason == "zero":
+                    reason = "does not move the measured point (zero column): fixed at 0"
+                else:
+                    combination = " + ".join(f"{coef:.6g}·{other}" for other, coef in d.combination)
+                    reason = f"depends on others: its column = {combination or '0'}; fixed at 0"
+            rows.append(
+                {
+                    "name": name,
+                    "unit": c.units[k],
+                    "value": float(c.errors[k]),
+                    "std": std,
+                    "status": status,
+                    "reason": reason,
+                }
+            )
+        return rows
+
+    def to_dict(self) -> dict:
+        c = self.calibration
+        analysis = c.identifiability
+        errors = {row["name"]: {k: row[k] for k in ("value", "std", "status", "reason")} for row in self.error_rows()}
+        return {
+            "robot": self.robot,
+            "error_model": self.error_model,
+            "measurement": "position",
+            "poses": {"fit": len(self.fit), "holdout": len(self.holdout)},
+            "errors": errors,
+            "base_frame": np.asarray(c.base_frame).tolist(),
+            "target": [float(v) for v in c.target],
+            "rank": int(analysis.rank) if analysis else None,
+            "parameters": len(c.names),
+            "condition_number": float(analysis.condition_number) if analysis else None,
+            "rms_mm": dict(self.rms_mm),
+            "max_mm": dict(self.max_mm),
+            "outliers": list(self.outliers),
+        }
+
+
+def _kabsch(points: np.ndarray, measured: np.ndarray) -> np.ndarray:
+    """The rigid transform ``B`` (4x4) minimising ``|B points - measured|``."""
+    a, b = points.mean(axis=0), measured.mean(axis=0)
+    H = (points - a).T @ (measured - b)
+    U, _, Vt = np.linalg.svd(H)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T)) or 1.0])
+    R = Vt.T @ D @ U.T
+    B = np.eye(4)
+    B[:3, :3], B[:3, 3] = R, b - R @ a
+    return B
+
+
+def initial_frames(model, q, measured, iterations: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """First estimates of ``B`` (4x4) and ``t`` (mm) from the nominal robot.
+
+    Alternates the registration of ``p_i + R_i t`` on the measured points
+    (Kabsch) with the linear least squares of ``t`` given ``B``, from ``t = 0``.
+    """
+    mm = measurement_model(model)
+    p, R, _, _ = mm.robot_terms(np.atleast_2d(q))
+    t = np.zeros(3)
+    B = np.eye(4)
+    for _ in range(iterations):
+        B = _kabsch(p + R @ t, measured)
+        A = np.einsum("ij,njk->nik", B[:3, :3], R).reshape(-1, 3)
+        rhs = (measured - B[:3, 3] - p @ B[:3, :3].T).reshape(-1)
+        t = np.linalg.lstsq(A, rhs, rcond=None)[0]
+    return B, t
+
+
+def _residual_distances(mm: MeasurementModel, data: Measurements, fit: Calibration, errors) -> np.ndarray:
+    predicted = predict(mm, data.q, errors, fit.base_frame, fit.target)
+    return np.linalg.norm(predicted - data.position, axis=1)
+
+
+def _rms(d: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(d**2))) if d.size else None
+
+
+def split(data: Measurements, holdout: float, seed) -> tuple[Measurements, Measurements]:
+    """A random ``holdout`` fraction of the rows held out (at least one row when the fraction > 0)."""
+    if not 0.0 <= holdout < 1.0:
+        raise KinerrError(f"--holdout: expected a fraction in [0, 1), got {holdout:g}")
+    n = len(data)
+    count = 0 if holdout == 0 else max(1, round(holdout * n))
+    order = np.random.default_rng(seed).permutation(n)
+    return data.subset(np.sort(order[count:])), data.subset(np.sort(order[:count]))
+
+
+def pose_limits(robot) -> np.ndarray:
+    """The robot's joint limits (n, 2), deg or mm, with +-180 deg (revolute) or
+    +-500 mm (prismatic) where a joint has none: the range random poses are drawn from."""
+    limits = np.array(robot.joint_limits, dtype=float)
+    default = np.where(robot.joint_is_revolute(), 180.0, 500.0)
+    limits[:, 0] = np.where(np.isfinite(limits[:, 0]), limits[:, 0], -default)
+    limits[:, 1] = np.where(np.isfinite(limits[:, 1]), limits[:, 1], default)
+    return limits
+
+
+def generic_rank(mm: MeasurementModel, limits=None, seed: int = 0) -> int:
+    """The number of unknowns random poses within the limits identify (the most any data can)."""
+    poses = random_poses(mm, GENERIC_POSES, pose_limits(mm.model.robot) if limits is None else limits, seed)
+    return identifiability(mm, poses, target=np.array([10.0, 20.0, 30.0])).rank
+
+
+def calibrate(
+    model,
+    fit: Measurements,
+    holdout: Measurements | None = None,
+    loss: str = "linear",
+    f_scale: float | None = None,
+    limits=None,
+) -> CalibrationRun:
+    """Calibrate from measurements (module docstring); ``holdout`` may be None or empty."""
+    mm = measurement_model(model)
+    kin = mm.model
+    if fit.pose:
+        raise KinerrError(f"{fit.source}: pose data (rx, ry, rz) are not supported yet; give position data")
+    n_fit = len(fit)
+    needed = generic_rank(mm, limits) + 1
+    if 3 * n_fit < needed:
+        raise KinerrError(
+            f"{fit.source}: {n_fit} measurements in the fit set give {3 * n_fit} equations; the "
+            f"{needed - 1} identifiable unknowns of this robot need at least {math.ceil(needed / 3)} poses"
+        )
+    if np.ptp(fit.q, axis=0).max() == 0.0:
+        raise KinerrError(
+            f"{fit.source}: every pose of the fit set is the same configuration; the data cannot tell the "
+            "errors apart (rank 0 of the errors): measure at different joint values"
+        )
+    B0, t0 = initial_frames(mm, fit.q, fit.position)
+    registration = register(mm, fit.q, fit.position, B0, t0)
+    calibration = identify(mm, fit.q, fit.position, registration.base_frame, registration.target, method="trf")
+    if loss != "linear":
+        scale = f_scale
+        if scale is None:  # the noise level, from the residuals of the plain fit
+            scale = max(2.5 * 1.4826 * float(np.median(np.abs(calibration.residuals))), 1e-6)
+        calibration = identify(
+            mm, fit.q, fit.position, registration.base_frame, registration.target, loss=loss, f_scale=scale
+        )
+    if not calibration.success:
+        raise KinerrError(
+            f"the solver did not converge (best iterate: RMS {calibration.rms:.6g} mm over {n_fit} poses)"
+        )
+    zero = np.zeros(mm.n_errors)
+    d = {
+        "fit_before": _residual_distances(mm, fit, registration, zero),
+        "fit_after": _residual_distances(mm, fit, calibration, calibration.errors),
+    }
+    holdout = holdout if holdout is not None else fit.subset([])
+    if len(holdout):
+        d["holdout_before"] = _residual_distances(mm, holdout, registration, zero)
+        d["holdout_after"] = _residual_distances(mm, holdout, calibration, calibration.errors)
+    rms = {k: _rms(d.get(k, np.zeros(0))) for k in ("fit_before", "fit_after", "holdout_before", "holdout_after")}
+    largest = {
+        k: (float(d[k].max()) if k in d else None)
+        for k in ("fit_before", "fit_after", "holdout_before", "holdout_after")
+    }
+    after = d["fit_after"]
+    bound = max(OUTLIER_FACTOR * float(np.median(after)), OUTLIER_FLOOR_MM)
+    outliers = tuple(fit.rows[k] for k in np.flatnonzero(after > bound))
+    return CalibrationRun(
+        robot=kin.robot.name,
+        error_model=kin.robot.error_model,
+        calibration=calibration,
+        registration=registration,
+        fit=fit,
+        holdout=holdout,
+        rms_mm=rms,
+        max_mm=largest,
+        outliers=outliers,
+        loss=loss,
+    )
+
+
+def random_frames(seed) -> tuple[np.ndarray, np.ndarray]:
+    """A random instrument frame ``B`` and target ``t`` for simulations: ``B``
+    a uniformly random rotation and a translation of 2000 mm in a random
+    direction; ``t`` uniform in a 100 mm cube centred 50 mm along z of ``{n+1}``."""
+    rng = np.random.default_rng(seed)
+    quaternion = rng.normal(size=4)
+    w, x, y, z = quaternion / np.linalg.norm(quaternion)
+    R = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    direction = rng.normal(size=3)
+    B = np.eye(4)
+    B[:3, :3], B[:3, 3] = R, 2000.0 * direction / np.linalg.norm(direction)
+    t = rng.uniform(-50.0, 50.0, 3) + np.array([0.0, 0.0, 50.0])
+    return B, t
+
+
+def truth_dict(model, errors, base_frame, target, noise_mm: float, poses: int) -> dict:
+    """The truth behind simulated measurements, as ``kinerr simulate-measurements`` writes it (JSON)."""
+    mm = measurement_model(model)
+    m = mm.n_errors
+    return {
+        "robot": mm.model.robot.name,
+        "error_model": mm.model.robot.error_model,
+        "errors": {mm.names[k]: float(v) for k, v in zip(range(m), mm.error_vector(errors))},
+        "units": {mm.names[k]: mm.units[k] for k in range(m)},
+        "base_frame": np.asarray(base_frame, dtype=float).tolist(),
+        "target": [float(v) for v in target],
+        "noise_mm": float(noise_mm),
+        "poses": int(poses),
+    }

@@ -1,0 +1,51 @@
+"""Argument helpers of the calibration commands (parsing only)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kinerr.analysis.calibration import corrected_base_frame
+from kinerr.errors import KinerrError
+
+from ._common import vector
+
+
+def frame_from_text(text: str | None, label: str) -> np.ndarray | None:
+    """``"x,y,z,rx,ry,rz"`` (mm, rotation vector in deg) -> a 4x4 frame; None stays None."""
+    values = vector(text, label)
+    if values is None:
+        return None
+    if len(values) != 6:
+        raise KinerrError(f"{label}: expected 6 values x,y,z (mm), rx,ry,rz (deg), got {len(values)}")
+    return corrected_base_frame(np.eye(4), np.array(values))
+
+
+def point_from_text(text: str | None, label: str) -> np.ndarray | None:
+    values = vector(text, label)
+    if values is None:
+        return None
+    if len(values) != 3:
+        raise KinerrError(f"{label}: expected 3 values x,y,z (mm), got {len(values)}")
+    return np.array(values)
+
+
+def positive_integer(text: str, label: str, largest: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise KinerrError(f"{label}: {text!r} is not a whole number") from None
+    if not 1 <= value <= largest:
+        raise KinerrError(f"{label}: expected a whole number from 1 to {largest}, got {value}")
+    return value
+
+
+def seed(text: str | None) -> int | None:
+    if text is None:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise KinerrError(f"--seed: {text!r} is not a whole number") from None
+    if value < 0:
+        raise KinerrError(f"--seed: expected a whole number >= 0, got {value}")
+    return value

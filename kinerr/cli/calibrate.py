@@ -1,0 +1,90 @@
+"""``kinerr calibrate``: identify a robot's errors from measurements."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+from kinerr.analysis.calibration import LOSSES, calibrate, read_measurements, split
+from kinerr.errors import KinerrError
+from kinerr.output import write_atomically
+from kinerr.output.calibrated import calibrated_robot_text
+from kinerr.output.calibration_tables import calibration_table
+from kinerr.symbolic import derive_model
+
+from ._calibration_args import seed
+from ._common import add_robot_argument, number, print_json, robot_from_args
+
+
+def register(sub) -> None:
+    parser = sub.add_parser(
+        "calibrate",
+        help="identify the errors from measurements",
+        description="Fit the identifiable errors of the robot's error model, the instrument frame "
+        "and the target to the measurements (SciPy least_squares with the exact symbolic "
+        "Jacobian); dependent errors are fixed at 0 and said so. Reports each error with its "
+        "standard error, and the position residuals before (registration only) and after, on the "
+        "fit set and on held-out data.",
+    )
+    add_robot_argument(parser)
+    parser.add_argument("measurements", metavar="MEASUREMENTS.csv", help="q1..qn, x, y, z (and optional sigma)")
+    held = parser.add_mutually_exclusive_group()
+    held.add_argument("--holdout", metavar="FRACTION", help="hold out this fraction of the rows (default 0)")
+    held.add_argument("--validate", metavar="FILE.csv", help="validation measurements, not fitted")
+    parser.add_argument("--loss", choices=LOSSES, default="linear", help="linear, or a robust loss")
+    parser.add_argument("--f-scale", metavar="MM", help="residual (mm) beyond which a robust loss down-weights")
+    parser.add_argument("--seed", default="0", help="seed of the held-out split (default 0)")
+    parser.add_argument("--format", choices=("table", "json"), default="table")
+    parser.add_argument("-o", "--output", metavar="CALIBRATED.toml", help="write the calibrated robot file")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    robot = robot_from_args(args)
+    out = Path(args.output) if args.output else None
+    if out is not None and (out.is_dir() or out.suffix.lower() != ".toml"):
+        raise KinerrError(f"-o: {args.output!r}: give the path of a .toml robot file")
+    data = read_measurements(args.measurements, robot)
+    if args.validate:
+        fit, holdout = data, read_measurements(args.validate, robot)
+    else:
+        fraction = number(args.holdout, "--holdout") if args.holdout is not None else 0.0
+        fit, holdout = split(data, fraction, seed(args.seed))
+    f_scale = None
+    if args.f_scale is not None:
+        f_scale = number(args.f_scale, "--f-scale")
+        if f_scale <= 0:
+            raise KinerrError(f"--f-scale: expected a value > 0 mm, got {f_scale:g}")
+    model = derive_model(robot)
+    run_ = calibrate(model, fit, holdout, loss=args.loss, f_scale=f_scale)
+    if out is not None:
+        c = run_.calibration
+        digest = hashlib.sha256(Path(args.measurements).read_bytes()).hexdigest()
+        header = [
+            f"Calibrated by kinerr calibrate from {Path(args.measurements).name} (SHA-256 {digest}),",
+            f"{len(run_.fit)} poses fitted, {len(run_.holdout)} held out, error model {robot.error_model}, "
+            f"loss {args.loss}.",
+            "RMS position residual (mm): "
+            + ", ".join(f"{k} {v:.6g}" for k, v in run_.rms_mm.items() if v is not None)
+            + " (before = registration only).",
+            "Errors that the data could not identify are fixed at 0 (see kinerr calibrate's report).",
+            "",
+        ]
+        errors = {name: float(v) for name, v in zip(c.names[robot.n :], c.errors[robot.n :])}
+        text = calibrated_robot_text(
+            robot,
+            [float(v) for v in c.errors[: robot.n]],
+            errors,
+            c.base_frame,
+            c.target,
+            header=header,
+            measurements=Path(args.measurements).name,
+            sha256=digest,
+            rms_mm={k: v for k, v in run_.rms_mm.items() if v is not None},
+        )
+        write_atomically(out, text)
+    if args.format == "json":
+        print_json(run_.to_dict())
+    else:
+        print(calibration_table(run_, f"{robot.title} ({robot.name})"))
+    return 0

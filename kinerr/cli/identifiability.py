@@ -1,0 +1,44 @@
+"""``kinerr identifiability``: what the identification Jacobian can tell apart."""
+
+from __future__ import annotations
+
+from kinerr.analysis.calibration import identifiability, pose_limits, random_poses, read_poses
+from kinerr.output.calibration_tables import identifiability_dict, identifiability_table
+from kinerr.symbolic import derive_model
+
+from ._calibration_args import positive_integer, seed
+from ._common import add_robot_argument, print_json, robot_from_args
+
+MAX_POSES = 100_000
+
+
+def register(sub) -> None:
+    parser = sub.add_parser(
+        "identifiability",
+        help="rank, observability and the errors that measurements cannot identify",
+        description="For the identification Jacobian over the poses of POSES.csv (q1..qn; a "
+        "measurement file will do), or over random poses within the joint limits, column-scaled: "
+        "its numeric rank, condition number, observability index O1, and every unknown that cannot "
+        "be identified, with why (its column is zero, or the combination of others it equals).",
+    )
+    add_robot_argument(parser)
+    parser.add_argument("poses", nargs="?", metavar="POSES.csv", help="the poses (default: random poses)")
+    parser.add_argument("--poses", dest="count", default="50", help="number of random poses (default 50)")
+    parser.add_argument("--seed", default="0", help="seed of the random poses (default 0)")
+    parser.add_argument("--format", choices=("table", "json"), default="table")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    robot = robot_from_args(args)
+    model = derive_model(robot)
+    if args.poses:
+        q = read_poses(args.poses, robot)
+    else:
+        q = random_poses(model, positive_integer(args.count, "--poses", MAX_POSES), pose_limits(robot), seed(args.seed))
+    result = identifiability(model, q)
+    if args.format == "json":
+        print_json(identifiability_dict(result, robot.name, robot.error_model, len(q), pose=False))
+    else:
+        print(identifiability_table(result, f"{robot.title} ({robot.name})", len(q), pose=False))
+    return 0

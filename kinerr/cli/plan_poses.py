@@ -1,0 +1,71 @@
+"""``kinerr plan-poses``: measurement poses that make the errors best identifiable."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from kinerr.analysis.calibration import PLAN_CRITERIA, plan_poses, pose_limits, poses_csv
+from kinerr.errors import KinerrError
+from kinerr.output import write_atomically
+from kinerr.symbolic import derive_model
+
+from ._calibration_args import positive_integer, seed
+from ._common import add_robot_argument, print_json, robot_from_args
+
+MAX_POSES = 10_000
+MAX_CANDIDATES = 200_000
+
+
+def register(sub) -> None:
+    parser = sub.add_parser(
+        "plan-poses",
+        help="choose measurement poses for calibration",
+        description="Choose COUNT poses within the joint limits that maximise the observability "
+        "criterion (O1 of Borm and Menq, or D: log det of the information matrix) of the "
+        "column-scaled identification Jacobian over a pool of random candidate poses, by a "
+        "Fedorov exchange; prints the criterion beside that of COUNT random poses of the same pool.",
+    )
+    add_robot_argument(parser)
+    parser.add_argument("--count", required=True, help="number of poses to choose")
+    parser.add_argument("--candidates", default="2000", help="size of the random candidate pool (default 2000)")
+    parser.add_argument("--criterion", choices=PLAN_CRITERIA, default="O1")
+    parser.add_argument("--seed", default="0", help="seed of the candidate pool (default 0)")
+    parser.add_argument("--format", choices=("table", "json"), default="table")
+    parser.add_argument("-o", "--output", metavar="POSES.csv", help="write the poses (q1..qn) as CSV")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    robot = robot_from_args(args)
+    count = positive_integer(args.count, "--count", MAX_POSES)
+    candidates = positive_integer(args.candidates, "--candidates", MAX_CANDIDATES)
+    if candidates < count:
+        raise KinerrError(f"--candidates: the pool of {candidates} is smaller than --count {count}")
+    out = Path(args.output) if args.output else None
+    if out is not None and (out.is_dir() or out.suffix.lower() != ".csv"):
+        raise KinerrError(f"-o: {args.output!r}: give the path of a .csv file")
+    plan = plan_poses(
+        derive_model(robot), count, candidates, args.criterion, limits=pose_limits(robot), seed=seed(args.seed)
+    )
+    if out is not None:
+        write_atomically(out, poses_csv(plan.poses))
+    if args.format == "json":
+        print_json(
+            {
+                "robot": robot.name,
+                "criterion": args.criterion,
+                "count": count,
+                "candidates": candidates,
+                "planned": float(plan.value),
+                "random": float(plan.random_value),
+                "identifiable": list(plan.identifiable),
+                "poses": plan.poses.tolist(),
+            }
+        )
+    else:
+        print(f"{robot.title} ({robot.name}): {count} poses from {candidates} candidates, criterion {args.criterion}")
+        print(f"  planned {plan.value:.6g}   {count} random poses of the same pool {plan.random_value:.6g}")
+        print(f"  {plan.iterations} exchanges; identifiable unknowns: {len(plan.identifiable)}")
+        if out is None:
+            print(poses_csv(plan.poses), end="")
+    return 0

@@ -1,0 +1,76 @@
+"""``kinerr simulate-measurements``: measurements of a simulated real robot, with the truth."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from kinerr.analysis.calibration import measurements_csv, pose_limits, random_frames, random_poses, simulate, truth_dict
+from kinerr.errors import KinerrError
+from kinerr.numeric import example_inputs, with_overrides
+from kinerr.output import write_atomically
+from kinerr.symbolic import derive_model
+
+from ._calibration_args import frame_from_text, point_from_text, positive_integer, seed
+from ._common import add_robot_argument, assignments, number, robot_from_args, vector
+
+MAX_POSES = 1_000_000
+
+
+def register(sub) -> None:
+    parser = sub.add_parser(
+        "simulate-measurements",
+        help="simulated tracker measurements of a real robot, and the truth",
+        description="Measurements of the real robot (its errors from the robot file's example, "
+        "--dq and --param) at random poses within the joint limits: the target's position in the "
+        "instrument's frame, with Gaussian noise. The instrument frame and the target are random "
+        "unless given. With -o FILE.csv the truth (errors, frames, noise) is written beside it as "
+        "FILE.truth.json.",
+    )
+    add_robot_argument(parser)
+    parser.add_argument("--poses", required=True, help="number of poses")
+    parser.add_argument("--seed", default=None, help="seed of the poses, frames and noise (default: random)")
+    parser.add_argument("--noise", default="0", metavar="MM", help="noise standard deviation per coordinate, mm")
+    parser.add_argument("--dq", help="joint errors, comma-separated (deg or mm); default: the example's")
+    parser.add_argument(
+        "--param", action="append", metavar="NAME=VALUE", help="set a parameter or an error (mm or deg); repeatable"
+    )
+    parser.add_argument("--base-frame", metavar="X,Y,Z,RX,RY,RZ", help="instrument frame B: mm, rotation vector deg")
+    parser.add_argument("--target", metavar="X,Y,Z", help="target in the tool frame {n+1}, mm")
+    parser.add_argument("-o", "--output", metavar="FILE.csv", help="the CSV file (default: standard output)")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    robot = robot_from_args(args)
+    count = positive_integer(args.poses, "--poses", MAX_POSES)
+    rng_seed = seed(args.seed)
+    noise = number(args.noise, "--noise")
+    if noise < 0:
+        raise KinerrError(f"--noise: expected a value >= 0 mm, got {noise:g}")
+    B, t = frame_from_text(args.base_frame, "--base-frame"), point_from_text(args.target, "--target")
+    inputs = with_overrides(
+        robot, example_inputs(robot), dq=vector(args.dq, "--dq"), values=assignments(args.param, "--param")
+    )
+    out = Path(args.output) if args.output else None
+    if out is not None and (out.is_dir() or out.suffix.lower() != ".csv"):
+        raise KinerrError(f"-o: {args.output!r}: give the path of a .csv file")
+    rng = np.random.default_rng(rng_seed)
+    random_B, random_t = random_frames(rng)
+    B = random_B if B is None else B
+    t = random_t if t is None else t
+    errors = {f"dq{i}": v for i, v in enumerate(inputs.dq, start=1)} | dict(inputs.errors)
+    model = derive_model(robot)
+    q = random_poses(model, count, pose_limits(robot), rng)
+    data = simulate(model, q, errors, B, t, noise_mm=noise, seed=rng)
+    text = measurements_csv(data.q, data.measured)
+    truth = truth_dict(model, errors, B, t, noise, count)
+    if out is None:
+        print(text, end="")
+        return 0
+    truth_path = out.with_suffix(".truth.json")
+    write_atomically(truth_path, json.dumps(truth, indent=1, allow_nan=False) + "\n")
+    write_atomically(out, text)
+    return 0

@@ -1,0 +1,87 @@
+"""Plain-text tables and JSON of the calibration commands (presentation only, no computing)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from kinerr.analysis.calibration import CalibrationRun, Identifiability
+
+
+def _combination(combination) -> str:
+    return " + ".join(f"{coef:.6g}·{name}" for name, coef in combination) or "0"
+
+
+def identifiability_dict(result: Identifiability, robot: str, error_model: str, poses: int, pose: bool) -> dict:
+    """``kinerr identifiability --format json``."""
+    return {
+        "robot": robot,
+        "error_model": error_model,
+        "measurement": "pose" if pose else "position",
+        "poses": int(poses),
+        "parameters": len(result.names),
+        "rank": int(result.rank),
+        "condition_number": float(result.condition_number),
+        "O1": float(result.O1),
+        "O3": float(result.O3),
+        "identifiable": list(result.identifiable),
+        "unidentifiable": [
+            {"name": d.name, "reason": d.reason, "combination": dict(d.combination)} for d in result.unidentifiable
+        ],
+    }
+
+
+def identifiability_table(result: Identifiability, title: str, poses: int, pose: bool) -> str:
+    """Rank, observability and every unknown that the data cannot identify, with why."""
+    kind = "pose (position and orientation)" if pose else "position"
+    lines = [
+        f"{title}: identifiability from {poses} poses, {kind} data",
+        f"  unknowns {len(result.names)} (errors, instrument frame B_*, target t_*), rank {result.rank} "
+        "of the column-scaled Jacobian",
+        f"  condition number (O3) {result.condition_number:.6g}, O1 (Borm and Menq) {result.O1:.6g}",
+        "",
+        "identifiable: " + ", ".join(result.identifiable),
+    ]
+    if result.unidentifiable:
+        lines += ["", "not identifiable (fixed at 0 by kinerr calibrate):"]
+        for d in result.unidentifiable:
+            if d.reason == "zero":
+                lines.append(f"  {d.name:<10} its column is zero: it does not move the measured point")
+            else:
+                lines.append(f"  {d.name:<10} depends on others: column = {_combination(d.combination)}")
+    return "\n".join(lines)
+
+
+def _mm(value) -> str:
+    return "-" if value is None else f"{value:.6f}"
+
+
+def calibration_table(run: CalibrationRun, title: str) -> str:
+    """The identified errors with standard errors, the frames, and the residuals before and after."""
+    c = run.calibration
+    analysis = c.identifiability
+    lines = [
+        f"{title}: calibration from {len(run.fit)} poses ({len(run.holdout)} held out), "
+        f"error model {run.error_model}, loss {run.loss}",
+        f"  unknowns {len(c.names)}, rank {analysis.rank}, condition number {analysis.condition_number:.6g}",
+        "",
+        f"{'error':<10}{'value':>14}{'std':>12}  {'unit':<5}status",
+        "-" * 60,
+    ]
+    for row in run.error_rows():
+        std = "" if row["std"] is None else f"{row['std']:.6f}"
+        status = row["status"] if not row["reason"] else f"{row['status']}: {row['reason']}"
+        lines.append(f"{row['name']:<10}{row['value']:>14.6f}{std:>12}  {row['unit']:<5}{status}")
+    B = np.asarray(c.base_frame)
+    lines += ["", "instrument frame B (instrument coordinates from {0}, mm):"]
+    lines += ["  [" + ", ".join(f"{v:12.6f}" for v in row) + "]" for row in B]
+    lines += [f"target t in {{n+1}} (mm): [{', '.join(f'{v:.6f}' for v in c.target)}]", ""]
+    lines += [f"{'position residual (mm)':<26}{'RMS before':>12}{'RMS after':>12}{'max before':>12}{'max after':>12}"]
+    for part in ("fit", "holdout"):
+        lines.append(
+            f"{part + ' set':<26}{_mm(run.rms_mm[part + '_before']):>12}{_mm(run.rms_mm[part + '_after']):>12}"
+            f"{_mm(run.max_mm[part + '_before']):>12}{_mm(run.max_mm[part + '_after']):>12}"
+        )
+    lines.append("  before = registration only (nominal geometry, B and t fitted); after = calibrated")
+    if run.outliers:
+        lines.append("outliers (data rows): " + ", ".join(str(r) for r in run.outliers))
+    return "\n".join(lines)

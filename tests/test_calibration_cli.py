@@ -1,0 +1,236 @@
+"""The calibration commands end to end: simulate-measurements -> plan-poses ->
+identifiability -> calibrate -> analyze the calibrated file, the JSON contract,
+and every bad input with its message (one line, exit 2, nothing written)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kinerr.analysis.calibration import measurement_model, predict, read_measurements
+from kinerr.cli import main
+from kinerr.numeric import analyze, example_inputs
+from kinerr.robot import load_robot
+from kinerr.symbolic import derive_model
+
+FANUC = "fanuc-lr-mate-100ib"
+
+
+def run(capsys, *argv):
+    status = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def fails(capsys, *argv, message):
+    status, out, err = run(capsys, *argv)
+    assert status == 2, (out, err)
+    assert err.count("\n") == 1, err
+    assert err.startswith("kinerr: error: "), err
+    assert message in err, err
+    assert "Traceback" not in err
+    return err
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sim")
+    csv = folder / "fanuc.csv"
+    assert (
+        main(["simulate-measurements", FANUC, "--poses", "60", "--seed", "3", "--noise", "0.01", "-o", str(csv)]) == 0
+    )
+    return csv, json.loads(csv.with_suffix(".truth.json").read_text())
+
+
+def test_simulated_measurements_are_the_real_robot_seen_by_the_instrument(simulated):
+    csv, truth = simulated
+    robot = load_robot(FANUC)
+    data = read_measurements(csv, robot)
+    assert len(data) == truth["poses"] == 60
+    assert truth["noise_mm"] == 0.01
+    inputs = example_inputs(robot)
+    expected = {f"dq{i}": v for i, v in enumerate(inputs.dq, start=1)} | dict(inputs.errors)
+    assert truth["errors"] == pytest.approx(expected, abs=0)
+    B = np.array(truth["base_frame"])
+    np.testing.assert_allclose(B[:3, :3].T @ B[:3, :3], np.eye(3), atol=1e-12)
+    exact = predict(measurement_model(derive_model(robot)), data.q, truth["errors"], B, truth["target"])
+    residual = data.position - exact
+    assert 0.005 < residual.std() < 0.02  # the noise, 0.01 mm per coordinate
+    limits = robot.joint_limits
+    assert np.all(data.q >= limits[:, 0])
+    assert np.all(data.q <= limits[:, 1])
+
+
+def test_calibrate_json_contract_and_the_truth(simulated, capsys):
+    csv, truth = simulated
+    status, out, err = run(capsys, "calibrate", FANUC, csv, "--holdout", "0.2", "--format", "json")
+    assert status == 0, err
+    data = json.loads(out)
+    assert set(data) == {
+        "robot",
+        "error_model",
+        "measurement",
+        "poses",
+        "errors",
+        "base_frame",
+        "target",
+        "rank",
+        "parameters",
+        "condition_number",
+        "rms_mm",
+        "max_mm",
+        "outliers",
+    }
+    assert data["robot"] == FANUC
+    assert data["measurement"] == "position"
+    assert data["poses"] == {"fit": 48, "holdout": 12}
+    assert data["parameters"] == 10 + 9
+    assert data["rank"] == 15
+    assert set(data["rms_mm"]) == set(data["max_mm"]) == {"fit_before", "fit_after", "holdout_before", "holdout_after"}
+    fixed = {name for name, e in data["errors"].items() if e["status"] == "fixed"}
+    assert fixed == {"dq1", "dq5", "dl0", "dl4"}
+    for name, e in data["errors"].items():
+        assert set(e) == {"value", "std", "status", "reason"}
+        if e["status"] == "fixed":
+            assert e["value"] == 0.0
+            assert e["std"] is None
+            assert "depends on others" in e["reason"]
+        else:
+            assert abs(e["value"] - truth["errors"][name]) < 4 * e["std"], name
+    noise_rms = 0.01 * np.sqrt(3)  # RMS distance of the noise
+    assert data["rms_mm"]["holdout_after"] < 1.5 * noise_rms
+    assert data["rms_mm"]["holdout_before"] > 10 * data["rms_mm"]["holdout_after"]
+    assert data["outliers"] == []
+    np.testing.assert_allclose(data["base_frame"], truth["base_frame"], atol=0.5)
+
+
+def test_calibrated_robot_file_reproduces_the_real_positions(tmp_path, capsys):
+    """CLI round trip without noise: the calibrated file's analyze gives the simulated real positions."""
+    csv = tmp_path / "m.csv"
+    assert (
+        main(["simulate-measurements", FANUC, "--poses", "40", "--seed", "5", "--target", "0,0,0", "-o", str(csv)]) == 0
+    )
+    truth = json.loads(csv.with_suffix(".truth.json").read_text())
+    calibrated = tmp_path / "calibrated.toml"
+    status, out, err = run(capsys, "calibrate", FANUC, csv, "-o", calibrated)
+    assert status == 0, err
+    text = calibrated.read_text()
+    assert text.startswith("# Calibrated by kinerr calibrate from m.csv (SHA-256 ")
+    robot = load_robot(calibrated)
+    assert robot.calibration is not None
+    assert robot.calibration.measurements == "m.csv"
+    model = derive_model(robot)
+    B = np.array(robot.calibration.base_frame)
+    t = np.array(robot.calibration.target)  # absorbs dl4 (and dq5), which the data cannot tell from it
+    original = load_robot(FANUC)
+    q = read_measurements(csv, original).q
+    for k in range(0, 40, 7):
+        inputs = example_inputs(robot)
+        real = analyze(model, type(inputs)(**{**inputs.__dict__, "q": tuple(q[k])})).real
+        target = np.ravel(real["position"]) + np.asarray(real["rotation"]) @ t
+        measured = read_measurements(csv, original).position[k]
+        # the identified geometry, seen through the identified instrument frame, is where the point was measured
+        np.testing.assert_allclose(B[:3, :3] @ target + B[:3, 3], measured, atol=1e-6)
+    # the identifiable errors are the truth's; the rest are 0 in the file
+    for name, value in dict(robot.example.errors).items():
+        if name in ("dl0", "dl4"):
+            assert value == 0.0
+        else:
+            assert value == pytest.approx(truth["errors"][name], abs=1e-7)
+    status, out, _ = run(capsys, "analyze", calibrated)
+    assert status == 0
+    assert "position" in out
+
+
+def test_plan_poses_beats_random_and_feeds_identifiability(tmp_path, capsys):
+    poses = tmp_path / "poses.csv"
+    status, out, err = run(
+        capsys,
+        "plan-poses",
+        FANUC,
+        "--count",
+        "20",
+        "--candidates",
+        "500",
+        "--seed",
+        "1",
+        "--format",
+        "json",
+        "-o",
+        poses,
+    )
+    assert status == 0, err
+    plan = json.loads(out)
+    assert plan["planned"] > plan["random"]
+    assert len(plan["poses"]) == 20
+    status, out, err = run(capsys, "identifiability", FANUC, poses, "--format", "json")
+    assert status == 0, err
+    data = json.loads(out)
+    assert data["poses"] == 20
+    assert data["rank"] == 15
+    dependent = {d["name"]: d["combination"] for d in data["unidentifiable"]}
+    assert set(dependent) == {"dq1", "dq5", "dl0", "dl4"}
+    assert dependent["dl0"] == pytest.approx({"B_tz": 1.0})
+    assert dependent["dq1"] == pytest.approx({"B_rz": 1.0})
+    status, out, _ = run(capsys, "identifiability", FANUC)
+    assert status == 0
+    assert "depends on others" in out
+    assert "rank 15" in out
+
+
+def _csv(tmp_path, text, name="m.csv"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+HEADER = "q1,q2,q3,q4,q5,x,y,z\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("q1,q2,q3,q4,x,y,z\n1,2,3,4,5,6,7\n", "missing columns q5"),
+        (HEADER.replace("\n", ",w\n") + "1,2,3,4,5,6,7,8,9\n", "unknown column 'w'"),
+        (HEADER + "1,2,3,4,5,6,7,abc\n", "line 2, column z: 'abc' is not a number"),
+        (HEADER + "1,2,3,4,5,6,7,nan\n", "line 2, column z: 'nan' is not a finite number"),
+        (HEADER + "1,2,3,4,5,6,7\n", "line 2: expected 8 cells, got 7"),
+        (HEADER + "1,200,3,4,5,6,7,8\n", "line 2, column q2: 200 deg is outside the joint's limits"),
+        (HEADER, "has a header but no measurements"),
+        ("q1,q2,q3,q4,q5,x,y,z,rx\n1,2,3,4,5,6,7,8,9\n", "missing columns ry, rz"),
+        (HEADER + "".join(f"{k},2,3,4,5,6,7,8\n" for k in range(3)), "need at least 6 poses"),
+        (HEADER + "".join("1,2,3,4,5,6,7,8\n" for _ in range(10)), "every pose of the fit set is the same"),
+    ],
+)
+def test_calibrate_bad_measurements(tmp_path, capsys, text, message):
+    path = _csv(tmp_path, text)
+    out = tmp_path / "c.toml"
+    fails(capsys, "calibrate", FANUC, path, "-o", out, message=message)
+    assert not out.exists()
+
+
+def test_calibration_commands_bad_arguments(tmp_path, capsys, simulated):
+    csv, _ = simulated
+    fails(capsys, "calibrate", FANUC, tmp_path / "none.csv", message="measurement file")
+    fails(capsys, "calibrate", FANUC, csv, "--holdout", "1.5", message="--holdout: expected a fraction")
+    fails(capsys, "calibrate", FANUC, csv, "-o", tmp_path, message="give the path of a .toml robot file")
+    fails(capsys, "calibrate", FANUC, csv, "--f-scale", "-1", message="--f-scale")
+    fails(capsys, "simulate-measurements", FANUC, "--poses", "0", message="--poses: expected a whole number from 1")
+    fails(capsys, "simulate-measurements", FANUC, "--poses", "5", "--noise", "-1", message="--noise")
+    fails(capsys, "simulate-measurements", FANUC, "--poses", "5", "--seed", "-1", message="--seed")
+    fails(capsys, "simulate-measurements", FANUC, "--poses", "5", "--target", "1,2", message="--target: expected 3")
+    fails(capsys, "simulate-measurements", FANUC, "--poses", "5", "-o", tmp_path / "x.txt", message=".csv file")
+    fails(capsys, "plan-poses", FANUC, "--count", "5", "--candidates", "3", message="smaller than --count")
+    fails(capsys, "plan-poses", FANUC, "--count", "2", "--candidates", "100", message="at least")
+    fails(capsys, "identifiability", FANUC, tmp_path / "none.csv", message="poses file")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_simulate_prints_csv_without_output(capsys):
+    status, out, _ = run(capsys, "simulate-measurements", FANUC, "--poses", "3", "--seed", "1")
+    assert status == 0
+    lines = out.splitlines()
+    assert lines[0] == "q1,q2,q3,q4,q5,x,y,z"
+    assert len(lines) == 4
+    assert Path("fanuc.truth.json").exists() is False

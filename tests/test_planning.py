@@ -1,0 +1,160 @@
+"""Optimal pose selection (plan_poses): planned beats random, the exchange is
+monotone and locally optimal, the block update of the criterion agrees with a
+direct SVD of the chosen poses' scaled Jacobian, and the checks of the inputs."""
+
+import math
+
+import numpy as np
+import pytest
+
+from kinerr.analysis.calibration import (
+    MeasurementModel,
+    PosePlan,
+    measurement_jacobian,
+    plan_poses,
+    random_poses,
+    rotation_exp,
+)
+from kinerr.errors import KinerrError
+from kinerr.robot import load_robot
+from kinerr.symbolic import derive_model
+
+TARGET = [15.0, -25.0, 40.0]
+BASE = np.eye(4)
+BASE[:3, :3] = rotation_exp(np.radians([20.0, -35.0, 110.0]))
+BASE[:3, 3] = [1500.0, -400.0, 250.0]
+
+
+@pytest.fixture(scope="module")
+def fanuc():
+    return MeasurementModel(derive_model(load_robot("fanuc-lr-mate-100ib")))
+
+
+@pytest.fixture(scope="module")
+def puma():
+    return MeasurementModel(derive_model(load_robot("puma-560", error_model="dh")))
+
+
+@pytest.fixture(scope="module", params=["fanuc", "puma"])
+def robot(request):
+    return request.getfixturevalue(request.param)
+
+
+def direct(mm, plan: PosePlan, poses, criterion=None):
+    """The criterion of ``poses`` from scratch: SVD of the Jacobian's identifiable
+    columns divided by the plan's fixed column scale."""
+    criterion = criterion or plan.criterion
+    J = measurement_jacobian(mm, poses, base_frame=BASE, target=TARGET)
+    columns = [mm.names.index(name) for name in plan.identifiable]
+    sigma = np.linalg.svd(J[:, columns] / plan.column_scale, compute_uv=False)
+    if criterion == "D":
+        return 2.0 * np.sum(np.log(sigma))
+    return math.exp(np.mean(np.log(sigma))) / math.sqrt(J.shape[0])
+
+
+def plan(mm, **kwargs):
+    options = {"count": 20, "candidates": 1500, "seed": 7, "base_frame": BASE, "target": TARGET}
+    options.update(kwargs)
+    return plan_poses(mm, **options)
+
+
+@pytest.mark.parametrize("criterion", ["O1", "D"])
+def test_planned_beats_random_monotone_and_agrees_with_direct(robot, criterion):
+    p = plan(robot, criterion=criterion)
+    assert p.criterion == criterion
+    assert p.value > p.random_value
+    assert p.converged
+    assert p.iterations == len(p.trace) - 1 > 0
+    assert np.all(np.diff(p.trace) >= 0.0)
+    assert p.trace[-1] == p.value
+    # the value carried by the block updates equals a direct recomputation
+    assert p.value == pytest.approx(direct(robot, p, p.poses), rel=1e-9)
+    assert p.random_value == pytest.approx(direct(robot, p, p.random_poses), rel=1e-9)
+    assert p.poses.shape == (20, robot.model.robot.n)
+    assert len(set(p.indices.tolist())) == 20
+    np.testing.assert_array_equal(p.poses, p.candidates[p.indices])
+    assert set(p.identifiable).isdisjoint(p.unidentifiable)
+    assert len(p.identifiable) + len(p.unidentifiable) == len(robot.names)
+
+
+def test_random_start_starts_from_the_random_design(puma):
+    p = plan(puma, criterion="D", start="random")
+    assert p.start == "random"
+    assert p.trace[0] == pytest.approx(p.random_value, rel=1e-12)
+    assert np.all(np.diff(p.trace) >= 0.0)
+    assert p.value == pytest.approx(direct(puma, p, p.poses), rel=1e-9)
+    assert p.value > p.random_value
+
+
+def test_o1_and_d_choose_the_same_poses(fanuc):
+    # both are increasing functions of log det(S^T S) for a fixed count
+    o1, d = plan(fanuc, criterion="O1"), plan(fanuc, criterion="D")
+    np.testing.assert_array_equal(o1.indices, d.indices)
+    r = len(d.identifiable)
+    assert o1.value == pytest.approx(math.exp(d.value / (2 * r)) / math.sqrt(3 * 20), rel=1e-12)
+
+
+def test_no_single_exchange_improves_the_final_design(fanuc):
+    # brute force over every (design pose, candidate) pair of a small pool
+    p = plan(fanuc, count=8, candidates=60, criterion="D")
+    assert p.converged
+    best = direct(fanuc, p, p.poses)
+    for j in range(p.count):
+        for i in range(len(p.candidates)):
+            if i in p.indices:
+                continue
+            trial = p.poses.copy()
+            trial[j] = p.candidates[i]
+            assert direct(fanuc, p, trial) <= best + 1e-9
+
+
+def test_candidates_given_as_an_array_are_respected(fanuc):
+    pool = random_poses(fanuc, 400, seed=11)
+    p = plan(fanuc, candidates=pool, count=15)
+    np.testing.assert_array_equal(p.candidates, pool)
+    np.testing.assert_array_equal(p.poses, pool[p.indices])
+    rows = {tuple(row) for row in pool}
+    assert all(tuple(pose) in rows for pose in p.poses)
+    assert all(tuple(pose) in rows for pose in p.random_poses)
+
+
+def test_poses_within_limits(puma):
+    limits = np.array([[-160, 160], [-225, 45], [-45, 225], [-110, 170], [-100, 100], [-266, 266]], dtype=float)
+    p = plan(puma, limits=limits)
+    for poses in (p.poses, p.random_poses, p.candidates):
+        assert np.all(poses >= limits[:, 0])
+        assert np.all(poses <= limits[:, 1])
+    # candidates outside the limits are refused
+    pool = random_poses(puma, 100, seed=3)
+    with pytest.raises(KinerrError, match="outside the joint limits"):
+        plan(puma, candidates=pool, limits=limits)
+
+
+def test_deterministic_for_a_seed(fanuc):
+    a, b = plan(fanuc, seed=5), plan(fanuc, seed=5)
+    np.testing.assert_array_equal(a.indices, b.indices)
+    np.testing.assert_array_equal(a.poses, b.poses)
+    np.testing.assert_array_equal(a.random_indices, b.random_indices)
+    assert a.value == b.value
+    assert a.trace == b.trace
+    c = plan(fanuc, seed=6)
+    assert not np.array_equal(a.candidates, c.candidates)
+
+
+def test_too_few_poses_says_how_many_are_needed(puma):
+    r = len(plan(puma, count=20).identifiable)
+    needed = math.ceil(r / 3)
+    assert plan(puma, count=needed).count == needed
+    with pytest.raises(KinerrError, match=rf"fewer than the {r} identifiable parameters: at least {needed} poses"):
+        plan(puma, count=needed - 1)
+
+
+def test_bad_arguments(fanuc):
+    with pytest.raises(KinerrError, match="unknown criterion"):
+        plan(fanuc, criterion="A")
+    with pytest.raises(KinerrError, match="unknown start"):
+        plan(fanuc, start="best")
+    with pytest.raises(KinerrError, match="more than the 30 candidate poses"):
+        plan(fanuc, candidates=30, count=40)
+    with pytest.raises(KinerrError, match="expected an"):
+        plan(fanuc, candidates=np.zeros((30, 2)))
