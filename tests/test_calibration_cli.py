@@ -234,3 +234,95 @@ def test_simulate_prints_csv_without_output(capsys):
     assert lines[0] == "q1,q2,q3,q4,q5,x,y,z"
     assert len(lines) == 4
     assert Path("fanuc.truth.json").exists() is False
+
+
+def test_pose_data_round_trip(tmp_path, capsys):
+    csv = tmp_path / "pose.csv"
+    argv = ["simulate-measurements", "puma-560", "--errors", "dh", "--poses", "60", "--seed", "2", "--pose"]
+    assert main([*argv, "-o", str(csv)]) == 0
+    assert csv.read_text().splitlines()[0] == "q1,q2,q3,q4,q5,q6,x,y,z,rx,ry,rz"
+    truth = json.loads(csv.with_suffix(".truth.json").read_text())
+    status, out, err = run(capsys, "calibrate", "puma-560", csv, "--errors", "dh", "--format", "json")
+    assert status == 0, err
+    data = json.loads(out)
+    assert data["measurement"] == "pose"
+    assert data["parameters"] == 24 + 12
+    # the target frame absorbs the errors it cannot be told from (dq6 and the like: hundredths of a degree)
+    assert np.array(data["target_rotation"]) == pytest.approx(np.array(truth["target_rotation"]), abs=1e-3)
+    assert data["rms_mm"]["fit_after"] < 1e-6
+    # POSES.csv right after ROBOT: argparse gives optional positionals their values before the options
+    status, out, _ = run(capsys, "identifiability", "puma-560", csv, "--errors", "dh", "--pose", "--format", "json")
+    assert status == 0
+    assert json.loads(out)["rank"] == data["rank"]
+
+
+def test_prior_uses_the_tolerances(tmp_path, capsys):
+    """Errors drawn within the FANUC's tolerances (+-0.05 deg, +-0.1 mm): the MAP fit agrees with the truth
+    and its standard errors are no larger than those of the plain fit."""
+    csv = tmp_path / "m.csv"
+    errors = ["--dq", "0.02,0.03,-0.01,0.02,0.01", "--param", "dl1=0.05", "--param", "dl2=-0.04", "--param", "dl3=0.06"]
+    assert (
+        main(
+            ["simulate-measurements", FANUC, "--poses", "30", "--seed", "4", "--noise", "0.02", *errors, "-o", str(csv)]
+        )
+        == 0
+    )
+    truth = json.loads(csv.with_suffix(".truth.json").read_text())
+    status, out, err = run(capsys, "calibrate", FANUC, csv, "--prior", "--format", "json")
+    assert status == 0, err
+    with_prior = json.loads(out)
+    _, out, _ = run(capsys, "calibrate", FANUC, csv, "--format", "json")
+    plain = json.loads(out)
+    # the prior pulls towards 0 and narrows the standard errors, a little, with these well-determined errors
+    for name, e in with_prior["errors"].items():
+        if e["status"] == "identified":
+            assert e["std"] <= plain["errors"][name]["std"] * (1 + 1e-9)
+            assert abs(e["value"] - truth["errors"][name]) < 4 * e["std"]
+    puma = tmp_path / "puma.csv"
+    assert main(["simulate-measurements", "puma-560", "--poses", "20", "--seed", "1", "-o", str(puma)]) == 0
+    fails(capsys, "calibrate", "puma-560", puma, "--prior", message="has no [tolerances]")
+
+
+def test_compensate_one_row_and_a_trajectory(tmp_path, capsys):
+    status, out, err = run(capsys, "compensate", "puma-560", "--q", "10,20,-30,40,50,60", "--format", "json")
+    assert status == 0, err
+    data = json.loads(out)
+    assert set(data) >= {"robot", "rows", "q_command", "position_error_mm", "orientation_error_deg"}
+    assert len(data["q_command"]) == 6
+    assert data["position_error_mm"]["before"] > 0.1
+    assert data["position_error_mm"]["after"] < 1e-6
+    assert data["orientation_error_deg"]["after"] < 1e-6
+    # independent check: the real robot at q_command is where the nominal one is at q
+    robot = load_robot("puma-560")
+    model = derive_model(robot)
+    inputs = example_inputs(robot)
+    real = analyze(model, type(inputs)(**{**inputs.__dict__, "q": tuple(data["q_command"])})).real
+    nominal = analyze(model, type(inputs)(**{**inputs.__dict__, "q": (10.0, 20.0, -30.0, 40.0, 50.0, 60.0)})).nominal
+    np.testing.assert_allclose(real["position"], nominal["position"], atol=1e-6)
+    np.testing.assert_allclose(real["rotation"], nominal["rotation"], atol=1e-8)
+    trajectory = tmp_path / "t.csv"
+    trajectory.write_text("t,q1,q2,q3,q4,q5,q6\n0,10,20,-30,40,50,60\n1,12,22,-28,42,52,62\n")
+    out_csv = tmp_path / "c.csv"
+    status, out, err = run(capsys, "compensate", "puma-560", "--csv", trajectory, "-o", out_csv, "--format", "json")
+    assert status == 0, err
+    data = json.loads(out)
+    assert len(data["q_command"]) == 2
+    assert data["q_command"][0] == pytest.approx(
+        json.loads(run(capsys, "compensate", "puma-560", "--q", "10,20,-30,40,50,60", "--format", "json")[1])[
+            "q_command"
+        ]
+    )
+    lines = out_csv.read_text().splitlines()
+    assert lines[0] == "t,q1,q2,q3,q4,q5,q6"
+    assert [float(v) for v in lines[2].split(",")] == pytest.approx([1.0, *data["q_command"][1]], abs=1e-12)
+
+
+def test_compensate_bad_input(tmp_path, capsys):
+    fails(capsys, "compensate", "puma-560", "--q", "10,20,-30,40,50,600", message="outside the joint's limits")
+    fails(capsys, "compensate", "puma-560", "--q", "1,2,3", message="expected 6 values")
+    fails(capsys, "compensate", "puma-560", message="one of the arguments --q --csv is required")
+    fails(capsys, "compensate", "puma-560", "--q", "1,2,3,4,5,6", "-o", tmp_path / "x.csv", message="for --csv input")
+    bad = tmp_path / "t.csv"
+    bad.write_text("t,q1,q2,q3,q4,q5,q6\n0,10,20,-30,40,50,nan\n")
+    fails(capsys, "compensate", "puma-560", "--csv", bad, "-o", tmp_path / "c.csv", message="not a finite number")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]

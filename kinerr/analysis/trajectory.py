@@ -166,14 +166,8 @@ def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.nda
 # ------------------------------------------------------------------ CSV input
 
 
-def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointTrajectory:
-    """Read a joint trajectory: a header row, then one row per sample.
-
-    Columns: ``t`` (s, strictly increasing), ``q1..qn`` (deg or mm), and
-    optionally all of ``qd1..qdn`` (per s) and all of ``qdd1..qddn`` (per
-    s^2), in any order. A missing group is computed from the spline (module
-    docstring). Error messages name the line of the file.
-    """
+def _samples(text: str, n: int, source: str) -> tuple[dict, dict]:
+    """The columns of a trajectory CSV (checked: names, groups, increasing t) and the groups' names."""
     groups = {
         "q": [f"q{i}" for i in range(1, n + 1)],
         "qd": [f"qd{i}" for i in range(1, n + 1)],
@@ -198,9 +192,30 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
                 f"{source}, line {lines[k]}: time {times[k]:g} s is not after the previous row's "
                 f"{times[k - 1]:g} s (t must increase strictly)"
             )
-    if len(data) < 2:
-        raise KinerrError(f"{source}: a trajectory needs at least 2 rows of samples, got {len(data)}")
-    column = {name: data[:, k] for k, name in enumerate(names)}
+    if len(data) < 1:
+        raise KinerrError(f"{source}: the file has a header but no samples")
+    return {name: data[:, k] for k, name in enumerate(names)}, groups
+
+
+def joint_samples_from_csv_text(text: str, n: int, source: str = "<csv>") -> tuple[np.ndarray, np.ndarray]:
+    """The times ``t`` (N,) and joint values ``q`` (N, n) of a trajectory CSV
+    (:func:`trajectory_from_csv_text`'s format), without the derivatives: any
+    number of rows from one."""
+    column, groups = _samples(text, n, source)
+    return column["t"], np.column_stack([column[c] for c in groups["q"]])
+
+
+def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointTrajectory:
+    """Read a joint trajectory: a header row, then one row per sample.
+
+    Columns: ``t`` (s, strictly increasing), ``q1..qn`` (deg or mm), and
+    optionally all of ``qd1..qdn`` (per s) and all of ``qdd1..qddn`` (per
+    s^2), in any order. A missing group is computed from the spline (module
+    docstring). Error messages name the line of the file.
+    """
+    column, groups = _samples(text, n, source)
+    if len(column["t"]) < 2:
+        raise KinerrError(f"{source}: a trajectory needs at least 2 rows of samples, got {len(column['t'])}")
     t = column["t"]
     q = np.column_stack([column[c] for c in groups["q"]])
     given = {
@@ -213,6 +228,11 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
     fitted = [key for key in ("qd", "qdd") if key not in given]
     how = f"{', '.join(fitted)} from a cubic spline of q" if fitted else "qd and qdd given"
     return JointTrajectory(t=t, q=q, qd=qd, qdd=qdd, source=f"{source} ({how})")
+
+
+def read_joint_samples(path: str | Path, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Read ``t`` and ``q`` of a trajectory CSV file (:func:`joint_samples_from_csv_text`)."""
+    return joint_samples_from_csv_text(read_text(path, "trajectory file"), n, str(path))
 
 
 def read_trajectory_csv(path: str | Path, n: int) -> JointTrajectory:
@@ -435,6 +455,14 @@ def _joint_columns(trajectory: JointTrajectory) -> tuple[list[str], list[np.ndar
     header = ["t"] + [f"{key}{i}" for key in ("q", "qd", "qdd") for i in range(1, n + 1)]
     columns = [trajectory.t] + [getattr(trajectory, key)[:, i] for key in ("q", "qd", "qdd") for i in range(n)]
     return header, columns
+
+
+def joint_trajectory_csv(t, q) -> str:
+    """A joint trajectory in the format :func:`trajectory_from_csv_text` reads:
+    ``t`` (s) and ``q1..qn`` (deg or mm), numbers that read back exactly (the
+    velocities and accelerations follow from the spline when it is read)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    return csv_text(["t"] + [f"q{i}" for i in range(1, q.shape[1] + 1)], [np.asarray(t, dtype=float), *q.T])
 
 
 def results_csv(result: TrajectoryResult) -> str:

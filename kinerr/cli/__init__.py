@@ -18,6 +18,7 @@ from . import (
     analyze,
     calibrate,
     codegen,
+    compensate,
     derive,
     export_urdf,
     identifiability,
@@ -49,6 +50,7 @@ COMMANDS = (
     identifiability,
     plan_poses,
     calibrate,
+    compensate,
 )
 
 #: Options whose value is a comma-separated vector that may start with '-'.

@@ -5,7 +5,8 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from kinerr.analysis.calibration import LOSSES, calibrate, read_measurements, split
+from kinerr.analysis import model_tolerances
+from kinerr.analysis.calibration import LOSSES, calibrate, prior_sigmas, read_measurements, split
 from kinerr.errors import KinerrError
 from kinerr.output import write_atomically
 from kinerr.output.calibrated import calibrated_robot_text
@@ -33,6 +34,16 @@ def register(sub) -> None:
     held.add_argument("--validate", metavar="FILE.csv", help="validation measurements, not fitted")
     parser.add_argument("--loss", choices=LOSSES, default="linear", help="linear, or a robust loss")
     parser.add_argument("--f-scale", metavar="MM", help="residual (mm) beyond which a robust loss down-weights")
+    parser.add_argument(
+        "--prior",
+        action="store_true",
+        help="MAP fit: the robot file's tolerances as a Gaussian prior on the errors (uniform +-t: sigma t/sqrt(3))",
+    )
+    parser.add_argument(
+        "--sigma-deg",
+        metavar="DEG",
+        help="pose data: orientation noise (deg) against position noise (the sigma column, or 1 mm); default 1",
+    )
     parser.add_argument("--seed", default="0", help="seed of the held-out split (default 0)")
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.add_argument("-o", "--output", metavar="CALIBRATED.toml", help="write the calibrated robot file")
@@ -55,15 +66,26 @@ def run(args) -> int:
         f_scale = number(args.f_scale, "--f-scale")
         if f_scale <= 0:
             raise KinerrError(f"--f-scale: expected a value > 0 mm, got {f_scale:g}")
+    sigma_deg = None
+    if args.sigma_deg is not None:
+        sigma_deg = number(args.sigma_deg, "--sigma-deg")
+        if sigma_deg <= 0:
+            raise KinerrError(f"--sigma-deg: expected a value > 0 deg, got {sigma_deg:g}")
     model = derive_model(robot)
-    run_ = calibrate(model, fit, holdout, loss=args.loss, f_scale=f_scale)
+    prior = None
+    if args.prior:
+        tolerances = model_tolerances(model, strict_file=getattr(args, "errors", None) is None)
+        if not tolerances.any:
+            raise KinerrError(f"--prior: {robot.source} has no [tolerances] for the errors of its error model")
+        prior = prior_sigmas(tolerances)
+    run_ = calibrate(model, fit, holdout, loss=args.loss, f_scale=f_scale, prior=prior, sigma_deg=sigma_deg)
     if out is not None:
         c = run_.calibration
         digest = hashlib.sha256(Path(args.measurements).read_bytes()).hexdigest()
         header = [
             f"Calibrated by kinerr calibrate from {Path(args.measurements).name} (SHA-256 {digest}),",
             f"{len(run_.fit)} poses fitted, {len(run_.holdout)} held out, error model {robot.error_model}, "
-            f"loss {args.loss}.",
+            f"loss {args.loss}" + (", tolerances as prior (MAP)." if args.prior else "."),
             "RMS position residual (mm): "
             + ", ".join(f"{k} {v:.6g}" for k, v in run_.rms_mm.items() if v is not None)
             + " (before = registration only).",
@@ -78,6 +100,7 @@ def run(args) -> int:
             c.base_frame,
             c.target,
             header=header,
+            target_rotation=c.target_rotation if run_.fit.pose else None,
             measurements=Path(args.measurements).name,
             sha256=digest,
             rms_mm={k: v for k, v in run_.rms_mm.items() if v is not None},

@@ -25,6 +25,7 @@ def register(sub) -> None:
     parser.add_argument("poses", nargs="?", metavar="POSES.csv", help="the poses (default: random poses)")
     parser.add_argument("--poses", dest="count", default="50", help="number of random poses (default 50)")
     parser.add_argument("--seed", default="0", help="seed of the random poses (default 0)")
+    parser.add_argument("--pose", action="store_true", help="pose data (position and orientation), not position only")
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.set_defaults(func=run)
 
@@ -36,9 +37,9 @@ def run(args) -> int:
         q = read_poses(args.poses, robot)
     else:
         q = random_poses(model, positive_integer(args.count, "--poses", MAX_POSES), pose_limits(robot), seed(args.seed))
-    result = identifiability(model, q)
+    result = identifiability(model, q, pose=args.pose)
     if args.format == "json":
-        print_json(identifiability_dict(result, robot.name, robot.error_model, len(q), pose=False))
+        print_json(identifiability_dict(result, robot.name, robot.error_model, len(q), pose=args.pose))
     else:
-        print(identifiability_table(result, f"{robot.title} ({robot.name})", len(q), pose=False))
+        print(identifiability_table(result, f"{robot.title} ({robot.name})", len(q), pose=args.pose))
     return 0

@@ -7,7 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
-from kinerr.analysis.calibration import measurements_csv, pose_limits, random_frames, random_poses, simulate, truth_dict
+from kinerr.analysis.calibration import (
+    measurements_csv,
+    pose_limits,
+    random_frames,
+    random_poses,
+    rotation_log,
+    simulate,
+    truth_dict,
+)
 from kinerr.errors import KinerrError
 from kinerr.numeric import example_inputs, with_overrides
 from kinerr.output import write_atomically
@@ -33,6 +41,10 @@ def register(sub) -> None:
     parser.add_argument("--poses", required=True, help="number of poses")
     parser.add_argument("--seed", default=None, help="seed of the poses, frames and noise (default: random)")
     parser.add_argument("--noise", default="0", metavar="MM", help="noise standard deviation per coordinate, mm")
+    parser.add_argument("--pose", action="store_true", help="pose data: also the target frame's orientation rx,ry,rz")
+    parser.add_argument(
+        "--noise-deg", default="0", metavar="DEG", help="with --pose: orientation noise per component, deg"
+    )
     parser.add_argument("--dq", help="joint errors, comma-separated (deg or mm); default: the example's")
     parser.add_argument(
         "--param", action="append", metavar="NAME=VALUE", help="set a parameter or an error (mm or deg); repeatable"
@@ -50,6 +62,11 @@ def run(args) -> int:
     noise = number(args.noise, "--noise")
     if noise < 0:
         raise KinerrError(f"--noise: expected a value >= 0 mm, got {noise:g}")
+    noise_deg = number(args.noise_deg, "--noise-deg")
+    if noise_deg < 0:
+        raise KinerrError(f"--noise-deg: expected a value >= 0 deg, got {noise_deg:g}")
+    if noise_deg and not args.pose:
+        raise KinerrError("--noise-deg: orientation noise needs --pose")
     B, t = frame_from_text(args.base_frame, "--base-frame"), point_from_text(args.target, "--target")
     inputs = with_overrides(
         robot, example_inputs(robot), dq=vector(args.dq, "--dq"), values=assignments(args.param, "--param")
@@ -64,9 +81,16 @@ def run(args) -> int:
     errors = {f"dq{i}": v for i, v in enumerate(inputs.dq, start=1)} | dict(inputs.errors)
     model = derive_model(robot)
     q = random_poses(model, count, pose_limits(robot), rng)
-    data = simulate(model, q, errors, B, t, noise_mm=noise, seed=rng)
-    text = measurements_csv(data.q, data.measured)
+    target = t
+    if args.pose:  # the target frame: a random orientation in {n+1} too
+        target = random_frames(rng)[0]
+        target[:3, 3] = t
+    data = simulate(model, q, errors, B, target, noise_mm=noise, seed=rng, pose=args.pose, noise_deg=noise_deg)
+    rotation = np.degrees(rotation_log(data.measured_rotation)) if args.pose else None
+    text = measurements_csv(data.q, data.measured, rotation)
     truth = truth_dict(model, errors, B, t, noise, count)
+    if args.pose:
+        truth |= {"target_rotation": target[:3, :3].tolist(), "noise_deg": noise_deg}
     if out is None:
         print(text, end="")
         return 0

@@ -85,3 +85,67 @@ def calibration_table(run: CalibrationRun, title: str) -> str:
     if run.outliers:
         lines.append("outliers (data rows): " + ", ".join(str(r) for r in run.outliers))
     return "\n".join(lines)
+
+
+def _vector(values) -> str:
+    return "[" + ", ".join(f"{v:.6f}" for v in values) + "]"
+
+
+def compensation_dict(result, robot: str, single: bool) -> dict:
+    """``kinerr compensate --format json``: one row gives lists and numbers, a CSV lists of them."""
+    q = np.atleast_2d(result.q)
+    q_c = np.atleast_2d(result.q_command)
+    rows = [
+        {
+            "row": k + 1,
+            "q": q[k].tolist(),
+            "q_command": q_c[k].tolist(),
+            "position_error_mm": {
+                "before": float(result.position_error_mm_before[k]),
+                "after": float(result.position_error_mm_after[k]),
+            },
+            "orientation_error_deg": {
+                "before": float(result.orientation_error_deg_before[k]),
+                "after": float(result.orientation_error_deg_after[k]),
+            },
+            "iterations": int(result.iterations[k]),
+        }
+        for k in range(len(q))
+    ]
+
+    def pick(values):
+        values = [float(v) for v in values]
+        return values[0] if single else values
+
+    return {
+        "robot": robot,
+        "full_pose": bool(result.full_pose),
+        "rows": rows,
+        "q_command": q_c[0].tolist() if single else q_c.tolist(),
+        "position_error_mm": {
+            "before": pick(result.position_error_mm_before),
+            "after": pick(result.position_error_mm_after),
+        },
+        "orientation_error_deg": {
+            "before": pick(result.orientation_error_deg_before),
+            "after": pick(result.orientation_error_deg_after),
+        },
+    }
+
+
+def compensation_table(result, title: str) -> str:
+    """Per row: the command, the position and orientation errors before and after, the iterations."""
+    q_c = np.atleast_2d(result.q_command)
+    goal = "the whole pose" if result.full_pose else "the position exactly, the orientation in least squares"
+    lines = [
+        f"{title}: compensated joint commands ({goal})",
+        f"{'row':>5}  {'position error mm before':>24}{'after':>12}  {'orientation deg before':>22}{'after':>12}"
+        f"{'iter':>6}  q_command",
+    ]
+    for k in range(len(q_c)):
+        lines.append(
+            f"{k + 1:>5}  {result.position_error_mm_before[k]:>24.6g}{result.position_error_mm_after[k]:>12.3g}  "
+            f"{result.orientation_error_deg_before[k]:>22.6g}{result.orientation_error_deg_after[k]:>12.3g}"
+            f"{int(result.iterations[k]):>6}  {_vector(q_c[k])}"
+        )
+    return "\n".join(lines)

@@ -64,7 +64,16 @@ from .model import (
 )
 from .planning import PLAN_CRITERIA, PosePlan, plan_poses
 from .simulate import SimulatedData, random_poses, simulate
-from .workflow import CalibrationRun, calibrate, initial_frames, pose_limits, random_frames, split, truth_dict
+from .workflow import (
+    CalibrationRun,
+    calibrate,
+    initial_frames,
+    pose_limits,
+    prior_sigmas,
+    random_frames,
+    split,
+    truth_dict,
+)
 
 __all__ = [
     "FRAME_UNKNOWNS",
@@ -99,6 +108,7 @@ __all__ = [
     "poses_csv",
     "poses_from_csv_text",
     "predict",
+    "prior_sigmas",
     "random_frames",
     "random_poses",
     "read_measurements",

@@ -127,6 +127,7 @@ def _fit(
     Rt0=None,
     sigma_mm=None,
     sigma_deg=None,
+    prior_sigma=None,
 ):
     if loss not in LOSSES:
         raise KinerrError(f"unknown loss {loss!r} (use {', '.join(LOSSES)})")
@@ -142,6 +143,13 @@ def _fit(
     m = mm.n_errors
     start = np.concatenate([np.zeros(m + 6), t0] + ([np.zeros(3)] if pose else []))
     index = np.flatnonzero(mask)
+    # MAP prior rows e_j / sigma_j (dimensionless, as the weighted measurement rows) for fitted errors
+    prior_columns, prior_scale = np.zeros(0, dtype=int), np.zeros(0)
+    if prior_sigma is not None:
+        prior_sigma = np.asarray(prior_sigma, dtype=float)
+        with_prior = np.isfinite(prior_sigma) & (prior_sigma > 0)
+        prior_columns = np.array([k for k, c in enumerate(index) if c < m and with_prior[c]], dtype=int)
+        prior_scale = 1.0 / prior_sigma[index[prior_columns]] if prior_columns.size else np.zeros(0)
 
     def full(x):
         values = start.copy()
@@ -172,7 +180,10 @@ def _fit(
         if pose:
             r = np.hstack([r, rotation_residual(values, terms) / _DEG])
         r = r.reshape(-1)
-        return r if weights is None else r * weights
+        r = r if weights is None else r * weights
+        if prior_columns.size:
+            r = np.concatenate([r, x[prior_columns] * prior_scale])
+        return r
 
     def jacobian(x):
         values = full(x)
@@ -186,7 +197,12 @@ def _fit(
             J[:, 3:, :] = _right_jacobian_inverse_rows(rotation_residual(values, terms)) @ J[:, 3:, :]
             J = J.reshape(6 * N, -1)
         J = J[:, index]
-        return J if weights is None else J * weights[:, None]
+        J = J if weights is None else J * weights[:, None]
+        if prior_columns.size:
+            rows = np.zeros((prior_columns.size, index.size))
+            rows[np.arange(prior_columns.size), prior_columns] = prior_scale
+            J = np.vstack([J, rows])
+        return J
 
     tol = 1e-15 if loss == "linear" else 1e-12
     result = scipy.optimize.least_squares(
@@ -205,8 +221,10 @@ def _fit(
     values = full(result.x)
     r = residual(result.x)
     J = jacobian(result.x)
-    dof = max(r.size - index.size, 1)
-    s2 = float(r @ r) / dof
+    # the residual variance from the measurement rows (prior rows add as many equations as they have rows)
+    measured_rows = r.size - prior_columns.size
+    dof = max(measured_rows - index.size + prior_columns.size, 1)
+    s2 = float(r[:measured_rows] @ r[:measured_rows]) / dof
     standard = np.zeros(values.size)
     covariance = np.linalg.pinv(J.T @ J) * s2
     standard[index] = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
@@ -259,6 +277,7 @@ def identify(
     pose: bool = False,
     sigma_mm=None,
     sigma_deg=None,
+    prior_sigma=None,
 ) -> Calibration:
     """Fit the identifiable errors, ``B`` and ``t`` to position (or pose) measurements.
 
@@ -308,6 +327,11 @@ def identify(
         both: plain least squares of mm and deg residuals, so 1 deg of
         orientation counts as much as 1 mm; give both for a statistically
         weighted fit.
+    prior_sigma : array (m,), optional
+        A Gaussian prior (MAP estimate) on the errors: error ``j`` adds the
+        residual row ``e_j / prior_sigma_j`` (beside the weighted measurement
+        rows, so give ``sigma_mm`` the measurement noise for a true MAP fit);
+        0 or inf means no prior on that error. Only fitted errors get prior rows.
 
     The standard errors are those of the linearised problem at the solution,
     ``(J^T W^2 J)^-1 s^2``, whatever the loss (``f_scale`` applies to the
@@ -346,6 +370,7 @@ def identify(
         Rt0,
         sigma_mm,
         sigma_deg,
+        prior_sigma,
     )
 
 

@@ -29,7 +29,7 @@ from kinerr.errors import KinerrError
 from .identifiability import identifiability
 from .identify import Calibration, identify, register
 from .measurements import Measurements
-from .model import MeasurementModel, measurement_model, predict
+from .model import MeasurementModel, measurement_model, predict, rotation_exp_rows
 from .simulate import random_poses
 
 #: A row is an outlier when its residual distance exceeds this many times the
@@ -68,6 +68,7 @@ class CalibrationRun:
     max_mm: dict
     outliers: tuple
     loss: str
+    prior: bool = False
 
     def error_rows(self) -> list[dict]:
         """One row per error: name, unit, value, std, status, reason."""
@@ -106,11 +107,12 @@ class CalibrationRun:
         return {
             "robot": self.robot,
             "error_model": self.error_model,
-            "measurement": "position",
+            "measurement": "pose" if self.fit.pose else "position",
             "poses": {"fit": len(self.fit), "holdout": len(self.holdout)},
             "errors": errors,
             "base_frame": np.asarray(c.base_frame).tolist(),
             "target": [float(v) for v in c.target],
+            **({"target_rotation": np.asarray(c.target_rotation).tolist()} if self.fit.pose else {}),
             "rank": int(analysis.rank) if analysis else None,
             "parameters": len(c.names),
             "condition_number": float(analysis.condition_number) if analysis else None,
@@ -155,6 +157,11 @@ def _residual_distances(mm: MeasurementModel, data: Measurements, fit: Calibrati
     return np.linalg.norm(predicted - data.position, axis=1)
 
 
+def _rotations(data: Measurements) -> np.ndarray:
+    """The measured orientations of pose data as rotation matrices (N, 3, 3)."""
+    return rotation_exp_rows(data.rotation * (math.pi / 180.0))
+
+
 def _rms(d: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(d**2))) if d.size else None
 
@@ -179,10 +186,30 @@ def pose_limits(robot) -> np.ndarray:
     return limits
 
 
-def generic_rank(mm: MeasurementModel, limits=None, seed: int = 0) -> int:
+def generic_rank(mm: MeasurementModel, limits=None, seed: int = 0, pose: bool = False) -> int:
     """The number of unknowns random poses within the limits identify (the most any data can)."""
     poses = random_poses(mm, GENERIC_POSES, pose_limits(mm.model.robot) if limits is None else limits, seed)
-    return identifiability(mm, poses, target=np.array([10.0, 20.0, 30.0])).rank
+    return identifiability(mm, poses, target=np.array([10.0, 20.0, 30.0]), pose=pose).rank
+
+
+def _initial_target_rotation(mm: MeasurementModel, data: Measurements, B: np.ndarray) -> np.ndarray:
+    """The rotation ``R_t`` closest to every ``(R_B R_i)^T R_meas,i`` (their chordal mean)."""
+    _, R, _, _ = mm.robot_terms(data.q)
+    S = np.einsum("nji,jk,nkl->il", R, B[:3, :3].T, _rotations(data))
+    U, _, Vt = np.linalg.svd(S)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt)) or 1.0])
+    return U @ D @ Vt
+
+
+def prior_sigmas(tolerances) -> np.ndarray:
+    """Prior standard deviations of the errors from their tolerances: ``t / sqrt(3)``
+    for a uniform ``+-t`` (its standard deviation), ``sigma`` for a normal law,
+    no prior (inf) where the tolerance is 0."""
+    out = []
+    for t in tolerances.entries:
+        sigma = t.value if t.distribution.value == "normal" else t.value / math.sqrt(3.0)
+        out.append(sigma if sigma > 0 else math.inf)
+    return np.array(out)
 
 
 def calibrate(
@@ -192,18 +219,47 @@ def calibrate(
     loss: str = "linear",
     f_scale: float | None = None,
     limits=None,
+    prior=None,
+    sigma_deg: float | None = None,
+    max_nfev: int | None = None,
 ) -> CalibrationRun:
-    """Calibrate from measurements (module docstring); ``holdout`` may be None or empty."""
+    """Calibrate from measurements (module docstring); ``holdout`` may be None or empty.
+
+    Parameters
+    ----------
+    fit, holdout : Measurements
+        Position data, or pose data (``rotation`` given) for both.
+    loss : str
+        ``"linear"`` or a robust loss (``"huber"``, ``"soft_l1"``, ``"cauchy"``).
+    f_scale : float, optional
+        Residual (mm) beyond which a robust loss down-weights; default from the
+        residuals of a first, plain fit (2.5 times their robust standard deviation).
+    prior : array (m,), optional
+        Prior standard deviations of the errors (:func:`prior_sigmas` of the
+        robot's tolerances) for a MAP fit; the measurement noise is estimated
+        from a first, plain fit and the measurement rows weighted by it.
+    sigma_deg : float, optional
+        For pose data: the standard deviation of the measured orientation
+        components (deg) against that of the position coordinates (the file's
+        ``sigma`` column, or 1 mm); default 1 deg.
+    max_nfev : int, optional
+        Cap on the solver's function evaluations (a fit that hits it did not converge).
+    """
     mm = measurement_model(model)
     kin = mm.model
-    if fit.pose:
-        raise KinerrError(f"{fit.source}: pose data (rx, ry, rz) are not supported yet; give position data")
-    n_fit = len(fit)
-    needed = generic_rank(mm, limits) + 1
-    if 3 * n_fit < needed:
+    pose = fit.pose
+    holdout = holdout if holdout is not None else fit.subset([])
+    if len(holdout) and holdout.pose != pose:
         raise KinerrError(
-            f"{fit.source}: {n_fit} measurements in the fit set give {3 * n_fit} equations; the "
-            f"{needed - 1} identifiable unknowns of this robot need at least {math.ceil(needed / 3)} poses"
+            f"{holdout.source}: the held-out data must be of the same kind (position or pose) as the fit data"
+        )
+    n_fit = len(fit)
+    needed = generic_rank(mm, limits, pose=pose) + 1
+    rows = 6 if pose else 3
+    if rows * n_fit < needed:
+        raise KinerrError(
+            f"{fit.source}: {n_fit} measurements in the fit set give {rows * n_fit} equations; the "
+            f"{needed - 1} identifiable unknowns of this robot need at least {math.ceil(needed / rows)} poses"
         )
     if np.ptp(fit.q, axis=0).max() == 0.0:
         raise KinerrError(
@@ -211,14 +267,40 @@ def calibrate(
             "errors apart (rank 0 of the errors): measure at different joint values"
         )
     B0, t0 = initial_frames(mm, fit.q, fit.position)
-    registration = register(mm, fit.q, fit.position, B0, t0)
-    calibration = identify(mm, fit.q, fit.position, registration.base_frame, registration.target, method="trf")
+    measured = (fit.position, _rotations(fit)) if pose else fit.position
+    target0 = t0
+    if pose:
+        target0 = np.eye(4)
+        target0[:3, :3], target0[:3, 3] = _initial_target_rotation(mm, fit, B0), t0
+    weights = {"pose": pose, "sigma_mm": fit.sigma, "sigma_deg": sigma_deg if pose else None}
+    registration = register(mm, fit.q, measured, B0, target0, **weights)
+    start = registration.target_frame if pose else registration.target
+    calibration = identify(mm, fit.q, measured, registration.base_frame, start, max_nfev=max_nfev, **weights)
+    if prior is not None:
+        # the measurement noise of the plain fit: weight the rows by it, so that e_j / sigma_j is a true prior
+        scale = 1.0 if fit.sigma is None else fit.sigma
+        noise = max(float(np.sqrt(np.mean((calibration.residuals / np.reshape(scale, (-1, 1))) ** 2))), 1e-9)
+        weights["sigma_mm"] = noise * (np.ones(n_fit) if fit.sigma is None else fit.sigma)
+        if pose:
+            weights["sigma_deg"] = noise * (1.0 if sigma_deg is None else sigma_deg)
+        calibration = identify(
+            mm, fit.q, measured, registration.base_frame, start, max_nfev=max_nfev, prior_sigma=prior, **weights
+        )
     if loss != "linear":
         scale = f_scale
         if scale is None:  # the noise level, from the residuals of the plain fit
             scale = max(2.5 * 1.4826 * float(np.median(np.abs(calibration.residuals))), 1e-6)
         calibration = identify(
-            mm, fit.q, fit.position, registration.base_frame, registration.target, loss=loss, f_scale=scale
+            mm,
+            fit.q,
+            measured,
+            registration.base_frame,
+            start,
+            loss=loss,
+            f_scale=scale,
+            max_nfev=max_nfev,
+            prior_sigma=prior,
+            **weights,
         )
     if not calibration.success:
         raise KinerrError(
@@ -229,15 +311,12 @@ def calibrate(
         "fit_before": _residual_distances(mm, fit, registration, zero),
         "fit_after": _residual_distances(mm, fit, calibration, calibration.errors),
     }
-    holdout = holdout if holdout is not None else fit.subset([])
     if len(holdout):
         d["holdout_before"] = _residual_distances(mm, holdout, registration, zero)
         d["holdout_after"] = _residual_distances(mm, holdout, calibration, calibration.errors)
-    rms = {k: _rms(d.get(k, np.zeros(0))) for k in ("fit_before", "fit_after", "holdout_before", "holdout_after")}
-    largest = {
-        k: (float(d[k].max()) if k in d else None)
-        for k in ("fit_before", "fit_after", "holdout_before", "holdout_after")
-    }
+    keys = ("fit_before", "fit_after", "holdout_before", "holdout_after")
+    rms = {k: _rms(d[k]) if k in d else None for k in keys}
+    largest = {k: (float(d[k].max()) if k in d else None) for k in keys}
     after = d["fit_after"]
     bound = max(OUTLIER_FACTOR * float(np.median(after)), OUTLIER_FLOOR_MM)
     outliers = tuple(fit.rows[k] for k in np.flatnonzero(after > bound))
@@ -252,6 +331,7 @@ def calibrate(
         max_mm=largest,
         outliers=outliers,
         loss=loss,
+        prior=prior is not None,
     )
 
 

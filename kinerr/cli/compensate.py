@@ -1,0 +1,81 @@
+"""``kinerr compensate``: joint commands with which the real robot reaches the nominal pose."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from kinerr.analysis import joint_trajectory_csv, read_joint_samples
+from kinerr.analysis.calibration import compensate
+from kinerr.errors import KinerrError
+from kinerr.numeric import example_inputs, with_overrides
+from kinerr.output import write_atomically
+from kinerr.output.calibration_tables import compensation_dict, compensation_table
+from kinerr.symbolic import derive_model
+
+from ._common import add_robot_argument, assignments, print_json, robot_from_args, vector
+
+
+def register(sub) -> None:
+    parser = sub.add_parser(
+        "compensate",
+        help="joint commands that put the real tool where the nominal one would be",
+        description="For each joint command q, the command q_c with which the real robot (its "
+        "errors from the robot file, e.g. a calibrated one, or --dq and --param) puts its tool frame "
+        "where the nominal robot puts it at q: Newton steps on the real model's exact Jacobian, "
+        "within the joint limits. With 6 or more joints the whole pose; with fewer, the position "
+        "exactly and the orientation as well as the joints allow.",
+    )
+    add_robot_argument(parser)
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--q", help="one joint command, comma-separated (deg or mm)")
+    source.add_argument("--csv", metavar="FILE", help="a trajectory CSV (t, q1..qn, as kinerr trajectory reads)")
+    parser.add_argument("--dq", help="joint errors, comma-separated (deg or mm); default: the robot file's")
+    parser.add_argument(
+        "--param", action="append", metavar="NAME=VALUE", help="set a parameter or an error (mm or deg); repeatable"
+    )
+    parser.add_argument("--format", choices=("table", "json"), default="table")
+    parser.add_argument("-o", "--output", metavar="FILE.csv", help="write the compensated trajectory (with --csv)")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    robot = robot_from_args(args)
+    out = Path(args.output) if args.output else None
+    if out is not None and (out.is_dir() or out.suffix.lower() != ".csv"):
+        raise KinerrError(f"-o: {args.output!r}: give the path of a .csv file")
+    if out is not None and args.csv is None:
+        raise KinerrError("-o: the compensated trajectory is written for --csv input")
+    inputs = with_overrides(
+        robot, example_inputs(robot), dq=vector(args.dq, "--dq"), values=assignments(args.param, "--param")
+    )
+    if args.csv is not None:
+        t, q = read_joint_samples(args.csv, robot.n)
+        limits = robot.joint_limits
+        outside = np.argwhere((q < limits[:, 0]) | (q > limits[:, 1]))
+        if outside.size:
+            k, i = (int(v) for v in outside[0])
+            raise KinerrError(
+                f"{args.csv}: sample {k + 1}: q{i + 1} = {q[k, i]:g} is outside the joint's limits "
+                f"[{limits[i, 0]:g}, {limits[i, 1]:g}]"
+            )
+    else:
+        q = np.array(with_overrides(robot, inputs, q=vector(args.q, "--q")).q)
+        limits = robot.joint_limits
+        outside = np.flatnonzero((q < limits[:, 0]) | (q > limits[:, 1]))
+        if outside.size:
+            i = int(outside[0])
+            raise KinerrError(
+                f"--q: q{i + 1} = {q[i]:g} is outside the joint's limits [{limits[i, 0]:g}, {limits[i, 1]:g}]"
+            )
+    errors = {f"dq{i}": v for i, v in enumerate(inputs.dq, start=1)} | dict(inputs.errors)
+    parameters = np.array([value for _, value in inputs.parameters])  # interface units, robot order
+    result = compensate(derive_model(robot), q, errors, robot.joint_limits, parameters=parameters)
+    if out is not None:
+        write_atomically(out, joint_trajectory_csv(t, result.q_command))
+    if args.format == "json":
+        print_json(compensation_dict(result, robot.name, single=args.csv is None))
+    else:
+        print(compensation_table(result, f"{robot.title} ({robot.name})"))
+    return 0
