@@ -12,6 +12,8 @@ layers below it (``tests/test_layers.py`` checks it):
 6. :mod:`kinerr.output` -- workspaces, generated code, URDF export, report, plots, tables;
 7. :mod:`kinerr.cli` -- the command line (argument parsing only).
 
+:mod:`kinerr.calibration` gathers the calibration API (from :mod:`kinerr.analysis.calibration`).
+
 This module re-exports the user-facing API:
 
 >>> import kinerr
@@ -21,6 +23,7 @@ This module re-exports the user-facing API:
 [-347.489366, 347.489366, 794.252816]
 """
 
+from . import calibration
 from ._version import __version__
 from .analysis import (
     Profile,
@@ -64,6 +67,7 @@ __all__ = [
     "__version__",
     "analyze",
     "builtin_robot_names",
+    "calibration",
     "compact_form",
     "derivation",
     "derive_model",

@@ -20,8 +20,8 @@ import kinerr
 PACKAGE = Path(kinerr.__file__).parent
 
 #: The declared layer order, lowest first: a module may import from its own
-#: layer and the layers before it. ``kinerr`` itself (the user-facing API) and
-#: ``kinerr.__main__`` stand above them all.
+#: layer and the layers before it. ``kinerr`` itself (the user-facing API),
+#: ``kinerr.calibration`` (its calibration part) and ``kinerr.__main__`` stand above them all.
 LAYERS = (
     ("kinerr.errors", "kinerr._version"),
     ("kinerr.robot",),
@@ -31,7 +31,7 @@ LAYERS = (
     ("kinerr.analysis",),
     ("kinerr.output",),
     ("kinerr.cli",),
-    ("kinerr", "kinerr.__main__"),
+    ("kinerr", "kinerr.__main__", "kinerr.calibration"),
 )
 
 
@@ -134,9 +134,9 @@ def test_the_import_graph_has_no_cycle():
     assert cycles == [], "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
 
 
-def test_only_the_top_package_and_main_import_the_facade():
-    importers = sorted(a for a, targets in GRAPH.items() if "kinerr" in targets)
-    assert importers == [], f"modules importing the top-level package: {importers}"
+def test_no_module_imports_the_facade():
+    importers = sorted(a for a, targets in GRAPH.items() if {"kinerr", "kinerr.calibration"} & targets - {a})
+    assert importers == ["kinerr"], f"modules importing the top-level API: {importers}"
 
 
 def test_every_subpackage_says_what_it_holds_and_may_import():

@@ -10,10 +10,12 @@ import pytest
 from kinerr.analysis.calibration import (
     MeasurementModel,
     PosePlan,
+    identifiability,
     measurement_jacobian,
     plan_poses,
     random_poses,
     rotation_exp,
+    row_weights,
 )
 from kinerr.errors import KinerrError
 from kinerr.robot import load_robot
@@ -158,3 +160,100 @@ def test_bad_arguments(fanuc):
         plan(fanuc, candidates=30, count=40)
     with pytest.raises(KinerrError, match="expected an"):
         plan(fanuc, candidates=np.zeros((30, 2)))
+
+
+# --- pose data: six rows per pose (x, y, z mm; rx, ry, rz deg), 6 x 6 block updates
+
+TARGET_FRAME = np.eye(4)
+TARGET_FRAME[:3, :3] = rotation_exp(np.radians([30.0, 10.0, -50.0]))
+TARGET_FRAME[:3, 3] = TARGET
+
+
+def direct_pose(mm, plan: PosePlan, poses, criterion=None, sigma_mm=None, sigma_deg=None):
+    """The criterion of ``poses`` from scratch with pose data: SVD of the weighted
+    pose Jacobian's identifiable columns divided by the plan's column scale."""
+    criterion = criterion or plan.criterion
+    J = measurement_jacobian(mm, poses, base_frame=BASE, target=TARGET_FRAME, pose=True)
+    weights = row_weights(len(poses), True, sigma_mm, sigma_deg)
+    if weights is not None:
+        J = J * weights[:, None]
+    assert J.shape[0] == 6 * len(poses)
+    columns = [mm.pose_names.index(name) for name in plan.identifiable]
+    sigma = np.linalg.svd(J[:, columns] / plan.column_scale, compute_uv=False)
+    if criterion == "D":
+        return 2.0 * np.sum(np.log(sigma))
+    return math.exp(np.mean(np.log(sigma))) / math.sqrt(J.shape[0])
+
+
+def plan_pose(mm, **kwargs):
+    options = {"count": 20, "candidates": 1000, "seed": 7, "base_frame": BASE, "target": TARGET_FRAME, "pose": True}
+    options.update(kwargs)
+    return plan_poses(mm, **options)
+
+
+def test_pose_data_planned_beats_random_monotone_and_agrees_with_direct(robot):
+    d = plan_pose(robot, criterion="D")
+    o1 = plan_pose(robot, criterion="O1")
+    for p in (d, o1):
+        assert p.pose
+        assert p.rows_per_pose == 6
+        assert p.value > p.random_value
+        assert p.converged
+        assert p.iterations == len(p.trace) - 1 > 0
+        assert np.all(np.diff(p.trace) >= 0.0)
+        assert p.trace[-1] == p.value
+        # the value carried by the 6 x 6 block updates equals a direct recomputation
+        assert p.value == pytest.approx(direct_pose(robot, p, p.poses), rel=1e-9)
+        assert p.random_value == pytest.approx(direct_pose(robot, p, p.random_poses), rel=1e-9)
+        assert len(set(p.indices.tolist())) == 20
+        np.testing.assert_array_equal(p.poses, p.candidates[p.indices])
+    # the identifiable set is that of identifiability(pose=True) on the whole pool
+    pool = identifiability(robot, d.candidates, base_frame=BASE, target=TARGET_FRAME, pose=True)
+    assert d.identifiable == pool.identifiable
+    assert set(d.unidentifiable) == {dep.name for dep in pool.unidentifiable}
+    assert {"t_rx", "t_ry", "t_rz"} <= set(d.identifiable)
+    assert len(d.identifiable) + len(d.unidentifiable) == len(robot.pose_names)
+    # O1 and D choose the same poses; O1 counts 6N rows
+    np.testing.assert_array_equal(o1.indices, d.indices)
+    r = len(d.identifiable)
+    assert o1.value == pytest.approx(math.exp(d.value / (2 * r)) / math.sqrt(6 * 20), rel=1e-12)
+    # the orientation rows add information: more identifiable unknowns than position data
+    assert r > len(plan(robot, candidates=300).identifiable)
+
+
+def test_pose_data_weights(fanuc):
+    sigma_mm = np.linspace(0.01, 0.05, 1000)  # one per candidate
+    sigma_deg = 0.005
+    p = plan_pose(fanuc, criterion="D", start="random", sigma_mm=sigma_mm, sigma_deg=sigma_deg)
+    assert p.trace[0] == pytest.approx(p.random_value, rel=1e-12)
+    assert np.all(np.diff(p.trace) >= 0.0)
+    assert p.value > p.random_value
+    assert p.value == pytest.approx(
+        direct_pose(fanuc, p, p.poses, sigma_mm=sigma_mm[p.indices], sigma_deg=sigma_deg), rel=1e-9
+    )
+    assert p.random_value == pytest.approx(
+        direct_pose(fanuc, p, p.random_poses, sigma_mm=sigma_mm[p.random_indices], sigma_deg=sigma_deg), rel=1e-9
+    )
+    pool = identifiability(
+        fanuc, p.candidates, base_frame=BASE, target=TARGET_FRAME, pose=True, sigma_mm=sigma_mm, sigma_deg=sigma_deg
+    )
+    assert p.identifiable == pool.identifiable
+    # one sigma for every row only scales the Jacobian: the scaled criterion is unchanged
+    small = {"count": 10, "candidates": 300, "criterion": "D"}
+    unit, same = plan_pose(fanuc, **small), plan_pose(fanuc, sigma_mm=0.1, sigma_deg=0.1, **small)
+    np.testing.assert_array_equal(unit.indices, same.indices)
+    assert same.value == pytest.approx(unit.value, rel=1e-9, abs=1e-9)
+    with pytest.raises(KinerrError, match="sigma_deg"):
+        plan_pose(fanuc, sigma_deg=np.ones(5))
+
+
+def test_pose_data_too_few_poses_counts_six_rows(puma):
+    r = len(plan_pose(puma, count=20, candidates=300).identifiable)
+    needed = math.ceil(r / 6)
+    assert plan_pose(puma, count=needed, candidates=300).count == needed
+    with pytest.raises(
+        KinerrError,
+        match=rf"give {6 * (needed - 1)} measurement rows, fewer than the {r} identifiable parameters: "
+        rf"at least {needed} poses",
+    ):
+        plan_pose(puma, count=needed - 1, candidates=300)

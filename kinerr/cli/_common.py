@@ -28,6 +28,11 @@ def add_robot_argument(parser) -> None:
 
 
 def robot_from_args(args) -> Robot:
+    if str(args.robot).lower().endswith(".csv"):
+        raise KinerrError(
+            f"ROBOT: {args.robot!r} is a CSV file, not a robot; give the robot first "
+            f"(kinerr {args.command} ROBOT {args.robot} ...)"
+        )
     return load_robot(args.robot, error_model=getattr(args, "errors", None))
 
 

@@ -6,7 +6,7 @@ from kinerr.analysis.calibration import identifiability, pose_limits, random_pos
 from kinerr.output.calibration_tables import identifiability_dict, identifiability_table
 from kinerr.symbolic import derive_model
 
-from ._calibration_args import positive_integer, seed
+from ._calibration_args import point_from_text, positive_integer, seed
 from ._common import add_robot_argument, print_json, robot_from_args
 
 MAX_POSES = 100_000
@@ -25,6 +25,9 @@ def register(sub) -> None:
     parser.add_argument("poses", nargs="?", metavar="POSES.csv", help="the poses (default: random poses)")
     parser.add_argument("--poses", dest="count", default="50", help="number of random poses (default 50)")
     parser.add_argument("--seed", default="0", help="seed of the random poses (default 0)")
+    parser.add_argument(
+        "--target", metavar="X,Y,Z", default="0,0,0", help="the measured point in the tool frame {n+1}, mm (default 0)"
+    )
     parser.add_argument("--pose", action="store_true", help="pose data (position and orientation), not position only")
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.set_defaults(func=run)
@@ -37,9 +40,11 @@ def run(args) -> int:
         q = read_poses(args.poses, robot)
     else:
         q = random_poses(model, positive_integer(args.count, "--poses", MAX_POSES), pose_limits(robot), seed(args.seed))
-    result = identifiability(model, q, pose=args.pose)
+    target = point_from_text(args.target, "--target")
+    result = identifiability(model, q, target=target, pose=args.pose)
     if args.format == "json":
-        print_json(identifiability_dict(result, robot.name, robot.error_model, len(q), pose=args.pose))
+        data = identifiability_dict(result, robot.name, robot.error_model, len(q), pose=args.pose)
+        print_json(data | {"target": [float(v) for v in target]})
     else:
-        print(identifiability_table(result, f"{robot.title} ({robot.name})", len(q), pose=args.pose))
+        print(identifiability_table(result, f"{robot.title} ({robot.name})", len(q), pose=args.pose, target=target))
     return 0

@@ -9,7 +9,7 @@ from kinerr.errors import KinerrError
 from kinerr.output import write_atomically
 from kinerr.symbolic import derive_model
 
-from ._calibration_args import positive_integer, seed
+from ._calibration_args import point_from_text, positive_integer, seed
 from ._common import add_robot_argument, print_json, robot_from_args
 
 MAX_POSES = 10_000
@@ -30,6 +30,10 @@ def register(sub) -> None:
     parser.add_argument("--candidates", default="2000", help="size of the random candidate pool (default 2000)")
     parser.add_argument("--criterion", choices=PLAN_CRITERIA, default="O1")
     parser.add_argument("--seed", default="0", help="seed of the candidate pool (default 0)")
+    parser.add_argument(
+        "--target", metavar="X,Y,Z", default="0,0,0", help="the measured point in the tool frame {n+1}, mm (default 0)"
+    )
+    parser.add_argument("--pose", action="store_true", help="plan for pose data (position and orientation)")
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.add_argument("-o", "--output", metavar="POSES.csv", help="write the poses (q1..qn) as CSV")
     parser.set_defaults(func=run)
@@ -45,7 +49,14 @@ def run(args) -> int:
     if out is not None and (out.is_dir() or out.suffix.lower() != ".csv"):
         raise KinerrError(f"-o: {args.output!r}: give the path of a .csv file")
     plan = plan_poses(
-        derive_model(robot), count, candidates, args.criterion, limits=pose_limits(robot), seed=seed(args.seed)
+        derive_model(robot),
+        count,
+        candidates,
+        args.criterion,
+        limits=pose_limits(robot),
+        seed=seed(args.seed),
+        target=point_from_text(args.target, "--target"),
+        pose=args.pose,
     )
     if out is not None:
         write_atomically(out, poses_csv(plan.poses))
@@ -54,6 +65,7 @@ def run(args) -> int:
             {
                 "robot": robot.name,
                 "criterion": args.criterion,
+                "measurement": "pose" if args.pose else "position",
                 "count": count,
                 "candidates": candidates,
                 "planned": float(plan.value),

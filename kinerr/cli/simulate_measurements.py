@@ -12,6 +12,7 @@ from kinerr.analysis.calibration import (
     pose_limits,
     random_frames,
     random_poses,
+    read_poses,
     rotation_log,
     simulate,
     truth_dict,
@@ -31,14 +32,18 @@ def register(sub) -> None:
     parser = sub.add_parser(
         "simulate-measurements",
         help="simulated tracker measurements of a real robot, and the truth",
-        description="Measurements of the real robot (its errors from the robot file's example, "
-        "--dq and --param) at random poses within the joint limits: the target's position in the "
-        "instrument's frame, with Gaussian noise. The instrument frame and the target are random "
-        "unless given. With -o FILE.csv the truth (errors, frames, noise) is written beside it as "
-        "FILE.truth.json.",
+        description=(
+            "Measurements of the real robot (its errors from the robot file's example, --dq and "
+            "--param) at random poses within the joint limits, or at the poses of a file: the "
+            "target's position in the instrument's frame, with Gaussian noise. The instrument "
+            "frame and the target are random unless given. With -o FILE.csv the truth (errors, "
+            "frames, noise) is written beside it as FILE.truth.json."
+        ),
     )
     add_robot_argument(parser)
-    parser.add_argument("--poses", required=True, help="number of poses")
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--poses", help="number of random poses within the joint limits")
+    where.add_argument("--at", metavar="POSES.csv", help="measure at these poses (q1..qn, e.g. from plan-poses)")
     parser.add_argument("--seed", default=None, help="seed of the poses, frames and noise (default: random)")
     parser.add_argument("--noise", default="0", metavar="MM", help="noise standard deviation per coordinate, mm")
     parser.add_argument("--pose", action="store_true", help="pose data: also the target frame's orientation rx,ry,rz")
@@ -57,7 +62,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     robot = robot_from_args(args)
-    count = positive_integer(args.poses, "--poses", MAX_POSES)
+    count = positive_integer(args.poses, "--poses", MAX_POSES) if args.poses is not None else None
     rng_seed = seed(args.seed)
     noise = number(args.noise, "--noise")
     if noise < 0:
@@ -80,7 +85,11 @@ def run(args) -> int:
     t = random_t if t is None else t
     errors = {f"dq{i}": v for i, v in enumerate(inputs.dq, start=1)} | dict(inputs.errors)
     model = derive_model(robot)
-    q = random_poses(model, count, pose_limits(robot), rng)
+    if count is None:
+        q = read_poses(args.at, robot)
+        count = len(q)
+    else:
+        q = random_poses(model, count, pose_limits(robot), rng)
     target = t
     if args.pose:  # the target frame: a random orientation in {n+1} too
         target = random_frames(rng)[0]

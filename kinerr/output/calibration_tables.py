@@ -30,11 +30,12 @@ def identifiability_dict(result: Identifiability, robot: str, error_model: str, 
     }
 
 
-def identifiability_table(result: Identifiability, title: str, poses: int, pose: bool) -> str:
+def identifiability_table(result: Identifiability, title: str, poses: int, pose: bool, target=None) -> str:
     """Rank, observability and every unknown that the data cannot identify, with why."""
     kind = "pose (position and orientation)" if pose else "position"
+    where = "" if target is None else f", target at [{', '.join(f'{v:g}' for v in target)}] mm in {{n+1}}"
     lines = [
-        f"{title}: identifiability from {poses} poses, {kind} data",
+        f"{title}: identifiability from {poses} poses, {kind} data{where}",
         f"  unknowns {len(result.names)} (errors, instrument frame B_*, target t_*), rank {result.rank} "
         "of the column-scaled Jacobian",
         f"  condition number (O3) {result.condition_number:.6g}, O1 (Borm and Menq) {result.O1:.6g}",

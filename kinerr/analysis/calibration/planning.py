@@ -2,13 +2,19 @@
 
 ``count`` poses are chosen from a pool of ``M`` candidate poses (random within
 the joint limits, or given) so as to maximise an observability criterion of
-the identification Jacobian of the chosen poses (:func:`measurement_jacobian`,
-position data: three rows per pose).
+the identification Jacobian of the chosen poses (:func:`measurement_jacobian`):
+position data, three rows per pose (``b = 3``), or with ``pose=True`` pose
+data, six rows per pose (``b = 6``: ``x, y, z`` in mm, then ``rx, ry, rz`` in
+deg) and the three more unknowns ``t_rx, t_ry, t_rz``. The rows may be weighted
+(``sigma_mm``, ``sigma_deg``: each row divided by its sigma, as
+:func:`identifiability` and :func:`identify` do) before anything else is
+computed; the criterion is then that of the weighted Jacobian.
 
 Scaling and identifiable set (both fixed once, on the whole pool)
 ------------------------------------------------------------------
-The Jacobian of every candidate is computed once, in one batched call. Its
-identifiable columns are those :func:`identifiability` finds on the whole pool
+The (weighted) Jacobian of every candidate is computed once, in one batched
+call. Its identifiable columns are those :func:`identifiability` finds on the
+whole pool (with the same ``pose``, ``sigma_mm`` and ``sigma_deg``)
 (pivoted QR of the column-scaled pool Jacobian); the others are left out of
 every design. Each identifiable column ``k`` is divided by the **fixed** scale
 
@@ -27,13 +33,14 @@ design's own column norms).
 
 Criteria
 --------
-With ``A_i`` (3 x r) the scaled identifiable rows of pose ``i`` and the
+With ``A_i`` (b x r) the scaled identifiable rows of pose ``i`` and the
 information matrix ``M = sum_{i in design} A_i^T A_i`` (r x r, dimensionless),
 
 * ``"D"``: ``log det M`` (D-optimality), i.e. ``2 sum log sigma_k`` over the
   singular values of the scaled design Jacobian;
-* ``"O1"``: Borm and Menq's index ``(sigma_1 ... sigma_r)^(1/r) / sqrt(3N)
-  = exp(log det M / (2r)) / sqrt(3N)``.
+* ``"O1"``: Borm and Menq's index ``(sigma_1 ... sigma_r)^(1/r) / sqrt(bN)
+  = exp(log det M / (2r)) / sqrt(bN)`` (``bN`` rows: ``3N`` for position
+  data, ``6N`` for pose data).
 
 For a given ``count`` both are increasing functions of ``log det M``, so both
 choose the same poses (Sun and Hollerbach, 2008, on O1 and D-optimality); they
@@ -44,22 +51,26 @@ Exchange (Fedorov's algorithm, in block form)
 Exchanging design pose ``j`` for candidate ``i`` changes ``M`` to
 ``M - A_j^T A_j + A_i^T A_i``. By the matrix determinant lemma and Woodbury's
 identity, with ``D_j = A_j M^-1 A_j^T``, ``W_j = (I - D_j)^-1``,
-``P_i = A_i M^-1 A_i^T`` and ``C_ij = A_i M^-1 A_j^T`` (all 3 x 3),
+``P_i = A_i M^-1 A_i^T`` and ``C_ij = A_i M^-1 A_j^T`` (all b x b),
 
 .. math::
 
     \\frac{\\det M'}{\\det M} = \\det(I - D_j)\\,
         \\det\\big(I + P_i + C_{ij} W_j C_{ij}^T\\big)
 
-so the gain of every (candidate, design pose) pair is a batched 3 x 3
-computation from one product ``A M^-1 A_design^T``; no determinant or SVD is
-recomputed per candidate. Each iteration makes the best exchange (largest gain)
-if it increases ``log det M`` by more than ``tolerance``; the algorithm stops
-when no exchange does, or after ``max_iterations`` exchanges. The criterion
-never decreases. The start is a greedy sequential design or a random one (the
-same one that is reported as the random comparison, so that the planned design
-is never worse than it). ``M`` and ``M^-1`` are recomputed from the design after
-each exchange (r x r, cheap); the criterion is carried by the update formula.
+so the gain of every (candidate, design pose) pair is a batched b x b
+computation from one product ``A M^-1 A_design^T``; no r x r determinant or SVD
+is recomputed per candidate. With ``b = 3`` the 3 x 3 determinants are written
+out (six entries of each symmetric matrix); with ``b = 6`` the symmetric
+positive definite 6 x 6 matrices are stacked and their log determinants taken
+at once (``numpy.linalg.slogdet``). Each iteration makes the best exchange
+(largest gain) if it increases ``log det M`` by more than ``tolerance``; the
+algorithm stops when no exchange does, or after ``max_iterations`` exchanges.
+The criterion never decreases. The start is a greedy sequential design or a
+random one (the same one that is reported as the random comparison, so that the
+planned design is never worse than it). ``M`` and ``M^-1`` are recomputed from
+the design after each exchange (r x r, cheap); the criterion is carried by the
+update formula.
 """
 
 from __future__ import annotations
@@ -71,7 +82,7 @@ import numpy as np
 
 from kinerr.errors import KinerrError
 
-from .identifiability import _analyse
+from .identifiability import _analyse, row_weights
 from .model import measurement_jacobian, measurement_model
 from .simulate import random_poses
 
@@ -112,10 +123,13 @@ class PosePlan:
     unidentifiable : tuple of str
         The other unknowns (left out).
     column_scale : array (r,)
-        ``s_k`` of each identifiable column (its unit: mm per deg or mm per mm);
-        the scaled Jacobian is ``J[:, identifiable] / column_scale``.
+        ``s_k`` of each identifiable column (the unit of the weighted Jacobian's
+        column, e.g. mm per deg without weights); the scaled Jacobian is
+        ``J[:, identifiable] / column_scale`` (``J`` weighted).
     candidates : array (M, n)
         The candidate pool, deg or mm.
+    pose : bool
+        True for pose data (six rows per pose), False for position data (three).
     """
 
     poses: np.ndarray
@@ -133,18 +147,24 @@ class PosePlan:
     unidentifiable: tuple
     column_scale: np.ndarray
     candidates: np.ndarray = field(repr=False)
+    pose: bool = False
 
     @property
     def count(self) -> int:
         return int(self.indices.size)
 
+    @property
+    def rows_per_pose(self) -> int:
+        """Measurement rows per pose: 6 for pose data, 3 for position data."""
+        return 6 if self.pose else 3
 
-def _criterion_value(logdet: float, criterion: str, r: int, count: int) -> float:
+
+def _criterion_value(logdet: float, criterion: str, r: int, count: int, rows_per_pose: int = 3) -> float:
     if criterion == "D":
         return float(logdet)
     if not math.isfinite(logdet):
         return 0.0
-    return float(math.exp(logdet / (2.0 * r)) / math.sqrt(3.0 * count))
+    return float(math.exp(logdet / (2.0 * r)) / math.sqrt(float(rows_per_pose) * count))
 
 
 def _logdet(M: np.ndarray) -> float:
@@ -174,19 +194,26 @@ def _sym_det(q, shift=1.0):
     return a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e)
 
 
+def _spd_logdet(Q: np.ndarray) -> np.ndarray:
+    """``log det`` of a stack of symmetric positive definite matrices (..., b, b);
+    ``-inf`` where a determinant is not positive (rounding)."""
+    sign, value = np.linalg.slogdet(Q)
+    return np.where(sign > 0, value, -np.inf)
+
+
 class _Pool:
-    """The scaled identifiable rows of the candidates, ``A_i`` (3 x r), laid out
-    for batched products: in chunks of candidates, each a (3c, r) matrix whose
+    """The scaled identifiable rows of the candidates, ``A_i`` (b x r), laid out
+    for batched products: in chunks of candidates, each a (bc, r) matrix whose
     row ``a · c + i`` is row ``a`` of candidate ``i`` of the chunk."""
 
     def __init__(self, A: np.ndarray, chunk: int):
-        self.A = A  # (M, 3, r)
-        self.size, _, self.r = A.shape
+        self.A = A  # (M, b, r)
+        self.size, self.b, self.r = A.shape
         self.chunks = []
         for start in range(0, self.size, chunk):
             block = A[start : start + chunk]
             c = block.shape[0]
-            self.chunks.append((start, c, np.ascontiguousarray(block.transpose(1, 0, 2)).reshape(3 * c, self.r)))
+            self.chunks.append((start, c, np.ascontiguousarray(block.transpose(1, 0, 2)).reshape(self.b * c, self.r)))
 
     def information(self, design: np.ndarray) -> np.ndarray:
         B = self.A[design].reshape(-1, self.r)
@@ -199,6 +226,13 @@ class _Pool:
         R = rows.reshape(3, c, -1)
         return tuple(np.einsum("ik,ik->i", G[a], R[b]) for a, b in _PAIRS)
 
+    def blocks(self, rows: np.ndarray, c: int, Minv: np.ndarray) -> np.ndarray:
+        """``A_i M^-1 A_i^T`` of the ``c`` candidates of a chunk, (c, b, b)."""
+        b = self.b
+        G = (rows @ Minv).reshape(b, c, -1).transpose(1, 0, 2)  # (c, b, r)
+        R = rows.reshape(b, c, -1).transpose(1, 2, 0)  # (c, r, b)
+        return G @ R
+
 
 def _greedy(pool: _Pool, count: int) -> np.ndarray:
     """Sequential build-up: add the candidate with the largest ``det(I + A_i M^-1 A_i^T)``,
@@ -208,9 +242,13 @@ def _greedy(pool: _Pool, count: int) -> np.ndarray:
     M = delta * np.eye(r)
     chosen = np.zeros(pool.size, dtype=bool)
     design = []
+    eye = np.eye(pool.b)
     for _ in range(count):
         Minv = np.linalg.inv(M)
-        score = np.concatenate([_sym_det(pool.quadratic(rows, c, Minv)) for _, c, rows in pool.chunks])
+        if pool.b == 3:
+            score = np.concatenate([_sym_det(pool.quadratic(rows, c, Minv)) for _, c, rows in pool.chunks])
+        else:  # the log of the determinant: the same order
+            score = np.concatenate([_spd_logdet(eye + pool.blocks(rows, c, Minv)) for _, c, rows in pool.chunks])
         score[chosen] = -np.inf
         i = int(np.argmax(score))
         design.append(i)
@@ -220,32 +258,45 @@ def _greedy(pool: _Pool, count: int) -> np.ndarray:
 
 
 def _best_exchange(pool: _Pool, design: np.ndarray, in_design: np.ndarray, Minv: np.ndarray):
-    """The best exchange ``(gain, candidate, design position)``, ``gain = det M' / det M``."""
-    r, N = pool.r, design.size
-    Ad = pool.A[design]  # (N, 3, r)
+    """The best exchange ``(log gain, candidate, design position)``, ``gain = det M' / det M``
+    (``-inf`` when no exchange is possible)."""
+    r, N, nb = pool.r, design.size, pool.b
+    Ad = pool.A[design]  # (N, b, r)
     Gd = Ad @ Minv  # rows A_j M^-1
-    ImD = np.eye(3) - Gd @ Ad.transpose(0, 2, 1)  # I - D_j
+    eye = np.eye(nb)
+    ImD = eye - Gd @ Ad.transpose(0, 2, 1)  # I - D_j
     removal = np.linalg.det(ImD)  # det(I - D_j) > 0 unless removing j makes M singular
     ok = removal > 1e-12
     # W_j = (I - D_j)^-1 = L_j L_j^T, so C_ij W_j C_ij^T = E_ij E_ij^T with E_ij = A_i (M^-1 A_j^T L_j)
-    W = np.linalg.inv(np.where(ok[:, None, None], ImD, np.eye(3)))
+    W = np.linalg.inv(np.where(ok[:, None, None], ImD, eye))
     L = np.linalg.cholesky(0.5 * (W + W.transpose(0, 2, 1)))
-    Z = np.ascontiguousarray((Gd.transpose(0, 2, 1) @ L).transpose(1, 2, 0)).reshape(r, 3 * N)  # col b·N + j
+    Z = np.ascontiguousarray((Gd.transpose(0, 2, 1) @ L).transpose(1, 2, 0)).reshape(r, nb * N)  # col b·N + j
+    if nb != 3:
+        log_removal = np.log(np.where(ok, removal, 1.0))
     best = (-np.inf, -1, -1)
     for start, c, rows in pool.chunks:
-        P = pool.quadratic(rows, c, Minv)
-        E = (rows @ Z).reshape(3, c, 3, N)  # E[a, i, b, j] = (E_ij)_ab
-        q = []
-        for (a, b), p in zip(_PAIRS, P):
-            q.append(E[a, :, 0] * E[b, :, 0] + E[a, :, 1] * E[b, :, 1] + E[a, :, 2] * E[b, :, 2] + p[:, None])
-        gain = _sym_det(q) * removal
+        if nb == 3:  # the 3 x 3 determinants written out; gain = det M' / det M
+            P = pool.quadratic(rows, c, Minv)
+            E = (rows @ Z).reshape(3, c, 3, N)  # E[a, i, b, j] = (E_ij)_ab
+            q = []
+            for (a, b), p in zip(_PAIRS, P):
+                q.append(E[a, :, 0] * E[b, :, 0] + E[a, :, 1] * E[b, :, 1] + E[a, :, 2] * E[b, :, 2] + p[:, None])
+            gain = _sym_det(q) * removal
+        else:  # stacks of b x b matrices; gain = log(det M' / det M)
+            E = (rows @ Z).reshape(nb, c, nb, N).transpose(1, 3, 0, 2)  # E[i, j] = E_ij (b x b)
+            Q = E @ E.transpose(0, 1, 3, 2)
+            Q += (eye + pool.blocks(rows, c, Minv))[:, None]
+            gain = _spd_logdet(Q) + log_removal
         gain[in_design[start : start + c]] = -np.inf
         gain[:, ~ok] = -np.inf
         flat = int(np.argmax(gain))
         value = float(gain.flat[flat])
         if value > best[0]:
             best = (value, start + flat // N, flat % N)
-    return best
+    value, i, j = best
+    if nb == 3:
+        value = math.log(value) if value > 0.0 else -math.inf
+    return value, i, j
 
 
 def plan_poses(
@@ -264,6 +315,9 @@ def plan_poses(
     tolerance: float = 1e-10,
     rank_tolerance: float = 1e-9,
     chunk: int = 2000,
+    pose: bool = False,
+    sigma_mm=None,
+    sigma_deg=None,
 ) -> PosePlan:
     """Choose ``count`` calibration poses from a candidate pool that maximise
     an observability criterion (Fedorov exchange with block updates).
@@ -273,17 +327,19 @@ def plan_poses(
     model : KinematicModel or MeasurementModel
         Pass a :class:`MeasurementModel` to reuse its compiled functions.
     count : int
-        Number of poses to choose; at least ``ceil(r / 3)`` for ``r``
-        identifiable unknowns (three measurement rows per pose).
+        Number of poses to choose; at least ``ceil(r / b)`` for ``r``
+        identifiable unknowns (``b`` measurement rows per pose: 3, or 6 with
+        ``pose``).
     candidates : int or array (M, n)
         A number of random candidate poses drawn uniformly within ``limits``
         (:func:`random_poses`), or the candidate poses themselves, deg
         (revolute) or mm (prismatic); the chosen poses are rows of it.
     criterion : {"O1", "D"}
         ``"D"``: ``log det(S^T S)``; ``"O1"``: ``(sigma_1 ... sigma_r)^(1/r) /
-        sqrt(3N)``, with ``S`` the Jacobian of the chosen poses restricted to the
-        identifiable columns and divided by the fixed column scale ``s_k`` (see
-        the module docstring) and ``sigma_k`` its singular values.
+        sqrt(bN)``, with ``S`` the (weighted) Jacobian of the chosen poses
+        restricted to the identifiable columns and divided by the fixed column
+        scale ``s_k`` (see the module docstring) and ``sigma_k`` its singular
+        values.
     limits : array (n, 2), optional
         Lower and upper joint limits, deg or mm; default +-180 deg (revolute),
         +-500 mm (prismatic). Candidates given as an array must lie within them.
@@ -292,7 +348,8 @@ def plan_poses(
         ``start="random"``, and the comparison).
     errors, base_frame, target, parameters
         Where the Jacobian is taken (:func:`measurement_jacobian`): errors (deg,
-        mm), ``B`` (4x4), ``t`` (mm, in ``{n+1}``), nominal parameters.
+        mm), ``B`` (4x4), ``t`` (mm, in ``{n+1}``; with ``pose`` it may be a
+        4x4 target frame), nominal parameters.
     start : {"greedy", "random"}
         The initial design: a greedy sequential build-up (each step adds the
         candidate with the largest ``det(I + A_i M^-1 A_i^T)``; default), or the
@@ -305,7 +362,20 @@ def plan_poses(
     rank_tolerance : float
         Rank tolerance of :func:`identifiability` on the pool.
     chunk : int
-        Candidates scored at once (memory ``~ 72 chunk · count`` bytes).
+        Candidates scored at once (memory ``~ 72 chunk · count`` bytes; with
+        ``pose``, ``~ 900 chunk · count`` bytes).
+    pose : bool
+        Plan for pose data (:func:`measurement_jacobian` with ``pose=True``):
+        six rows per pose, ``x, y, z`` (mm) and ``rx, ry, rz`` (deg), and the
+        unknowns of :func:`unknown_names` with ``pose=True``. Default: position
+        data, three rows per pose.
+    sigma_mm, sigma_deg : float or array (M,), optional
+        Standard deviations of the position rows (mm) and, with ``pose``, of
+        the orientation rows (deg): a number or one per candidate pose (rows
+        of the pool). Each row of the Jacobian is divided by its sigma before
+        the identifiable set, the column scale and the criterion are computed
+        (as :func:`identifiability` weights them); a missing one is 1, both
+        missing: unit weights. ``sigma_deg`` is ignored without ``pose``.
 
     Returns
     -------
@@ -343,19 +413,25 @@ def plan_poses(
     M_pool = pool.shape[0]
     if count > M_pool:
         raise KinerrError(f"count={count} is more than the {M_pool} candidate poses")
+    pose = bool(pose)
+    rows_per_pose = 6 if pose else 3
+    weights = row_weights(M_pool, pose, sigma_mm, sigma_deg)
 
-    J = measurement_jacobian(mm, pool, errors, base_frame, target, parameters=parameters)
-    analysis = _analyse(J, mm.names, mm.units, mm.n_errors, rank_tolerance, 1e-12, 1e-6)
+    J = measurement_jacobian(mm, pool, errors, base_frame, target, parameters=parameters, pose=pose)
+    if weights is not None:
+        J = J * weights[:, None]
+    names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
+    analysis = _analyse(J, names, units, mm.n_errors, rank_tolerance, 1e-12, 1e-6)
     mask = analysis.identifiable_mask()
     r = int(mask.sum())
-    needed = -(-r // 3)
+    needed = -(-r // rows_per_pose)
     if count < needed:
         raise KinerrError(
-            f"count={count} poses give {3 * count} measurement rows, fewer than the {r} identifiable "
+            f"count={count} poses give {rows_per_pose * count} measurement rows, fewer than the {r} identifiable "
             f"parameters: at least {needed} poses are needed"
         )
     scale = analysis.column_norms[mask] * math.sqrt(count / M_pool)
-    pool_rows = _Pool((J[:, mask] / scale).reshape(M_pool, 3, r), max(1, int(chunk)))
+    pool_rows = _Pool((J[:, mask] / scale).reshape(M_pool, rows_per_pose, r), max(1, int(chunk)))
 
     random_design = np.sort(rng.choice(M_pool, size=count, replace=False))
     random_logdet = _logdet(pool_rows.information(random_design))
@@ -378,14 +454,14 @@ def plan_poses(
     converged = False
     iterations = 0
     while iterations < max_iterations:
-        gain, i, j = _best_exchange(pool_rows, design, in_design, Minv)
-        if not gain > 0.0 or math.log(gain) <= tolerance:
+        log_gain, i, j = _best_exchange(pool_rows, design, in_design, Minv)
+        if not log_gain > tolerance:
             converged = True
             break
         in_design[design[j]] = False
         in_design[i] = True
         design[j] = i
-        logdet += math.log(gain)
+        logdet += log_gain
         trace.append(logdet)
         iterations += 1
         Minv = _inverse(pool_rows.information(design))
@@ -398,18 +474,19 @@ def plan_poses(
         poses=pool[design].copy(),
         indices=design,
         criterion=criterion,
-        value=_criterion_value(logdet, criterion, r, count),
-        random_value=_criterion_value(random_logdet, criterion, r, count),
+        value=_criterion_value(logdet, criterion, r, count, rows_per_pose),
+        random_value=_criterion_value(random_logdet, criterion, r, count, rows_per_pose),
         random_poses=pool[random_design].copy(),
         random_indices=random_design,
         iterations=iterations,
         converged=converged,
-        trace=tuple(_criterion_value(v, criterion, r, count) for v in trace),
+        trace=tuple(_criterion_value(v, criterion, r, count, rows_per_pose) for v in trace),
         start=used_start,
         identifiable=analysis.identifiable,
-        unidentifiable=tuple(name for name, keep in zip(mm.names, mask) if not keep),
+        unidentifiable=tuple(name for name, keep in zip(names, mask) if not keep),
         column_scale=scale,
         candidates=pool,
+        pose=pose,
     )
 
 
