@@ -326,3 +326,19 @@ def test_compensate_bad_input(tmp_path, capsys):
     bad.write_text("t,q1,q2,q3,q4,q5,q6\n0,10,20,-30,40,50,nan\n")
     fails(capsys, "compensate", "puma-560", "--csv", bad, "-o", tmp_path / "c.csv", message="not a finite number")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+
+
+def test_calibrate_saves_the_result_for_the_report(simulated, tmp_path, capsys):
+    from kinerr.output.calibration_report import read_calibration_result
+
+    csv, _ = simulated
+    saved = tmp_path / "result.json"
+    status, out, err = run(capsys, "calibrate", FANUC, csv, "--holdout", "0.2", "--format", "json", "--save", saved)
+    assert status == 0, err
+    result = read_calibration_result(saved)
+    printed = json.loads(out)
+    assert {k: result[k] for k in printed} == printed
+    assert len(result["residuals"]["fit_after"]) == 48
+    assert max(result["residuals"]["holdout_after"]) == pytest.approx(printed["max_mm"]["holdout_after"])
+    fails(capsys, "calibrate", FANUC, csv, "--save", tmp_path / "r.txt", message="--save")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result.json"]

@@ -10,6 +10,7 @@ from kinerr.analysis.calibration import LOSSES, calibrate, prior_sigmas, read_me
 from kinerr.errors import KinerrError
 from kinerr.output import write_atomically
 from kinerr.output.calibrated import calibrated_robot_text
+from kinerr.output.calibration_report import calibration_result_json
 from kinerr.output.calibration_tables import calibration_table
 from kinerr.symbolic import derive_model
 
@@ -47,6 +48,11 @@ def register(sub) -> None:
     parser.add_argument("--seed", default="0", help="seed of the held-out split (default 0)")
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.add_argument("-o", "--output", metavar="CALIBRATED.toml", help="write the calibrated robot file")
+    parser.add_argument(
+        "--save",
+        metavar="RESULT.json",
+        help="write the result with per-pose residuals, for kinerr report --calibration",
+    )
     parser.set_defaults(func=run)
 
 
@@ -55,6 +61,9 @@ def run(args) -> int:
     out = Path(args.output) if args.output else None
     if out is not None and (out.is_dir() or out.suffix.lower() != ".toml"):
         raise KinerrError(f"-o: {args.output!r}: give the path of a .toml robot file")
+    save = Path(args.save) if args.save else None
+    if save is not None and (save.is_dir() or save.suffix.lower() != ".json"):
+        raise KinerrError(f"--save: {args.save!r}: give the path of a .json file")
     data = read_measurements(args.measurements, robot)
     if args.validate:
         fit, holdout = data, read_measurements(args.validate, robot)
@@ -105,7 +114,11 @@ def run(args) -> int:
             sha256=digest,
             rms_mm={k: v for k, v in run_.rms_mm.items() if v is not None},
         )
+    result_text = calibration_result_json(run_, model) if save is not None else None
+    if out is not None:
         write_atomically(out, text)
+    if save is not None:
+        write_atomically(save, result_text)
     if args.format == "json":
         print_json(run_.to_dict())
     else:

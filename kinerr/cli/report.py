@@ -7,6 +7,7 @@ from pathlib import Path
 from kinerr.analysis import model_tolerances
 from kinerr.errors import KinerrError
 from kinerr.output import make_report, report_html, write_atomically
+from kinerr.output.calibration_report import read_calibration_result
 from kinerr.symbolic import derive_model
 
 from ._analysis_args import (
@@ -29,7 +30,8 @@ def register(sub) -> None:
         description="Write one HTML file, viewable without network: the robot, its "
         "equations (MathML), the example's nominal/real/delta, the sensitivity ranking, "
         "the tolerance statistics and a trajectory's plots. Default trajectory: a quintic "
-        "motion from the zero pose to the example configuration and back.",
+        "motion from the zero pose to the example configuration and back. With --calibration, "
+        "also a calibration's identified errors, residuals and their plots.",
     )
     add_robot_argument(parser)
     parser.add_argument("-o", "--out", default="report.html", help="the HTML file to write (default report.html)")
@@ -42,6 +44,12 @@ def register(sub) -> None:
     add_configuration_arguments(parser)
     add_tolerance_arguments(parser, default_samples=100_000)
     add_trajectory_arguments(parser, required=False)
+    parser.add_argument(
+        "--calibration",
+        metavar="RESULT.json",
+        default=None,
+        help="add a calibration section from the result that kinerr calibrate --save wrote",
+    )
     parser.add_argument(
         "--format",
         choices=("table", "json"),
@@ -59,6 +67,15 @@ def run(args) -> int:
     out = Path(args.out)
     if out.is_dir():
         raise KinerrError(f"-o: {args.out!r} is a folder; give the path of the HTML file")
+    calibration = None
+    if args.calibration is not None:
+        calibration = read_calibration_result(args.calibration)
+        if (calibration["robot"], calibration["error_model"]) != (robot.name, robot.error_model):
+            raise KinerrError(
+                f"--calibration {args.calibration}: the result is of robot {calibration['robot']!r} with error "
+                f"model {calibration['error_model']!r}, the report of {robot.name!r} with error model "
+                f"{robot.error_model!r}; give the robot (and --errors) the calibration used"
+            )
     model = derive_model(robot, gravity=args.gravity)
     bounds, sigmas = tolerance_overrides(args)
     tolerances = model_tolerances(
@@ -66,20 +83,23 @@ def run(args) -> int:
     )
     trajectory = trajectory_from_args(robot, args, default_waypoints=[[0.0] * robot.n, list(inputs.q), [0.0] * robot.n])
     with progress_bar(samples if tolerances.any else 0, args.quiet) as bar:
-        report = make_report(model, inputs, tolerances, samples, seed, trajectory, equations, bar.update)
+        report = make_report(
+            model, inputs, tolerances, samples, seed, trajectory, equations, bar.update, calibration=calibration
+        )
     write_atomically(out, report_html(report))
     if args.format == "json":
         s = report.sensitivity.to_dict()
-        print_json(
-            {
-                "robot": robot.name,
-                "file": str(out),
-                "equations": equations,
-                "sensitivity": s["quantities"],
-                "tolerance": report.tolerance.to_dict() if report.tolerance else None,
-                "trajectory": report.trajectory.summary() if report.trajectory else None,
-            }
-        )
+        summary = {
+            "robot": robot.name,
+            "file": str(out),
+            "equations": equations,
+            "sensitivity": s["quantities"],
+            "tolerance": report.tolerance.to_dict() if report.tolerance else None,
+            "trajectory": report.trajectory.summary() if report.trajectory else None,
+        }
+        if calibration is not None:
+            summary["calibration"] = {"file": str(args.calibration), "rms_mm": calibration["rms_mm"]}
+        print_json(summary)
     else:
         print(f"wrote {out}")
     return 0

@@ -104,3 +104,65 @@ def tolerance_png(analysis: ToleranceAnalysis) -> bytes:
         ax.tick_params(axis="x", labelsize="small")
     figure.suptitle(f"|delta| over {analysis.samples} samples and the first-order worst case")
     return _png(figure)
+
+
+def _positive(values, floor: float) -> np.ndarray:
+    """Values for a log axis: those below ``floor`` drawn at ``floor``."""
+    return np.maximum(np.asarray(values, dtype=float), floor)
+
+
+def calibration_residuals_png(residuals: dict, rows: dict, title: str) -> bytes:
+    """The residual distance of every pose before (registration only) and after
+    calibration, against its data row, fit and held-out poses apart (log scale).
+
+    ``residuals``: ``fit_before``, ``fit_after``, ``holdout_before``,
+    ``holdout_after`` (mm, lists); ``rows``: ``fit`` and ``holdout`` (data rows).
+    """
+    figure = Figure(figsize=(10, 4.2), layout="constrained")
+    ax = figure.subplots()
+    values = np.concatenate([np.asarray(v, dtype=float) for v in residuals.values()])
+    positive = values[values > 0]
+    floor = float(positive.min()) / 2 if positive.size else 1e-12
+    styles = {"fit": ("o", "tab:blue", "fit"), "holdout": ("^", "tab:orange", "held out")}
+    for part, (marker, color, label) in styles.items():
+        x = np.asarray(rows[part], dtype=float)
+        if x.size == 0:
+            continue
+        before = _positive(residuals[f"{part}_before"], floor)
+        after = _positive(residuals[f"{part}_after"], floor)
+        ax.vlines(x, after, before, color="0.8", linewidth=0.8, zorder=1)
+        ax.scatter(x, before, marker=marker, facecolors="none", edgecolors="0.45", label=f"{label}, before", zorder=2)
+        ax.scatter(x, after, marker=marker, color=color, label=f"{label}, after", zorder=3)
+    ax.set_yscale("log")
+    ax.set_xlabel("data row of the measurement file")
+    ax.set_ylabel("residual distance (mm)")
+    ax.set_title(title)
+    ax.grid(True, which="both", axis="y", alpha=0.3)
+    figure.legend(loc="outside lower center", ncols=4, fontsize="small")
+    return _png(figure)
+
+
+def calibration_histogram_png(residuals: dict, title: str) -> bytes:
+    """Histogram of the residual distances after calibration, fit and held-out poses stacked."""
+    figure = Figure(figsize=(7, 3.8), layout="constrained")
+    ax = figure.subplots()
+    sets = [
+        (np.asarray(residuals[k], dtype=float), label, color)
+        for k, label, color in (("fit_after", "fit", "tab:blue"), ("holdout_after", "held out", "tab:orange"))
+        if len(residuals[k])
+    ]
+    count = sum(d.size for d, _, _ in sets)
+    bins = int(np.clip(np.ceil(np.sqrt(count)), 5, 40))
+    ax.hist(
+        [d for d, _, _ in sets],
+        bins=bins,
+        stacked=True,
+        color=[c for _, _, c in sets],
+        label=[f"{label} ({d.size} poses)" for d, label, _ in sets],
+    )
+    ax.set_xlabel("residual distance after calibration (mm)")
+    ax.set_ylabel("poses")
+    ax.set_title(title)
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(fontsize="small")
+    return _png(figure)

@@ -2,7 +2,8 @@
 
 :func:`make_report` computes everything a report shows (the example's
 nominal, real and delta; the first-order sensitivity ranking; the Monte Carlo
-tolerance statistics; a trajectory with its plots); :func:`report_html` turns
+tolerance statistics; a trajectory with its plots; optionally a calibration
+result, :mod:`kinerr.output.calibration_report`); :func:`report_html` turns
 it into one HTML file that needs no network to view: the equations are
 MathML (SymPy's presentation printer, rendered natively by browsers), the
 plots are PNG images embedded as ``data:`` URIs, the style sheet is inline,
@@ -36,8 +37,20 @@ from kinerr.analysis import (
     monte_carlo,
     sensitivity_analysis,
 )
+from kinerr.analysis.calibration.workflow import OUTLIER_FACTOR
 from kinerr.display import compact_form
-from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS, UNITS, Analysis, Evaluator, Inputs, analyze
+from kinerr.errors import KinerrError
+from kinerr.numeric import (
+    DELTA_QUANTITIES,
+    DELTA_UNITS,
+    LABELS,
+    UNITS,
+    Analysis,
+    Evaluator,
+    Inputs,
+    analyze,
+    error_symbols,
+)
 from kinerr.robot import JointType, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
@@ -72,6 +85,7 @@ class Report:
     tolerance: ToleranceAnalysis | None
     trajectory: TrajectoryResult | None
     plots: dict  # name -> PNG bytes
+    calibration: dict | None = None  # a checked saved calibration result, or None
 
 
 _SYMBOL_LABELS = {
@@ -117,11 +131,22 @@ def make_report(
     trajectory: JointTrajectory | None,
     equation_form: str = "compact",
     progress=None,
+    calibration: dict | None = None,
 ) -> Report:
     """Compute every part of the report (``tolerances`` None or all zero: no
-    tolerance section; ``trajectory`` None: no trajectory section)."""
+    tolerance section; ``trajectory`` None: no trajectory section; ``calibration``
+    a saved calibration result, checked by
+    :func:`~kinerr.output.calibration_report.calibration_result_from_dict`, or
+    None: no calibration section)."""
     from . import plots  # matplotlib, imported only for reports and trajectories
 
+    if calibration is not None:
+        expected = [e.name for e in error_symbols(model)]
+        if list(calibration["errors"]) != expected:
+            raise KinerrError(
+                f"the calibration result's errors ({', '.join(calibration['errors'])}) are not the model's "
+                f"({', '.join(expected)})"
+            )
     evaluator = Evaluator(model)
     sensitivity_evaluator = SensitivityEvaluator(first_order_model(model), evaluator)
     analysis = analyze(model, inputs, evaluator)
@@ -144,6 +169,14 @@ def make_report(
         trajectory_result = evaluate_trajectory(model, trajectory, inputs, evaluator, sensitivity_evaluator)
         figures["delta_norms"] = plots.delta_norms_png(trajectory_result)
         figures["contributions"] = plots.contributions_png(trajectory_result)
+    if calibration is not None:
+        residuals, rows = calibration["residuals"], calibration["rows"]
+        figures["calibration_residuals"] = plots.calibration_residuals_png(
+            residuals, rows, f"{model.robot.title}: residual distance per pose, before and after calibration"
+        )
+        figures["calibration_histogram"] = plots.calibration_histogram_png(
+            residuals, f"{model.robot.title}: residual distances after calibration"
+        )
     return Report(
         model=model,
         inputs=inputs,
@@ -154,6 +187,7 @@ def make_report(
         tolerance=tolerance,
         trajectory=trajectory_result,
         plots=figures,
+        calibration=calibration,
     )
 
 
@@ -181,14 +215,15 @@ def _number(x: float, digits: int = 6) -> str:
     return f"{x:.{digits}g}"
 
 
-def _table(header: list[str], rows: list[list], text_columns: int = 1) -> str:
-    head = "".join(
-        f'<th class="text">{_e(h)}</th>' if k < text_columns else f"<th>{_e(h)}</th>" for k, h in enumerate(header)
-    )
+def _table(header: list[str], rows: list[list], text_columns: int | tuple = 1) -> str:
+    """An HTML table; ``text_columns`` the number of leading text (left-aligned)
+    columns, or a tuple of their indices."""
+    text = set(range(text_columns)) if isinstance(text_columns, int) else set(text_columns)
+    head = "".join(f'<th class="text">{_e(h)}</th>' if k in text else f"<th>{_e(h)}</th>" for k, h in enumerate(header))
     body = []
     for row in rows:
         cells = "".join(
-            f'<td class="text">{_e(c)}</td>' if k < text_columns else f"<td>{_e(c)}</td>" for k, c in enumerate(row)
+            f'<td class="text">{_e(c)}</td>' if k in text else f"<td>{_e(c)}</td>" for k, c in enumerate(row)
         )
         body.append(f"<tr>{cells}</tr>")
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
@@ -444,6 +479,96 @@ def _trajectory_section(report: Report) -> str:
     )
 
 
+def _optional(value, digits: int = 6) -> str:
+    return "–" if value is None else _number(value, digits)
+
+
+_SET_LABELS = {"fit": "fit", "holdout": "held out"}
+
+
+def _calibration_section(report: Report) -> str:
+    c = report.calibration
+    if c is None:
+        return ""
+    poses = c["poses"]
+    errors = [
+        [name, c["units"][name], _number(e["value"]), _optional(e["std"]), e["status"], e["reason"]]
+        for name, e in c["errors"].items()
+    ]
+    identified = sum(e["status"] == "identified" for e in c["errors"].values())
+    residuals = []
+    for part in ("fit", "holdout"):
+        if poses[part] == 0:
+            residuals.append([_SET_LABELS[part], "0", "–", "–", "–", "–"])
+            continue
+        residuals.append(
+            [
+                _SET_LABELS[part],
+                str(poses[part]),
+                *(
+                    _optional(c[table][f"{part}_{when}"])
+                    for table in ("rms_mm", "max_mm")
+                    for when in ("before", "after")
+                ),
+            ]
+        )
+    frame = [[f"{v:.6f}" for v in row] for row in c["base_frame"]]
+    rank = "–" if c["rank"] is None else str(c["rank"])
+    condition = _optional(c["condition_number"])
+    outliers = (
+        f"Outliers (residual after calibration above {OUTLIER_FACTOR:g} times the median): data rows "
+        + ", ".join(str(r) for r in c["outliers"])
+        + "."
+        if c["outliers"]
+        else "No outliers."
+    )
+    return "".join(
+        [
+            '<section id="calibration"><h2>Calibration</h2>',
+            f"<p>Robot <code>{_e(c['robot'])}</code>, error model <code>{_e(c['error_model'])}</code>, "
+            f"{_e(c['measurement'])} measurements: {poses['fit']} poses fitted, {poses['holdout']} held out; "
+            f"loss {_e(c['loss'])}. {c['parameters']} unknowns (errors, instrument frame B, target t), "
+            f"rank {rank}, condition number {condition}; {identified} of {len(c['errors'])} errors "
+            "identified, the others fixed at 0.</p>",
+            "<h3>Identified errors</h3>",
+            _table(["error", "unit", "value", "standard error", "status", "reason"], errors, (0, 1, 4, 5)),
+            '<p class="note">Standard error: from the residuals and the Jacobian at the solution; '
+            "fixed errors have none.</p>",
+            "<h3>Instrument frame and target</h3>",
+            "<p>Instrument frame B (instrument coordinates of frame {0}, mm):</p>",
+            _table(["", "1", "2", "3", "4"], [[f"row {i + 1}", *row] for i, row in enumerate(frame)]),
+            f"<p>Target t in frame {{n+1}} (mm): [{_e(', '.join(f'{v:.6f}' for v in c['target']))}].</p>",
+            (
+                "<p>Target rotation R<sub>t</sub> in frame {n+1}:</p>"
+                + _table(
+                    ["", "1", "2", "3"],
+                    [[f"row {i + 1}", *(f"{v:.6f}" for v in row)] for i, row in enumerate(c["target_rotation"])],
+                )
+                if "target_rotation" in c
+                else ""
+            ),
+            "<h3>Position residuals</h3>",
+            _table(
+                ["set", "poses", "RMS before (mm)", "RMS after (mm)", "max before (mm)", "max after (mm)"], residuals
+            ),
+            f'<p class="note">Residual distance |measured − predicted| of each pose; before: the nominal '
+            f"geometry with B and t fitted (registration only); after: with the identified errors. "
+            f"{_e(outliers)}</p>",
+            _image(
+                "calibration_residuals",
+                report.plots["calibration_residuals"],
+                "residual distance per pose, before and after calibration",
+            ),
+            _image(
+                "calibration_histogram",
+                report.plots["calibration_histogram"],
+                "histogram of the residual distances after calibration",
+            ),
+            "</section>",
+        ]
+    )
+
+
 def report_html(report: Report) -> str:
     """The report as one HTML document (no script, no external resource)."""
     robot = report.model.robot
@@ -455,6 +580,7 @@ def report_html(report: Report) -> str:
         _sensitivity_section(report),
         _tolerance_section(report),
         _trajectory_section(report),
+        _calibration_section(report),
     ]
     contents = [
         ("robot", "Robot"),
@@ -465,6 +591,8 @@ def report_html(report: Report) -> str:
     ]
     if report.trajectory is not None:
         contents.append(("trajectory", "Trajectory"))
+    if report.calibration is not None:
+        contents.append(("calibration", "Calibration"))
     nav = " · ".join(f'<a href="#{k}">{_e(v)}</a>' for k, v in contents)
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'

@@ -1,0 +1,323 @@
+"""The saved result of a calibration (``kinerr calibrate --save RESULT.json``),
+which ``kinerr report --calibration RESULT.json`` shows.
+
+The file is one JSON object: every entry of ``kinerr calibrate --format json``
+(:meth:`~kinerr.analysis.calibration.CalibrationRun.to_dict`, unchanged)
+
+(with pose data, ``"measurement": "pose"``, also ``"target_rotation"``, the
+target's 3x3 rotation in ``{n+1}``), and
+
+* ``"units"``: ``{error name: "deg" | "mm"}``, the unit of each error;
+* ``"loss"``: the loss of the fit (``linear``, ``huber``, ``soft_l1``, ``cauchy``);
+* ``"residuals"``: ``{"fit_before", "fit_after", "holdout_before",
+  "holdout_after"}``, each the list of the residual distances
+  ``|measured - predicted|`` (mm) of every pose of the set, in the order of
+  ``"rows"``; ``before`` is the registration only (nominal geometry), ``after``
+  the calibration; the held-out lists are empty without held-out poses (with
+  pose data too, these are the position residuals);
+* ``"rows"``: ``{"fit": [...], "holdout": [...]}``, the data row number of each
+  pose in its measurement file (1-based, header not counted).
+
+:func:`calibration_result_dict` builds it from a
+:class:`~kinerr.analysis.calibration.CalibrationRun`, :func:`calibration_result_json`
+writes it as text, and :func:`read_calibration_result` reads one back, checking
+every field (type, finiteness, sizes, and that the RMS and largest residuals are
+those of the lists): a wrong file gives a :class:`~kinerr.errors.KinerrError`
+``"<file>: not a kinerr calibration result: <field>: <what is wrong>"``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from kinerr.analysis.calibration import LOSSES, CalibrationRun, measurement_model, predict
+from kinerr.errors import KinerrError
+
+#: The residual sets, in the order of the report's tables.
+SETS = ("fit_before", "fit_after", "holdout_before", "holdout_after")
+#: The entries of the saved file (those of ``kinerr calibrate --format json`` first).
+FIELDS = (
+    "robot",
+    "error_model",
+    "measurement",
+    "poses",
+    "errors",
+    "base_frame",
+    "target",
+    "rank",
+    "parameters",
+    "condition_number",
+    "rms_mm",
+    "max_mm",
+    "outliers",
+    "units",
+    "loss",
+    "residuals",
+    "rows",
+)
+#: Entries present with pose data only.
+POSE_FIELDS = ("target_rotation",)
+_ERROR_FIELDS = ("value", "std", "status", "reason")
+_STATUSES = ("identified", "fixed")
+_UNITS = ("deg", "mm")
+#: How closely the saved RMS and largest residuals must match the saved lists (relative).
+_CONSISTENCY = 1e-9
+
+
+def residual_distances(run: CalibrationRun, model) -> dict:
+    """The residual distance (mm) of every pose of ``run``'s fit and held-out sets,
+    before (registration only, nominal geometry) and after calibration: a dict of
+    the four :data:`SETS` to arrays, the held-out ones empty without held-out poses.
+
+    ``model`` is the robot's kinematic model (or its measurement model) that
+    ``run`` was calibrated with.
+    """
+    mm = measurement_model(model)
+    zero = np.zeros(len(run.calibration.errors))
+    out = {}
+    for part in ("fit", "holdout"):
+        data = getattr(run, part)
+        for when, fit, errors in (
+            ("before", run.registration, zero),
+            ("after", run.calibration, run.calibration.errors),
+        ):
+            if len(data) == 0:
+                out[f"{part}_{when}"] = np.zeros(0)
+                continue
+            predicted = predict(mm, data.q, errors, fit.base_frame, fit.target)
+            out[f"{part}_{when}"] = np.linalg.norm(np.asarray(data.position) - predicted, axis=1)
+    return out
+
+
+def calibration_result_dict(run: CalibrationRun, model) -> dict:
+    """The saved calibration result (module docstring): ``run.to_dict()`` plus
+    ``units``, ``loss``, ``residuals`` and ``rows``; checked as
+    :func:`read_calibration_result` checks a file."""
+    result = dict(run.to_dict())
+    rows = run.error_rows()
+    result["units"] = {row["name"]: row["unit"] for row in rows}
+    result["loss"] = run.loss
+    distances = residual_distances(run, model)
+    result["residuals"] = {k: [float(v) for v in distances[k]] for k in SETS}
+    result["rows"] = {"fit": [int(r) for r in run.fit.rows], "holdout": [int(r) for r in run.holdout.rows]}
+    calibration_result_from_dict(result, "the calibration result")
+    return result
+
+
+def calibration_result_json(run: CalibrationRun, model) -> str:
+    """The text of the saved calibration result file (JSON, one indent, finite numbers only)."""
+    return json.dumps(calibration_result_dict(run, model), indent=1, allow_nan=False) + "\n"
+
+
+# ------------------------------------------------------------------ reading
+
+
+class _Invalid(Exception):
+    def __init__(self, field: str, problem: str):
+        super().__init__(f"{field}: {problem}")
+
+
+def _kind(value) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, (int, float)):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, dict):
+        return "an object"
+    return type(value).__name__
+
+
+def _object(value, field: str, keys=None, optional=()) -> dict:
+    if not isinstance(value, dict):
+        raise _Invalid(field or "top level", f"expected an object, got {_kind(value)}")
+    if keys is not None:
+        for key in keys:
+            if key not in value:
+                raise _Invalid(f"{field}.{key}" if field else key, "missing")
+        for key in value:
+            if key not in keys and key not in optional:
+                raise _Invalid(f"{field}.{key}" if field else key, f"unknown field (expected {', '.join(keys)})")
+    return value
+
+
+def _list(value, field: str, length: int | None = None) -> list:
+    if not isinstance(value, list):
+        raise _Invalid(field, f"expected a list, got {_kind(value)}")
+    if length is not None and len(value) != length:
+        raise _Invalid(field, f"expected {length} entries, got {len(value)}")
+    return value
+
+
+def _string(value, field: str, choices=None, empty: bool = False) -> str:
+    if not isinstance(value, str):
+        raise _Invalid(field, f"expected a string, got {_kind(value)}")
+    if not empty and not value.strip():
+        raise _Invalid(field, "is empty")
+    if choices is not None and value not in choices:
+        raise _Invalid(field, f"{value!r} is not one of {', '.join(choices)}")
+    return value
+
+
+def _number(value, field: str, minimum: float | None = None, nullable: bool = False) -> float | None:
+    if value is None and nullable:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _Invalid(field, f"expected a number{' or null' if nullable else ''}, got {_kind(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise _Invalid(field, f"{value} is not a finite number")
+    if minimum is not None and value < minimum:
+        raise _Invalid(field, f"{value:g} is below {minimum:g}")
+    return value
+
+
+def _integer(value, field: str, minimum: int, nullable: bool = False) -> int | None:
+    if value is None and nullable:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _Invalid(field, f"expected an integer{' or null' if nullable else ''}, got {_kind(value)}")
+    if value < minimum:
+        raise _Invalid(field, f"{value} is below {minimum}")
+    return int(value)
+
+
+def _numbers(value, field: str, length: int | None = None, minimum: float | None = None) -> list[float]:
+    return [_number(v, f"{field}[{k}]", minimum) for k, v in enumerate(_list(value, field, length))]
+
+
+def _agrees(saved: float, computed: float) -> bool:
+    return abs(saved - computed) <= _CONSISTENCY * max(abs(computed), 1e-9)
+
+
+def _rotation(matrix: np.ndarray) -> bool:
+    return bool(np.allclose(matrix.T @ matrix, np.eye(3), atol=1e-6) and np.linalg.det(matrix) > 0)
+
+
+def _check(data) -> dict:
+    data = _object(data, "", FIELDS, POSE_FIELDS)
+    out = {
+        "robot": _string(data["robot"], "robot"),
+        "error_model": _string(data["error_model"], "error_model"),
+        "measurement": _string(data["measurement"], "measurement", ("position", "pose")),
+        "loss": _string(data["loss"], "loss", LOSSES),
+    }
+    if out["measurement"] == "pose":
+        if "target_rotation" not in data:
+            raise _Invalid("target_rotation", "missing (pose data)")
+        rows = _list(data["target_rotation"], "target_rotation", 3)
+        R = np.array([_numbers(row, f"target_rotation[{i}]", 3) for i, row in enumerate(rows)])
+        if not _rotation(R):
+            raise _Invalid("target_rotation", "is not a rotation")
+        out["target_rotation"] = R.tolist()
+    elif "target_rotation" in data:
+        raise _Invalid("target_rotation", "unknown field for position data")
+    poses = _object(data["poses"], "poses", ("fit", "holdout"))
+    counts = {"fit": _integer(poses["fit"], "poses.fit", 1), "holdout": _integer(poses["holdout"], "poses.holdout", 0)}
+    out["poses"] = counts
+
+    errors = _object(data["errors"], "errors")
+    if not errors:
+        raise _Invalid("errors", "has no error")
+    out["errors"] = {}
+    for name, entry in errors.items():
+        field = f"errors.{name}"
+        entry = _object(entry, field, _ERROR_FIELDS)
+        status = _string(entry["status"], f"{field}.status", _STATUSES)
+        std = _number(entry["std"], f"{field}.std", 0.0, nullable=status == "fixed")
+        if status == "fixed" and std is not None:
+            raise _Invalid(f"{field}.std", "a fixed error has no standard error (expected null)")
+        out["errors"][name] = {
+            "value": _number(entry["value"], f"{field}.value"),
+            "std": std,
+            "status": status,
+            "reason": _string(entry["reason"], f"{field}.reason", empty=True),
+        }
+    units = _object(data["units"], "units", tuple(errors))
+    out["units"] = {name: _string(units[name], f"units.{name}", _UNITS) for name in errors}
+
+    frame = _list(data["base_frame"], "base_frame", 4)
+    B = np.array([_numbers(row, f"base_frame[{i}]", 4) for i, row in enumerate(frame)])
+    if not np.array_equal(B[3], [0.0, 0.0, 0.0, 1.0]):
+        raise _Invalid("base_frame[3]", f"expected [0, 0, 0, 1], got {B[3].tolist()}")
+    if not _rotation(B[:3, :3]):
+        raise _Invalid("base_frame", "its 3x3 block is not a rotation")
+    out["base_frame"] = B.tolist()
+    out["target"] = _numbers(data["target"], "target", 3)
+
+    parameters = _integer(data["parameters"], "parameters", len(errors))
+    rank = _integer(data["rank"], "rank", 0, nullable=True)
+    if rank is not None and rank > parameters:
+        raise _Invalid("rank", f"{rank} exceeds the {parameters} parameters")
+    out["parameters"], out["rank"] = parameters, rank
+    out["condition_number"] = _number(data["condition_number"], "condition_number", 1.0 - 1e-9, nullable=True)
+
+    rows = _object(data["rows"], "rows", ("fit", "holdout"))
+    out["rows"] = {}
+    for part in ("fit", "holdout"):
+        values = _list(rows[part], f"rows.{part}", counts[part])
+        out["rows"][part] = [_integer(v, f"rows.{part}[{k}]", 1) for k, v in enumerate(values)]
+    if len(set(out["rows"]["fit"])) != counts["fit"]:
+        raise _Invalid("rows.fit", "a row appears twice")
+
+    residuals = _object(data["residuals"], "residuals", SETS)
+    out["residuals"] = {k: _numbers(residuals[k], f"residuals.{k}", counts[k.split("_")[0]], minimum=0.0) for k in SETS}
+    for table, summary in (("rms_mm", lambda d: math.sqrt(np.mean(np.square(d)))), ("max_mm", max)):
+        entries = _object(data[table], table, SETS)
+        out[table] = {}
+        for k in SETS:
+            field = f"{table}.{k}"
+            present = counts[k.split("_")[0]] > 0
+            value = _number(entries[k], field, 0.0, nullable=not present)
+            if value is not None and not present:
+                raise _Invalid(field, "expected null: there are no held-out poses")
+            if value is not None and not _agrees(value, float(summary(out["residuals"][k]))):
+                raise _Invalid(
+                    field, f"{value:.9g} mm is not that of residuals.{k} ({summary(out['residuals'][k]):.9g})"
+                )
+            out[table][k] = value
+
+    outliers = _list(data["outliers"], "outliers")
+    out["outliers"] = [_integer(v, f"outliers[{k}]", 1) for k, v in enumerate(outliers)]
+    fit_rows = set(out["rows"]["fit"])
+    for k, row in enumerate(out["outliers"]):
+        if row not in fit_rows:
+            raise _Invalid(f"outliers[{k}]", f"row {row} is not a row of the fit set (rows.fit)")
+    return out
+
+
+def calibration_result_from_dict(data, source: str = "<calibration result>") -> dict:
+    """The checked calibration result (module docstring): numbers as floats and ints,
+    ``base_frame`` a 4x4 list; raises :class:`KinerrError` naming the wrong field."""
+    try:
+        return _check(data)
+    except _Invalid as exc:
+        raise KinerrError(f"{source}: not a kinerr calibration result: {exc}") from None
+
+
+def read_calibration_result(path: str | Path) -> dict:
+    """Read and check a saved calibration result file (:func:`calibration_result_from_dict`)."""
+    try:
+        text = Path(path).read_text("utf-8-sig")
+    except FileNotFoundError:
+        raise KinerrError(f"calibration result {str(path)!r} not found") from None
+    except IsADirectoryError:
+        raise KinerrError(f"calibration result {str(path)!r} is a folder; give the path of a .json file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise KinerrError(f"cannot read calibration result {str(path)!r}: {exc}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise KinerrError(
+            f"{path}: not a kinerr calibration result: not JSON ({exc.msg}, line {exc.lineno} column {exc.colno})"
+        ) from None
+    return calibration_result_from_dict(data, str(path))
