@@ -224,6 +224,9 @@ def test_calibration_commands_bad_arguments(tmp_path, capsys, simulated):
     fails(capsys, "plan-poses", FANUC, "--count", "5", "--candidates", "3", message="smaller than --count")
     fails(capsys, "plan-poses", FANUC, "--count", "2", "--candidates", "100", message="at least")
     fails(capsys, "identifiability", FANUC, tmp_path / "none.csv", message="poses file")
+    fails(capsys, "calibrate", FANUC, "/dev/zero", message="not a regular file")
+    fails(capsys, "compensate", FANUC, "--csv", "/dev/zero", message="not a regular file")
+    fails(capsys, "simulate-measurements", FANUC, "--poses", "5", "--noise", "1e308", message="not finite numbers")
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 

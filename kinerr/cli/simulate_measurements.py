@@ -95,6 +95,8 @@ def run(args) -> int:
         target = random_frames(rng)[0]
         target[:3, 3] = t
     data = simulate(model, q, errors, B, target, noise_mm=noise, seed=rng, pose=args.pose, noise_deg=noise_deg)
+    if not np.all(np.isfinite(data.measured)):
+        raise KinerrError("the simulated measurements are not finite numbers: --noise or --target is too large")
     rotation = np.degrees(rotation_log(data.measured_rotation)) if args.pose else None
     text = measurements_csv(data.q, data.measured, rotation)
     truth = truth_dict(model, errors, B, t, noise, count)
