@@ -91,13 +91,31 @@ class Identifiability:
         return np.array([name in keep for name in self.names])
 
 
+#: Columns whose remaining norms are within this relative amount of the largest count as tied;
+#: the first of them in model order is taken, so that exactly dependent columns (dd2 and dd3 of
+#: parallel joints, ...) are split the same way wherever the model is linearised.
+TIE = 1e-8
+
+
 def _pivot(A: np.ndarray, tolerance: float, reference: float) -> list[int]:
-    """Columns of ``A`` kept by a pivoted QR: the pivots with ``|R_kk| > tolerance · reference``."""
-    if A.shape[1] == 0:
-        return []
-    _, R, piv = scipy.linalg.qr(A, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(R))
-    return [int(piv[k]) for k in range(diag.size) if diag[k] > tolerance * reference]
+    """Columns of ``A`` kept by a pivoted QR (modified Gram-Schmidt, each step taking the column
+    of largest remaining norm, the first in order among ties): the pivots with ``|R_kk| >
+    tolerance · reference``, in the order chosen."""
+    A = np.array(A, dtype=float)
+    remaining = list(range(A.shape[1]))
+    chosen = []
+    while remaining and len(chosen) < A.shape[0]:
+        norms = np.linalg.norm(A[:, remaining], axis=0)
+        best = float(norms.max())
+        if best <= tolerance * reference:
+            break
+        j = remaining[int(np.flatnonzero(norms >= best * (1.0 - TIE))[0])]
+        q = A[:, j] / np.linalg.norm(A[:, j])
+        chosen.append(j)
+        remaining.remove(j)
+        for _ in range(2):  # twice, for orthogonality to rounding level
+            A[:, remaining] -= np.outer(q, q @ A[:, remaining])
+    return chosen
 
 
 def _analyse(
@@ -107,6 +125,11 @@ def _analyse(
     zero = norms <= zero_tolerance * max(norms.max(), 1e-300)
     scale = np.where(zero, 1.0, norms)
     S = J / scale
+    if S.shape[0] > S.shape[1]:
+        # Everything below (pivots, projections, R factors, singular values) is unchanged when S is
+        # multiplied on the left by an orthogonal matrix: work on the square R of S = Q R, which is
+        # as small as the number of unknowns, whatever the number of measurements.
+        S = np.linalg.qr(S, mode="r")
     frame = [c for c in range(m, J.shape[1]) if not zero[c]]
     errs = [c for c in range(m) if not zero[c]]
     # The instrument frame and the target are always fitted: pivot among their

@@ -47,7 +47,8 @@ class Calibration:
     standard_errors : array (m + 9,) or (m + 12,)
         Standard error of each unknown, ``sqrt(diag((J^T W^2 J)^-1) s^2)``,
         ``s^2 = |W r|^2 / (rows - fitted)``, J the Jacobian of the fitted
-        columns at the solution, ``W`` the row weights ``1 / sigma``; 0 for
+        columns at the solution, ``W`` the row weights ``1 / sigma``; with a
+        robust loss the M-estimate's sandwich form (see :func:`identify`); 0 for
         unknowns not fitted.
     values : array (m + 9,) or (m + 12,)
         Every unknown at the solution: errors, ``b`` (mm, deg), ``t`` (mm) and,
@@ -108,6 +109,21 @@ class Calibration:
             T[:3, :3] = self.target_rotation
         T[:3, 3] = self.target
         return T
+
+
+def _psi(loss: str, r: np.ndarray, f_scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """``psi(r)`` and ``psi'(r)`` of SciPy's losses: the cost is ``sum c^2 rho((r/c)^2) / 2``,
+    so ``psi = rho'(z) r`` and ``psi' = rho'(z) + 2 z rho''(z)``, ``z = (r/c)^2``, ``c = f_scale``
+    (``psi = r``, ``psi' = 1`` for the linear loss; a negative ``psi'`` of the Cauchy loss is taken as 0)."""
+    if loss == "linear":
+        return r, np.ones(r.size)
+    z = (r / f_scale) ** 2
+    if loss == "huber":
+        inside = z <= 1.0
+        return np.where(inside, r, f_scale * np.sign(r)), inside.astype(float)
+    if loss == "soft_l1":
+        return r / np.sqrt(1.0 + z), (1.0 + z) ** -1.5
+    return r / (1.0 + z), np.maximum((1.0 - z) / (1.0 + z) ** 2, 0.0)  # cauchy
 
 
 def _fit(
@@ -221,12 +237,19 @@ def _fit(
     values = full(result.x)
     r = residual(result.x)
     J = jacobian(result.x)
-    # the residual variance from the measurement rows (prior rows add as many equations as they have rows)
+    # The covariance of an M-estimate (Huber's sandwich form, homoscedastic): with psi the loss's
+    # influence function, A = J^T diag(psi') J, Cov = sum(psi^2) / dof * A^-1 (J^T J) A^-1; for the
+    # linear loss (psi = r) it is s^2 (J^T J)^-1. Down-weighted outliers thus do not inflate it.
+    # Prior rows count as linear rows; the residual variance is that of the measurement rows.
     measured_rows = r.size - prior_columns.size
+    psi, dpsi = _psi(loss, r[:measured_rows], float(f_scale))
+    psi = np.concatenate([psi, r[measured_rows:]])
+    dpsi = np.concatenate([dpsi, np.ones(prior_columns.size)])
     dof = max(measured_rows - index.size + prior_columns.size, 1)
-    s2 = float(r[:measured_rows] @ r[:measured_rows]) / dof
+    s2 = float(psi[:measured_rows] @ psi[:measured_rows]) / dof
     standard = np.zeros(values.size)
-    covariance = np.linalg.pinv(J.T @ J) * s2
+    A_inverse = np.linalg.pinv(J.T @ (J * dpsi[:, None]))
+    covariance = A_inverse @ (J.T @ J) @ A_inverse * s2
     standard[index] = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
     terms = terms_of(values)
     position = position_residual(values, terms)
@@ -334,7 +357,10 @@ def identify(
         0 or inf means no prior on that error. Only fitted errors get prior rows.
 
     The standard errors are those of the linearised problem at the solution,
-    ``(J^T W^2 J)^-1 s^2``, whatever the loss (``f_scale`` applies to the
+    ``(J^T W^2 J)^-1 s^2`` for the linear loss; for a robust one the covariance of
+    an M-estimate, ``sum(psi^2) / dof · A^-1 (J^T J) A^-1`` with ``A = J^T diag(psi') J``
+    and ``psi`` the loss's influence function on the weighted residuals, so that
+    down-weighted outliers do not inflate them (``f_scale`` applies to the
     weighted residuals).
     """
     mm = measurement_model(model)

@@ -38,6 +38,8 @@ from .simulate import random_poses
 OUTLIER_FACTOR = 3.5
 #: ... and exceeds this (mm), so that noise-free data have no outliers.
 OUTLIER_FLOOR_MM = 1e-6
+#: Rounds of re-estimating a robust loss's residual scale from its own fit.
+ROBUST_SCALE_ROUNDS = 5
 #: Random poses used to find how many unknowns the robot's data can identify at best.
 GENERIC_POSES = 60
 
@@ -162,6 +164,10 @@ def _rotations(data: Measurements) -> np.ndarray:
     return rotation_exp_rows(data.rotation * (math.pi / 180.0))
 
 
+def _robust_scale(residuals: np.ndarray) -> float:
+    return max(2.5 * 1.4826 * float(np.median(np.abs(residuals))), 1e-6)
+
+
 def _rms(d: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(d**2))) if d.size else None
 
@@ -232,8 +238,10 @@ def calibrate(
     loss : str
         ``"linear"`` or a robust loss (``"huber"``, ``"soft_l1"``, ``"cauchy"``).
     f_scale : float, optional
-        Residual (mm) beyond which a robust loss down-weights; default from the
-        residuals of a first, plain fit (2.5 times their robust standard deviation).
+        Residual (mm) beyond which a robust loss down-weights; default 2.5 times
+        the robust standard deviation (1.4826 median absolute residual) of the
+        residuals, first of the plain fit, then of each robust fit until it changes
+        by less than 5 % (at most :data:`ROBUST_SCALE_ROUNDS` fits).
     prior : array (m,), optional
         Prior standard deviations of the errors (:func:`prior_sigmas` of the
         robot's tolerances) for a MAP fit; the measurement noise is estimated
@@ -287,21 +295,27 @@ def calibrate(
             mm, fit.q, measured, registration.base_frame, start, max_nfev=max_nfev, prior_sigma=prior, **weights
         )
     if loss != "linear":
-        scale = f_scale
-        if scale is None:  # the noise level, from the residuals of the plain fit
-            scale = max(2.5 * 1.4826 * float(np.median(np.abs(calibration.residuals))), 1e-6)
-        calibration = identify(
-            mm,
-            fit.q,
-            measured,
-            registration.base_frame,
-            start,
-            loss=loss,
-            f_scale=scale,
-            max_nfev=max_nfev,
-            prior_sigma=prior,
-            **weights,
-        )
+        # the residual scale beyond which the loss down-weights: given, or 2.5 robust standard deviations
+        # (1.4826 median |r|) of the residuals, re-estimated from each robust fit until it settles
+        scale = f_scale if f_scale is not None else _robust_scale(calibration.residuals)
+        for _ in range(1 if f_scale is not None else ROBUST_SCALE_ROUNDS):
+            calibration = identify(
+                mm,
+                fit.q,
+                measured,
+                registration.base_frame,
+                start,
+                loss=loss,
+                f_scale=scale,
+                max_nfev=max_nfev,
+                prior_sigma=prior,
+                **weights,
+            )
+            if f_scale is not None:
+                break
+            previous, scale = scale, _robust_scale(calibration.residuals)
+            if abs(scale - previous) <= 0.05 * previous:
+                break
     if not calibration.success:
         raise KinerrError(
             f"the solver did not converge (best iterate: RMS {calibration.rms:.6g} mm over {n_fit} poses)"
