@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from analysis_fixtures import toml_text
+from analysis_fixtures import RPR_ROBOT, toml_text
 
 from kinerr.analysis import (
     FRAME_UNKNOWNS,
@@ -453,3 +453,57 @@ def test_pose_bad_arguments(fanuc):
         identify(fanuc, q, np.tile(np.eye(4), (4, 1, 1)), pose=True, sigma_deg=-1.0)
     with pytest.raises(KinerrError, match="correction"):
         measurement_jacobian(fanuc, q, pose=True, correction=np.zeros(7))
+
+
+@pytest.fixture(scope="module")
+def fanuc_full():
+    return MeasurementModel(derive_model(load_robot("fanuc-lr-mate-100ib", error_model="full")))
+
+
+def test_jacobian_matches_central_differences_in_the_full_error_model(fanuc_full):
+    """The third error model (six errors per link frame) as the other two are checked above."""
+    mm = fanuc_full
+    q = random_poses(mm, 4, seed=9)
+    errors = np.random.default_rng(10).normal(0.0, 0.05, mm.n_errors)
+    J = measurement_jacobian(mm, q, errors, B_TRUE, T_TRUE)
+    m = mm.n_errors
+    assert m == 5 + 36
+
+    def f(e):
+        return predict(mm, q, e, B_TRUE, T_TRUE).reshape(-1)
+
+    h = 1e-4
+    for k in range(m):
+        step = np.zeros(m)
+        step[k] = h
+        fd = (f(errors + step) - f(errors - step)) / (2 * h)
+        np.testing.assert_allclose(J[:, k], fd, rtol=0, atol=1e-6 * max(1.0, np.abs(J).max()), err_msg=mm.names[k])
+
+
+def test_rpr_arm_dependencies_by_hand(tmp_path):
+    """The RPR test chain (tests/analysis_fixtures.py), position data, a general target:
+
+    * joint 1 turns about the base z: dq1 is a rotation of the instrument about z, dq1 = B_rz;
+    * its origin (0, 0, h) shifts the rest along the base z, which joint 1 does not move: dh = B_tz;
+    * joint 2 slides along x of {2}, and {2} is turned by pitch 90 deg, so that x of {2} is -z of {1}
+      (= -z of {0}, joint 1 turning about z): its offset dq2 = -B_tz, and so is da, the x of {3}'s
+      origin in {2};
+    * joint 3's offset turns the target about joint 3's axis and dt moves it along the tool's z:
+      both are changes of the target t in {n+1}.
+
+    So no error of this chain can be identified from position data: the rank is that of B and t."""
+    path = tmp_path / "rpr.toml"
+    path.write_text(toml_text(RPR_ROBOT))
+    mm = MeasurementModel(derive_model(load_robot(path)))
+    a = identifiability(mm, random_poses(mm, 30, seed=11), target=[10.0, 20.0, 30.0])
+    assert a.rank == 9
+    assert set(a.identifiable) == set(FRAME_UNKNOWNS)
+    dependent = a.dependent
+    assert dependent["dq1"] == pytest.approx({"B_rz": 1.0})
+    assert dependent["dh"] == pytest.approx({"B_tz": 1.0})
+    assert dependent["dq2"] == pytest.approx({"B_tz": -1.0})
+    assert dependent["da"] == pytest.approx({"B_tz": -1.0})
+    assert set(dependent["dq3"]) <= {"t_x", "t_y", "t_z"}
+    assert set(dependent["dt"]) <= {"t_x", "t_y", "t_z"}
+    # dt moves the target along the tool's z, turned by roll 10 deg about x: (0, sin 10, cos 10)
+    assert dependent["dt"] == pytest.approx({"t_y": np.sin(np.radians(10)), "t_z": np.cos(np.radians(10))})

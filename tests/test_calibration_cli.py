@@ -345,3 +345,28 @@ def test_calibrate_saves_the_result_for_the_report(simulated, tmp_path, capsys):
     assert max(result["residuals"]["holdout_after"]) == pytest.approx(printed["max_mm"]["holdout_after"])
     fails(capsys, "calibrate", FANUC, csv, "--save", tmp_path / "r.txt", message="--save")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["result.json"]
+
+
+def test_known_instrument_frame_and_target_make_more_errors_identifiable(tmp_path, capsys):
+    csv = tmp_path / "m.csv"
+    frame, target = "1500,-200,300,10,-20,30", "20,30,40"
+    argv = ["simulate-measurements", FANUC, "--poses", "40", "--seed", "6", "--noise", "0.005"]
+    assert main([*argv, "--base-frame", frame, "--target", target, "-o", str(csv)]) == 0
+    truth = json.loads(csv.with_suffix(".truth.json").read_text())
+    _, out, _ = run(capsys, "calibrate", FANUC, csv, "--format", "json")
+    unknown = json.loads(out)
+    assert {n for n, e in unknown["errors"].items() if e["status"] == "fixed"} == {"dq1", "dq5", "dl0", "dl4"}
+    status, out, err = run(capsys, "calibrate", FANUC, csv, "--base-frame", frame, "--format", "json")
+    assert status == 0, err
+    with_frame = json.loads(out)
+    assert {n for n, e in with_frame["errors"].items() if e["status"] == "fixed"} == {"dq5", "dl4"}
+    np.testing.assert_allclose(with_frame["base_frame"], truth["base_frame"], rtol=0, atol=1e-12)  # held as given
+    status, out, err = run(
+        capsys, "calibrate", FANUC, csv, "--base-frame", frame, "--target", target, "--format", "json"
+    )
+    assert status == 0, err
+    both = json.loads(out)
+    assert all(e["status"] == "identified" for e in both["errors"].values())
+    assert both["target"] == pytest.approx([20.0, 30.0, 40.0], abs=0)
+    for name, e in both["errors"].items():
+        assert abs(e["value"] - truth["errors"][name]) < 4 * e["std"], name

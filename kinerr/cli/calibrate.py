@@ -14,7 +14,7 @@ from kinerr.output.calibration_report import calibration_result_json
 from kinerr.output.calibration_tables import calibration_table
 from kinerr.symbolic import derive_model
 
-from ._calibration_args import seed
+from ._calibration_args import frame_from_text, point_from_text, seed
 from ._common import add_robot_argument, number, print_json, robot_from_args
 
 
@@ -45,6 +45,12 @@ def register(sub) -> None:
         metavar="DEG",
         help="pose data: orientation noise (deg) against position noise (the sigma column, or 1 mm); default 1",
     )
+    parser.add_argument(
+        "--base-frame",
+        metavar="X,Y,Z,RX,RY,RZ",
+        help="the instrument frame B when it is known (mm, rotation vector deg): held, not identified",
+    )
+    parser.add_argument("--target", metavar="X,Y,Z", help="the target in {n+1} when it is known (mm): held")
     parser.add_argument("--seed", default="0", help="seed of the held-out split (default 0)")
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.add_argument("-o", "--output", metavar="CALIBRATED.toml", help="write the calibrated robot file")
@@ -87,7 +93,17 @@ def run(args) -> int:
         if not tolerances.any:
             raise KinerrError(f"--prior: {robot.source} has no [tolerances] for the errors of its error model")
         prior = prior_sigmas(tolerances)
-    run_ = calibrate(model, fit, holdout, loss=args.loss, f_scale=f_scale, prior=prior, sigma_deg=sigma_deg)
+    run_ = calibrate(
+        model,
+        fit,
+        holdout,
+        loss=args.loss,
+        f_scale=f_scale,
+        prior=prior,
+        sigma_deg=sigma_deg,
+        base_frame=frame_from_text(args.base_frame, "--base-frame"),
+        target=point_from_text(args.target, "--target"),
+    )
     if out is not None:
         c = run_.calibration
         digest = hashlib.sha256(Path(args.measurements).read_bytes()).hexdigest()

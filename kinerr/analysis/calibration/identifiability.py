@@ -70,6 +70,7 @@ class Identifiability:
     singular_values: np.ndarray
     condition_number: float
     O1: float
+    known: tuple = ()
 
     @property
     def O3(self) -> float:
@@ -119,7 +120,7 @@ def _pivot(A: np.ndarray, tolerance: float, reference: float) -> list[int]:
 
 
 def _analyse(
-    J: np.ndarray, names, units, m: int, tolerance: float, zero_tolerance: float, coefficient_tolerance: float
+    J: np.ndarray, names, units, m: int, tolerance: float, zero_tolerance: float, coefficient_tolerance: float, known=()
 ):
     norms = np.linalg.norm(J, axis=0)
     zero = norms <= zero_tolerance * max(norms.max(), 1e-300)
@@ -130,8 +131,13 @@ def _analyse(
         # multiplied on the left by an orthogonal matrix: work on the square R of S = Q R, which is
         # as small as the number of unknowns, whatever the number of measurements.
         S = np.linalg.qr(S, mode="r")
-    frame = [c for c in range(m, J.shape[1]) if not zero[c]]
-    errs = [c for c in range(m) if not zero[c]]
+    unknown_names = sorted(set(known) - set(names))
+    if unknown_names:
+        raise KinerrError(f"known: {unknown_names[0]!r} is not an unknown (unknowns: {', '.join(names)})")
+    given = np.array([name in set(known) for name in names])  # known: not unknowns at all
+    zero &= ~given
+    frame = [c for c in range(m, J.shape[1]) if not zero[c] and not given[c]]
+    errs = [c for c in range(m) if not zero[c] and not given[c]]
     # The instrument frame and the target are always fitted: pivot among their
     # columns first, then among the error columns, made orthogonal to them.
     reference = 1.0  # unit columns: the largest diagonal of a pivoted QR is 1
@@ -143,7 +149,7 @@ def _analyse(
         rest = S[:, errs]
     kept_errors = [errs[k] for k in _pivot(rest, tolerance, reference)]
     identifiable = sorted(kept_errors + kept_frame)
-    dependent = [c for c in range(J.shape[1]) if not zero[c] and c not in identifiable]
+    dependent = [c for c in range(J.shape[1]) if not zero[c] and not given[c] and c not in identifiable]
     order = identifiable + dependent
     r = len(identifiable)
     R = scipy.linalg.qr(S[:, order], mode="r")[0]
@@ -174,6 +180,7 @@ def _analyse(
         singular_values=sigma,
         condition_number=condition,
         O1=O1,
+        known=tuple(name for name in names if name in set(known)),
     )
 
 
@@ -190,6 +197,7 @@ def identifiability(
     pose: bool = False,
     sigma_mm=None,
     sigma_deg=None,
+    known=(),
 ) -> Identifiability:
     """Which unknowns position (or pose) data at ``q_poses`` can identify, and how well.
 
@@ -216,6 +224,10 @@ def identifiability(
     The result depends on the target: with ``t = 0`` rotations about axes
     through the target point do not move it.
 
+    ``known`` names unknowns that are given, not identified (e.g. the six
+    ``B_*`` when the instrument frame is known): they are left out of the
+    analysis, so the errors they would absorb can become identifiable.
+
     With ``pose``: pose data, six rows per pose and the three more unknowns
     ``t_rx, t_ry, t_rz`` (:func:`measurement_jacobian` with ``pose=True``;
     ``target`` may be a 4x4 frame). ``sigma_mm`` and ``sigma_deg`` (a number
@@ -238,7 +250,7 @@ def identifiability(
     if weights is not None:
         J = J * weights[:, None]
     names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
-    return _analyse(J, names, units, mm.n_errors, tolerance, zero_tolerance, coefficient_tolerance)
+    return _analyse(J, names, units, mm.n_errors, tolerance, zero_tolerance, coefficient_tolerance, known)
 
 
 def _sigma(value, count: int, label: str) -> np.ndarray:

@@ -221,22 +221,26 @@ def _fit(
         return J
 
     tol = 1e-15 if loss == "linear" else 1e-12
-    result = scipy.optimize.least_squares(
-        residual,
-        start[index],
-        jac=jacobian,
-        method=method,
-        loss=loss,
-        f_scale=float(f_scale),
-        x_scale="jac",
-        ftol=tol,
-        xtol=tol,
-        gtol=tol,
-        max_nfev=max_nfev,
-    )
-    values = full(result.x)
-    r = residual(result.x)
-    J = jacobian(result.x)
+    if index.size:  # nothing to fit when every unknown is known or fixed
+        result = scipy.optimize.least_squares(
+            residual,
+            start[index],
+            jac=jacobian,
+            method=method,
+            loss=loss,
+            f_scale=float(f_scale),
+            x_scale="jac",
+            ftol=tol,
+            xtol=tol,
+            gtol=tol,
+            max_nfev=max_nfev,
+        )
+        x, success, nfev = result.x, bool(result.success), int(result.nfev)
+    else:
+        x, success, nfev = np.zeros(0), True, 0
+    values = full(x)
+    r = residual(x)
+    J = jacobian(x)
     # The covariance of an M-estimate (Huber's sandwich form, homoscedastic): with psi the loss's
     # influence function, A = J^T diag(psi') J, Cov = sum(psi^2) / dof * A^-1 (J^T J) A^-1; for the
     # linear loss (psi = r) it is s^2 (J^T J)^-1. Down-weighted outliers thus do not inflate it.
@@ -279,8 +283,8 @@ def _fit(
         rms=float(np.sqrt(np.mean(distances**2))),
         max_residual=float(distances.max()),
         identifiability=identifiability_result,
-        success=bool(result.success),
-        nfev=int(result.nfev),
+        success=success,
+        nfev=nfev,
         **extra,
     )
 
@@ -301,6 +305,7 @@ def identify(
     sigma_mm=None,
     sigma_deg=None,
     prior_sigma=None,
+    known=(),
 ) -> Calibration:
     """Fit the identifiable errors, ``B`` and ``t`` to position (or pose) measurements.
 
@@ -355,6 +360,10 @@ def identify(
         residual row ``e_j / prior_sigma_j`` (beside the weighted measurement
         rows, so give ``sigma_mm`` the measurement noise for a true MAP fit);
         0 or inf means no prior on that error. Only fitted errors get prior rows.
+    known : sequence of str
+        Unknowns that are given and held at their start values, not fitted:
+        ``B_tx .. B_rz`` (a known instrument frame ``base_frame``), ``t_x ..``
+        (a known target), or errors (held at 0).
 
     The standard errors are those of the linearised problem at the solution,
     ``(J^T W^2 J)^-1 s^2`` for the linear loss; for a robust one the covariance of
@@ -377,6 +386,7 @@ def identify(
         pose=pose,
         sigma_mm=sigma_mm,
         sigma_deg=sigma_deg,
+        known=known,
     )
     mask = analysis.identifiable_mask()
     return _fit(
@@ -432,6 +442,7 @@ def register(
     pose: bool = False,
     sigma_mm=None,
     sigma_deg=None,
+    known=(),
 ) -> Calibration:
     """Registration only, the before-calibration baseline: every error 0
     (nominal geometry), the identifiable ones of ``b`` and ``t`` (and, with
@@ -445,7 +456,7 @@ def register(
         J = J * weights[:, None]
     m = mm.n_errors
     names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
-    analysis = _analyse(J[:, m:], names[m:], units[m:], 0, tolerance, 1e-12, 1e-6)
+    analysis = _analyse(J[:, m:], names[m:], units[m:], 0, tolerance, 1e-12, 1e-6, [k for k in known if k in names[m:]])
     mask = np.concatenate([np.zeros(m, dtype=bool), analysis.identifiable_mask()])
     return _fit(
         mm,

@@ -29,7 +29,7 @@ from kinerr.errors import KinerrError
 from .identifiability import identifiability
 from .identify import Calibration, identify, register
 from .measurements import Measurements
-from .model import MeasurementModel, measurement_model, predict, rotation_exp_rows
+from .model import FRAME_UNKNOWNS, MeasurementModel, measurement_model, predict, rotation_exp_rows
 from .simulate import random_poses
 
 #: A row is an outlier when its residual distance exceeds this many times the
@@ -136,21 +136,26 @@ def _kabsch(points: np.ndarray, measured: np.ndarray) -> np.ndarray:
     return B
 
 
-def initial_frames(model, q, measured, iterations: int = 10) -> tuple[np.ndarray, np.ndarray]:
+def initial_frames(
+    model, q, measured, iterations: int = 10, base_frame=None, target=None
+) -> tuple[np.ndarray, np.ndarray]:
     """First estimates of ``B`` (4x4) and ``t`` (mm) from the nominal robot.
 
     Alternates the registration of ``p_i + R_i t`` on the measured points
-    (Kabsch) with the linear least squares of ``t`` given ``B``, from ``t = 0``.
+    (Kabsch) with the linear least squares of ``t`` given ``B``, from ``t = 0``;
+    a ``base_frame`` or ``target`` given is kept as it is.
     """
     mm = measurement_model(model)
     p, R, _, _ = mm.robot_terms(np.atleast_2d(q))
-    t = np.zeros(3)
-    B = np.eye(4)
-    for _ in range(iterations):
-        B = _kabsch(p + R @ t, measured)
-        A = np.einsum("ij,njk->nik", B[:3, :3], R).reshape(-1, 3)
-        rhs = (measured - B[:3, 3] - p @ B[:3, :3].T).reshape(-1)
-        t = np.linalg.lstsq(A, rhs, rcond=None)[0]
+    t = np.zeros(3) if target is None else np.asarray(target, dtype=float)
+    B = np.eye(4) if base_frame is None else np.asarray(base_frame, dtype=float)
+    for _ in range(iterations if base_frame is None or target is None else 0):
+        if base_frame is None:
+            B = _kabsch(p + R @ t, measured)
+        if target is None:
+            A = np.einsum("ij,njk->nik", B[:3, :3], R).reshape(-1, 3)
+            rhs = (measured - B[:3, 3] - p @ B[:3, :3].T).reshape(-1)
+            t = np.linalg.lstsq(A, rhs, rcond=None)[0]
     return B, t
 
 
@@ -192,10 +197,10 @@ def pose_limits(robot) -> np.ndarray:
     return limits
 
 
-def generic_rank(mm: MeasurementModel, limits=None, seed: int = 0, pose: bool = False) -> int:
+def generic_rank(mm: MeasurementModel, limits=None, seed: int = 0, pose: bool = False, known=()) -> int:
     """The number of unknowns random poses within the limits identify (the most any data can)."""
     poses = random_poses(mm, GENERIC_POSES, pose_limits(mm.model.robot) if limits is None else limits, seed)
-    return identifiability(mm, poses, target=np.array([10.0, 20.0, 30.0]), pose=pose).rank
+    return identifiability(mm, poses, target=np.array([10.0, 20.0, 30.0]), pose=pose, known=known).rank
 
 
 def _initial_target_rotation(mm: MeasurementModel, data: Measurements, B: np.ndarray) -> np.ndarray:
@@ -228,6 +233,8 @@ def calibrate(
     prior=None,
     sigma_deg: float | None = None,
     max_nfev: int | None = None,
+    base_frame=None,
+    target=None,
 ) -> CalibrationRun:
     """Calibrate from measurements (module docstring); ``holdout`` may be None or empty.
 
@@ -252,6 +259,10 @@ def calibrate(
         ``sigma`` column, or 1 mm); default 1 deg.
     max_nfev : int, optional
         Cap on the solver's function evaluations (a fit that hits it did not converge).
+    base_frame : array (4, 4), optional
+        The instrument frame ``B``, when it is known: held, not identified.
+    target : array (3,), optional
+        The target ``t`` in ``{n+1}`` (mm), when it is known: held, not identified.
     """
     mm = measurement_model(model)
     kin = mm.model
@@ -262,7 +273,8 @@ def calibrate(
             f"{holdout.source}: the held-out data must be of the same kind (position or pose) as the fit data"
         )
     n_fit = len(fit)
-    needed = generic_rank(mm, limits, pose=pose) + 1
+    known = (FRAME_UNKNOWNS[:6] if base_frame is not None else ()) + (FRAME_UNKNOWNS[6:] if target is not None else ())
+    needed = generic_rank(mm, limits, pose=pose, known=known) + 1
     rows = 6 if pose else 3
     if rows * n_fit < needed:
         raise KinerrError(
@@ -274,13 +286,13 @@ def calibrate(
             f"{fit.source}: every pose of the fit set is the same configuration; the data cannot tell the "
             "errors apart (rank 0 of the errors): measure at different joint values"
         )
-    B0, t0 = initial_frames(mm, fit.q, fit.position)
+    B0, t0 = initial_frames(mm, fit.q, fit.position, base_frame=base_frame, target=target)
     measured = (fit.position, _rotations(fit)) if pose else fit.position
     target0 = t0
     if pose:
         target0 = np.eye(4)
         target0[:3, :3], target0[:3, 3] = _initial_target_rotation(mm, fit, B0), t0
-    weights = {"pose": pose, "sigma_mm": fit.sigma, "sigma_deg": sigma_deg if pose else None}
+    weights = {"pose": pose, "sigma_mm": fit.sigma, "sigma_deg": sigma_deg if pose else None, "known": known}
     registration = register(mm, fit.q, measured, B0, target0, **weights)
     start = registration.target_frame if pose else registration.target
     calibration = identify(mm, fit.q, measured, registration.base_frame, start, max_nfev=max_nfev, **weights)
