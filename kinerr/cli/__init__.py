@@ -87,13 +87,23 @@ def _join_vector_values(argv: list[str]) -> list[str]:
     return out
 
 
+def one_line(text: str) -> str:
+    """``text`` on one line: newlines, tabs and other unprintable characters (from file names,
+    link names, ...) written as their escapes, ``\\n``, ``\\t``, ``\\x1b``.
+
+    >>> one_line("robot\\nfile.toml: bad")
+    'robot\\\\nfile.toml: bad'
+    """
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(_join_vector_values(argv))
         return args.func(args)
     except KinerrError as exc:
-        print(f"kinerr: error: {exc}", file=sys.stderr)
+        print(f"kinerr: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         return 0

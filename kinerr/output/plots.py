@@ -8,8 +8,10 @@ is ever selected and no global figure list is touched.
 
 from __future__ import annotations
 
+import functools
 import io
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -28,6 +30,18 @@ _SHORT = {
 }
 
 
+def _plain_text(plot):
+    """Draw every text of ``plot`` as plain text: titles and labels carry names from robot
+    files (``$``, ``\\frac{``, ...) that matplotlib's mathtext would otherwise parse."""
+
+    @functools.wraps(plot)
+    def plain(*args, **kwargs):
+        with matplotlib.rc_context({"text.parse_math": False, "text.usetex": False}):
+            return plot(*args, **kwargs)
+
+    return plain
+
+
 def _png(figure: Figure) -> bytes:
     FigureCanvasAgg(figure)
     buffer = io.BytesIO()
@@ -42,6 +56,7 @@ def _grid(title: str) -> tuple[Figure, list]:
     return figure, axes
 
 
+@_plain_text
 def delta_norms_png(result: TrajectoryResult) -> bytes:
     """``|delta|`` of every quantity over time, one panel each."""
     figure, axes = _grid(f"{result.title}: |delta| along the trajectory (delta = nominal - real)")
@@ -56,6 +71,7 @@ def delta_norms_png(result: TrajectoryResult) -> bytes:
     return _png(figure)
 
 
+@_plain_text
 def contributions_png(result: TrajectoryResult, count: int = 3) -> bytes:
     """The ``count`` largest error contributions ``|S_j e_j|`` of every quantity over time,
     with ``|delta|`` dashed for reference."""
@@ -76,6 +92,7 @@ def contributions_png(result: TrajectoryResult, count: int = 3) -> bytes:
     return _png(figure)
 
 
+@_plain_text
 def sensitivity_png(names: list[str], contributions: np.ndarray, quantity: str, title: str) -> bytes:
     """Horizontal bars of ``|S_j e_j|`` for one quantity, largest on top."""
     figure = Figure(figsize=(7, 0.35 * len(names) + 1.2), layout="constrained")
@@ -88,6 +105,7 @@ def sensitivity_png(names: list[str], contributions: np.ndarray, quantity: str, 
     return _png(figure)
 
 
+@_plain_text
 def tolerance_png(analysis: ToleranceAnalysis) -> bytes:
     """Sampled maximum, 99th percentile and first-order worst case, per quantity (bars)."""
     figure = Figure(figsize=(12, 3.6), layout="constrained")
@@ -111,6 +129,7 @@ def _positive(values, floor: float) -> np.ndarray:
     return np.maximum(np.asarray(values, dtype=float), floor)
 
 
+@_plain_text
 def calibration_residuals_png(residuals: dict, rows: dict, title: str) -> bytes:
     """The residual distance of every pose before (registration only) and after
     calibration, against its data row, fit and held-out poses apart (log scale).
@@ -142,6 +161,7 @@ def calibration_residuals_png(residuals: dict, rows: dict, title: str) -> bytes:
     return _png(figure)
 
 
+@_plain_text
 def calibration_histogram_png(residuals: dict, title: str) -> bytes:
     """Histogram of the residual distances after calibration, fit and held-out poses stacked."""
     figure = Figure(figsize=(7, 3.8), layout="constrained")
