@@ -60,26 +60,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import symengine as se
 
 from kinerr.errors import KinerrError
-from kinerr.numeric import error_symbols
 from kinerr.symbolic import KinematicModel
 
-from .model import _DEG, MeasurementModel, _vee, rotation_log
+from .model import _DEG, ToolPoseDerivatives, _vee, rotation_log
 
 #: With fewer than six joints, the weight of the position in the merit of the backtracking (per mm^2, deg^2 = 1).
 _POSITION_WEIGHT = 1e6
 
 
-class CompensationModel:
-    """The real model's tool pose and its joint Jacobian, compiled once.
-
-    One SymEngine ``Lambdify`` (common subexpressions shared, LLVM where
-    available) of ``p`` (3) and ``R`` (9, row by row) of ``T(0,n+1)`` and of
-    their exact derivatives ``dp/dq_k``, ``dR/dq_k`` with respect to every joint
-    symbol, as functions of ``q``, the errors and the nominal parameters
-    (internal units, rad and mm).
+class CompensationModel(ToolPoseDerivatives):
+    """The real model's tool pose and its joint Jacobian, compiled once
+    (:class:`~kinerr.analysis.calibration.model.ToolPoseDerivatives` with
+    ``wrt="joints"``: ``dp/dq_k``, ``dR/dq_k`` for every joint).
 
     Parameters
     ----------
@@ -88,35 +82,12 @@ class CompensationModel:
         ``"llvm"`` (default where available) or ``"lambda"``.
     """
 
-    error_vector = MeasurementModel.error_vector
-
     def __init__(self, model: KinematicModel, backend: str | None = None):
-        s = model.symbols
-        self.model = model
-        self.errors = error_symbols(model)
-        self.args = list(s.q) + [e.symbol for e in self.errors] + list(s.params)
-        p = list(model.frame0["position"])
-        R = list(model.frame0["rotation"])
-        outputs = p + R
-        outputs += [se.diff(f, qk) for f in p for qk in s.q]
-        outputs += [se.diff(f, qk) for f in R for qk in s.q]
-        if backend is None:
-            backend = "llvm" if getattr(se, "have_llvm", False) else "lambda"
-        self._function = se.Lambdify(self.args, outputs, backend=backend, cse=True)
-        robot = model.robot
-        self._joint_scale = np.where(np.array(robot.joint_is_revolute(), dtype=bool), _DEG, 1.0)
-        self._error_scale = np.array([e.to_internal for e in self.errors])
-        angles = robot.angle_parameters
-        self._parameter_scale = np.array([_DEG if p in angles else 1.0 for p in robot.parameter_names])
-        self.parameters = np.array([v for _, v in robot.parameters], dtype=float)
+        super().__init__(model, "joints", backend)
 
     @property
     def n(self) -> int:
         return self.model.robot.n
-
-    @property
-    def n_errors(self) -> int:
-        return len(self.errors)
 
     def terms(self, q, errors=None, parameters=None):
         """``p``, ``R`` of ``T(0,n+1)`` and their joint derivatives at every row of ``q``.
@@ -137,25 +108,7 @@ class CompensationModel:
         dp : array (N, 3, n), mm per deg or per mm
         dR : array (N, 3, 3, n), per deg or per mm
         """
-        q = np.atleast_2d(np.asarray(q, dtype=float))
-        n, m = self.n, self.n_errors
-        if q.shape[1] != n:
-            raise KinerrError(f"expected {n} joint values per row, got {q.shape[1]}")
-        e = self.error_vector(errors)
-        params = self.parameters if parameters is None else np.asarray(parameters, dtype=float)
-        rows = np.hstack(
-            [
-                q * self._joint_scale,
-                np.broadcast_to(e * self._error_scale, (q.shape[0], m)),
-                np.broadcast_to(params * self._parameter_scale, (q.shape[0], params.size)),
-            ]
-        )
-        flat = np.atleast_2d(np.asarray(self._function(rows)))
-        p = flat[:, 0:3]
-        R = flat[:, 3:12].reshape(-1, 3, 3)
-        dp = flat[:, 12 : 12 + 3 * n].reshape(-1, 3, n) * self._joint_scale
-        dR = flat[:, 12 + 3 * n : 12 + 12 * n].reshape(-1, 3, 3, n) * self._joint_scale
-        return p, R, dp, dR
+        return self.evaluate(q, errors, parameters)
 
 
 def compensation_model(model) -> CompensationModel:

@@ -192,43 +192,45 @@ def _errors(model):
     return model.errors if isinstance(model, MeasurementModel) else error_symbols(model)
 
 
-class MeasurementModel:
-    """The robot part of the measurement model, compiled once.
+class ToolPoseDerivatives:
+    """The tool pose of the real model and its exact derivatives, compiled once.
 
     One SymEngine ``Lambdify`` (common subexpressions shared, LLVM backend
     where available) of the position ``p`` (3) and rotation ``R`` (9, row by
-    row) of ``T(0,n+1)`` and of their exact derivatives ``dp/de_j``,
-    ``dR/de_j`` with respect to every error, as functions of ``q``, the errors
-    and the nominal parameters (internal units, rad and mm). The derivatives
-    are not taken at zero errors: they are evaluated at the errors given.
+    row) of ``T(0,n+1)`` and of their exact derivatives with respect to the
+    variables ``wrt``: every error (``"errors"``: ``dp/de_j``, ``dR/de_j``, the
+    identification Jacobian) or every joint coordinate (``"joints"``:
+    ``dp/dq_k``, ``dR/dq_k``, for compensation), as functions of ``q``, the
+    errors and the nominal parameters (internal units, rad and mm). The
+    derivatives are evaluated at the errors given, not at zero.
 
     Parameters
     ----------
     model : KinematicModel
+    wrt : str
+        ``"errors"`` or ``"joints"``.
     backend : str, optional
         ``"llvm"`` (default where available) or ``"lambda"``.
     """
 
-    def __init__(self, model: KinematicModel, backend: str | None = None):
+    def __init__(self, model: KinematicModel, wrt: str, backend: str | None = None):
         s = model.symbols
         self.model = model
         self.errors = error_symbols(model)
-        self.names = unknown_names(self)
-        self.units = unknown_units(self)
-        self.pose_names = unknown_names(self, pose=True)
-        self.pose_units = unknown_units(self, pose=True)
         self.args = list(s.q) + [e.symbol for e in self.errors] + list(s.params)
+        variables = [e.symbol for e in self.errors] if wrt == "errors" else list(s.q)
         p = list(model.frame0["position"])
         R = list(model.frame0["rotation"])
         outputs = p + R
-        outputs += [se.diff(f, e.symbol) for f in p for e in self.errors]
-        outputs += [se.diff(f, e.symbol) for f in R for e in self.errors]
+        outputs += [se.diff(f, x) for f in p for x in variables]
+        outputs += [se.diff(f, x) for f in R for x in variables]
         if backend is None:
             backend = "llvm" if getattr(se, "have_llvm", False) else "lambda"
         self._function = se.Lambdify(self.args, outputs, backend=backend, cse=True)
         robot = model.robot
         self._joint_scale = np.where(np.array(robot.joint_is_revolute(), dtype=bool), _DEG, 1.0)
         self._error_scale = np.array([e.to_internal for e in self.errors])
+        self._variable_scale = self._error_scale if wrt == "errors" else self._joint_scale
         angles = robot.angle_parameters
         self._parameter_scale = np.array([_DEG if p in angles else 1.0 for p in robot.parameter_names])
         self.parameters = np.array([v for _, v in robot.parameters], dtype=float)
@@ -256,6 +258,52 @@ class MeasurementModel:
             raise KinerrError(f"expected {m} error values, got {out.size}")
         return out
 
+    def evaluate(self, q, errors=None, parameters=None):
+        """``p`` (N, 3) mm, ``R`` (N, 3, 3) and the derivatives ``dp`` (N, 3, k),
+        ``dR`` (N, 3, 3, k), per interface unit of the ``k`` variables (deg or mm),
+        at joint coordinates ``q`` (N, n) or (n,), deg or mm, the errors (interface
+        units, default 0) and the nominal parameters (default the robot's)."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        n, m = self.model.robot.n, self.n_errors
+        if q.shape[1] != n:
+            raise KinerrError(f"expected {n} joint values per row, got {q.shape[1]}")
+        e = self.error_vector(errors)
+        params = self.parameters if parameters is None else np.asarray(parameters, dtype=float)
+        rows = np.hstack(
+            [
+                q * self._joint_scale,
+                np.broadcast_to(e * self._error_scale, (q.shape[0], m)),
+                np.broadcast_to(params * self._parameter_scale, (q.shape[0], params.size)),
+            ]
+        )
+        flat = np.atleast_2d(np.asarray(self._function(rows)))
+        k = self._variable_scale.size
+        p = flat[:, 0:3]
+        R = flat[:, 3:12].reshape(-1, 3, 3)
+        dp = flat[:, 12 : 12 + 3 * k].reshape(-1, 3, k) * self._variable_scale
+        dR = flat[:, 12 + 3 * k : 12 + 12 * k].reshape(-1, 3, 3, k) * self._variable_scale
+        return p, R, dp, dR
+
+
+class MeasurementModel(ToolPoseDerivatives):
+    """The robot part of the measurement model, compiled once: the tool pose and
+    its exact derivatives with respect to every error (:class:`ToolPoseDerivatives`
+    with ``wrt="errors"``), and the names and units of the unknowns.
+
+    Parameters
+    ----------
+    model : KinematicModel
+    backend : str, optional
+        ``"llvm"`` (default where available) or ``"lambda"``.
+    """
+
+    def __init__(self, model: KinematicModel, backend: str | None = None):
+        super().__init__(model, "errors", backend)
+        self.names = unknown_names(self)
+        self.units = unknown_units(self)
+        self.pose_names = unknown_names(self, pose=True)
+        self.pose_units = unknown_units(self, pose=True)
+
     def robot_terms(self, q_poses, errors=None, parameters=None):
         """``p``, ``R`` of ``T(0,n+1)`` and their error derivatives at every pose.
 
@@ -275,25 +323,7 @@ class MeasurementModel:
         dp : array (N, 3, m), mm per error unit (deg or mm)
         dR : array (N, 3, 3, m), per error unit
         """
-        q = np.atleast_2d(np.asarray(q_poses, dtype=float))
-        n, m = self.model.robot.n, self.n_errors
-        if q.shape[1] != n:
-            raise KinerrError(f"expected {n} joint values per pose, got {q.shape[1]}")
-        e = self.error_vector(errors)
-        params = self.parameters if parameters is None else np.asarray(parameters, dtype=float)
-        rows = np.hstack(
-            [
-                q * self._joint_scale,
-                np.broadcast_to(e * self._error_scale, (q.shape[0], m)),
-                np.broadcast_to(params * self._parameter_scale, (q.shape[0], params.size)),
-            ]
-        )
-        flat = np.atleast_2d(np.asarray(self._function(rows)))
-        p = flat[:, 0:3]
-        R = flat[:, 3:12].reshape(-1, 3, 3)
-        dp = flat[:, 12 : 12 + 3 * m].reshape(-1, 3, m) * self._error_scale
-        dR = flat[:, 12 + 3 * m : 12 + 12 * m].reshape(-1, 3, 3, m) * self._error_scale
-        return p, R, dp, dR
+        return self.evaluate(q_poses, errors, parameters)
 
 
 def measurement_model(model) -> MeasurementModel:
