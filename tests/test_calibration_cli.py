@@ -226,7 +226,10 @@ def test_calibration_commands_bad_arguments(tmp_path, capsys, simulated):
     fails(capsys, "identifiability", FANUC, tmp_path / "none.csv", message="poses file")
     fails(capsys, "calibrate", FANUC, "/dev/zero", message="not a regular file")
     fails(capsys, "compensate", FANUC, "--csv", "/dev/zero", message="not a regular file")
-    fails(capsys, "simulate-measurements", FANUC, "--poses", "5", "--noise", "1e308", message="not finite numbers")
+    fails(capsys, "simulate-measurements", FANUC, "--poses", "5", "--noise", "1e308", message="from 0 to 1000 mm")
+    fails(
+        capsys, "simulate-measurements", FANUC, "--poses", "5", "--target", "1e308,0,0", message="beyond the 1e+06 mm"
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 

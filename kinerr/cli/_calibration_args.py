@@ -9,6 +9,16 @@ from kinerr.errors import KinerrError
 
 from ._common import vector
 
+#: Largest coordinate of a frame or target given on the command line (mm): 1 km.
+MAX_COORDINATE_MM = 1e6
+
+
+def _bounded(values, label: str):
+    for v in values[:3]:
+        if abs(v) > MAX_COORDINATE_MM:
+            raise KinerrError(f"{label}: {v:g} mm is beyond the {MAX_COORDINATE_MM:g} mm kinerr accepts")
+    return values
+
 
 def frame_from_text(text: str | None, label: str) -> np.ndarray | None:
     """``"x,y,z,rx,ry,rz"`` (mm, rotation vector in deg) -> a 4x4 frame; None stays None."""
@@ -17,7 +27,7 @@ def frame_from_text(text: str | None, label: str) -> np.ndarray | None:
         return None
     if len(values) != 6:
         raise KinerrError(f"{label}: expected 6 values x,y,z (mm), rx,ry,rz (deg), got {len(values)}")
-    return corrected_base_frame(np.eye(4), np.array(values))
+    return corrected_base_frame(np.eye(4), np.array(_bounded(values, label)))
 
 
 def point_from_text(text: str | None, label: str) -> np.ndarray | None:
@@ -26,7 +36,7 @@ def point_from_text(text: str | None, label: str) -> np.ndarray | None:
         return None
     if len(values) != 3:
         raise KinerrError(f"{label}: expected 3 values x,y,z (mm), got {len(values)}")
-    return np.array(values)
+    return np.array(_bounded(values, label))
 
 
 def positive_integer(text: str, label: str, largest: int) -> int:

@@ -26,6 +26,9 @@ from ._calibration_args import frame_from_text, point_from_text, positive_intege
 from ._common import add_robot_argument, assignments, number, robot_from_args, vector
 
 MAX_POSES = 1_000_000
+#: Largest noise standard deviations accepted (a tracker's noise is hundredths of a mm or deg).
+MAX_NOISE_MM = 1000.0
+MAX_NOISE_DEG = 90.0
 
 
 def register(sub) -> None:
@@ -65,11 +68,11 @@ def run(args) -> int:
     count = positive_integer(args.poses, "--poses", MAX_POSES) if args.poses is not None else None
     rng_seed = seed(args.seed)
     noise = number(args.noise, "--noise")
-    if noise < 0:
-        raise KinerrError(f"--noise: expected a value >= 0 mm, got {noise:g}")
+    if not 0 <= noise <= MAX_NOISE_MM:
+        raise KinerrError(f"--noise: expected a value from 0 to {MAX_NOISE_MM:g} mm, got {noise:g}")
     noise_deg = number(args.noise_deg, "--noise-deg")
-    if noise_deg < 0:
-        raise KinerrError(f"--noise-deg: expected a value >= 0 deg, got {noise_deg:g}")
+    if not 0 <= noise_deg <= MAX_NOISE_DEG:
+        raise KinerrError(f"--noise-deg: expected a value from 0 to {MAX_NOISE_DEG:g} deg, got {noise_deg:g}")
     if noise_deg and not args.pose:
         raise KinerrError("--noise-deg: orientation noise needs --pose")
     B, t = frame_from_text(args.base_frame, "--base-frame"), point_from_text(args.target, "--target")
