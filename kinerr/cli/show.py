@@ -11,29 +11,35 @@ def register(sub) -> None:
         "show",
         help="print a saved workspace (.json or .mat)",
         description="Print what `--save` wrote: the robot, the numbers (nominal, "
-        "real, delta) if an analysis was saved, and the symbolic results.",
+        "real, delta) if an analysis was saved, and the symbolic results. The file "
+        "is checked first: a field of the wrong type or shape, or a number that is "
+        "not finite, is an error that names the field.",
     )
     parser.add_argument("file", help="a workspace written by --save (.json or .mat)")
     parser.add_argument("--equations", action="store_true", help="print every symbolic expression in full")
     parser.set_defaults(func=run)
 
 
+def _printable(text: str) -> str:
+    """Text from the file with control characters escaped, so that it stays on its line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def run(args) -> int:
-    ws = load_workspace(args.file)
-    print(
-        f"kinerr workspace {args.file}: robot {ws.robot} ({ws.robot_source})"
+    ws = load_workspace(args.file)  # checked: every field used below has its type, shape and finite value
+    lines = [
+        f"kinerr workspace {_printable(args.file)}: robot {_printable(ws.robot)} ({_printable(ws.robot_source)})"
         + (", vd_0 = [0, 0, g]" if ws.gravity else "")
-    )
+    ]
     if ws.analysis:
-        print()
-        print(analysis_table(analysis_from_dict({**ws.analysis, "gravity": ws.gravity}), ws.robot))
-    print()
-    print("symbolic results in frame {0} (angles in rad inside the expressions):")
+        analysis = analysis_from_dict({**ws.analysis, "gravity": ws.gravity})
+        lines += ["", analysis_table(analysis, _printable(ws.robot))]
+    lines += ["", "symbolic results in frame {0} (angles in rad inside the expressions):"]
     for name in QUANTITIES:
         matrix = ws.frame0[name]
         size = sum(len(str(e)) for e in matrix)
-        print(f"  {name}: {matrix.rows}x{matrix.cols}, {size} characters")
+        lines.append(f"  {name}: {matrix.rows}x{matrix.cols}, {size} characters")
         if args.equations:
-            for index, expr in enumerate(matrix):
-                print(f"    {name}[{index}] = {expr}")
+            lines += [f"    {name}[{index}] = {expr}" for index, expr in enumerate(matrix)]
+    print("\n".join(lines))  # all at once: a failure above prints nothing
     return 0

@@ -14,18 +14,25 @@ with SciPy's ``savemat`` so that a user can go on in MATLAB (or Octave):
   (``p_60_sym``, ``R_60_sym``, ... as cell arrays of char; angles in rad);
 * ``kinerr_workspace`` (the format version), ``robot``, ``robot_source``,
   ``gravity``.
+
+:func:`read_mat` turns such a file back into the structure of a JSON workspace
+(without judging it); :func:`kinerr.output.workspace.load_workspace` then checks
+both formats with the same code, and names the MATLAB variable of a bad field.
 """
 
 from __future__ import annotations
 
 import io
+import re
+import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
 import sympy
 
 from kinerr.errors import KinerrError
-from kinerr.robot import parse_printed_expression, to_sympy
+from kinerr.robot import parse_printed_expression, to_sympy  # noqa: F401 (matlab_text's doctest)
 from kinerr.symbolic import QUANTITIES
 
 FORMAT_VERSION = 1
@@ -91,77 +98,133 @@ def mat_bytes(model, analysis=None) -> bytes:
     return buffer.getvalue()
 
 
-def _text(value) -> str:
-    return str(np.asarray(value).reshape(-1)[0]) if np.size(value) else ""
+def _plain(value, scalar: bool = False):
+    """A value of ``loadmat`` as plain Python, as the JSON workspace holds it:
+    text as ``str``, numbers as ``float``/``int`` (``scalar``: a 1x1 array as one
+    number), vectors (and 3x1 cells) as flat lists, matrices as lists of rows,
+    structs as dicts. Nothing is checked here: :func:`kinerr.output.workspace.workspace_from_dict`
+    checks the result, so both formats are checked the same way."""
+    if isinstance(value, np.ndarray):
+        if value.dtype.names:  # a struct: a dict if 1x1
+            if value.size == 1:
+                record = value.reshape(-1)[0]
+                return {name: _plain(record[name], scalar=True) for name in value.dtype.names}
+            return [_plain(v, scalar=True) for v in value.reshape(-1)]
+        if value.dtype.kind in "US":  # a char array: one string per row
+            strings = [str(s) for s in value.reshape(-1)]
+            return "" if not strings else strings[0] if len(strings) == 1 else strings
+        if scalar and value.size == 1:
+            return _plain(value.reshape(-1)[0], scalar=True)
+        if value.ndim <= 1 or (value.ndim == 2 and min(value.shape) <= 1):
+            return [_plain(v, scalar=True) for v in value.reshape(-1)]
+        return [_plain(row) for row in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
-def _struct(value) -> dict:
-    if value is None or np.size(value) == 0:
-        return {}
-    record = np.asarray(value).reshape(-1)[0]
-    return {field: float(np.asarray(record[field]).reshape(-1)[0]) for field in record.dtype.names or ()}
+def _mapping(value):
+    """A struct of numbers by name as a dict; ``savemat`` writes an empty dict as a 1x1 cell of nothing."""
+    if isinstance(value, np.ndarray) and not value.dtype.names:
+        if value.size == 0 or (value.dtype == object and value.size == 1 and value.reshape(-1)[0] is None):
+            return {}
+    return _plain(value, scalar=True)
 
 
-def read_mat(path: str | Path) -> dict:
-    """A ``.mat`` workspace as the fields of :class:`kinerr.output.workspace.Workspace`."""
+def _check_expanded_size(content: bytes, name: str, max_bytes: int) -> None:
+    """Refuse a MATLAB 5 file whose compressed variables expand to more than
+    ``max_bytes`` (a zip bomb), before SciPy allocates them. Only counts: the
+    expanded bytes are dropped as they come."""
+    if len(content) < 128 or content[126:128] not in (b"IM", b"MI"):
+        return  # not a MATLAB 5 file: loadmat says what it is
+    order = "<" if content[126:128] == b"IM" else ">"
+    position, total = 128, 0
+    while position + 8 <= len(content):
+        kind, size = struct.unpack(order + "II", content[position : position + 8])
+        if kind >> 16:  # a small data element: tag and data in 8 bytes
+            position += 8
+            continue
+        start, position = position + 8, position + 8 + size
+        if kind != 15:  # miCOMPRESSED
+            continue
+        stream, data = zlib.decompressobj(), content[start:position]
+        try:
+            while True:
+                total += len(stream.decompress(data, 1 << 20))
+                if total > max_bytes:
+                    raise KinerrError(f"{name} expands to more than the {max_bytes} bytes kinerr reads")
+                data = stream.unconsumed_tail
+                if stream.eof or not data:
+                    total += len(stream.flush())
+                    break
+        except zlib.error:
+            return  # loadmat reports the damage
+
+
+def read_mat(path: str | Path, content: bytes, max_bytes: int) -> tuple[dict, dict]:
+    """A ``.mat`` workspace (the file's ``content``) in the structure of a JSON
+    workspace, and the MATLAB variable that holds each field (``{"analysis.inputs.q": "variable q"}``),
+    for messages. :func:`kinerr.output.workspace.load_workspace` checks the result."""
     from scipy.io import loadmat
 
+    name = repr(str(path))
+    _check_expanded_size(content, name, max_bytes)
     try:
-        data = loadmat(str(path))
-    except FileNotFoundError:
-        raise KinerrError(f"workspace {str(path)!r} not found") from None
+        return _workspace(loadmat, content, name)
+    except RecursionError:  # cells in cells in cells ...
+        raise KinerrError(f"{name} is not a valid kinerr workspace: nested too deeply") from None
+
+
+def _workspace(loadmat, content: bytes, name: str) -> tuple[dict, dict]:
+    try:
+        data = loadmat(io.BytesIO(content))
     except Exception as exc:  # SciPy raises several kinds for files that are not .mat
-        raise KinerrError(f"{str(path)!r} is not a MATLAB data file: {exc}") from None
-    if "kinerr_workspace" not in data or int(np.asarray(data["kinerr_workspace"]).reshape(-1)[0]) != FORMAT_VERSION:
-        raise KinerrError(f"{str(path)!r} is not a kinerr workspace (no kinerr_workspace = {FORMAT_VERSION})")
-    try:
-        frame0, numbers = {}, {"nominal": {}, "real": {}, "delta": {}}
-        sym = [k for k in data if k.endswith("_sym")]
-        suffix = sym[0].split("_")[1]
-        for name in QUANTITIES:
-            base = f"{SHORT[name]}_{suffix}"
-            cell = data[base + "_sym"]
-            shape = (3, 3) if name == "rotation" else (3, 1)
-            frame0[name] = sympy.Matrix(
-                shape[0],
-                shape[1],
-                [to_sympy(parse_printed_expression(_text(c).replace("^", "**"))) for c in cell.reshape(-1)],
-            )
-            if base + "_nominal" in data:
-                for result in numbers:
-                    value = np.asarray(data[f"{base}_{result}"], dtype=float)
-                    key = "rotation_angle" if (name == "rotation" and result == "delta") else name
-                    numbers[result][key] = (
-                        value.reshape(3, 3)
-                        if value.size == 9
-                        else float(value.reshape(-1)[0])
-                        if value.size == 1
-                        else value.reshape(-1)
-                    )
-        analysis = None
-        if numbers["nominal"]:
-            analysis = {
-                "robot": _text(data["robot"]),
-                "inputs": {
-                    "q": data["q"].reshape(-1).tolist(),
-                    "qd": data["qd"].reshape(-1).tolist(),
-                    "qdd": data["qdd"].reshape(-1).tolist(),
-                    "dq": data["dq"].reshape(-1).tolist(),
-                    "parameters": _struct(data.get("parameters")),
-                    "errors": _struct(data.get("errors")),
-                    "g": float(np.asarray(data["g"]).reshape(-1)[0]),
-                },
-                **{
-                    k: {q: (v.tolist() if isinstance(v, np.ndarray) else v) for q, v in d.items()}
-                    for k, d in numbers.items()
-                },
-            }
-        return {
-            "robot": _text(data["robot"]),
-            "robot_source": _text(data.get("robot_source", "")),
-            "gravity": bool(int(np.asarray(data["gravity"]).reshape(-1)[0])),
-            "frame0": frame0,
-            "analysis": analysis,
-        }
-    except (KeyError, IndexError, ValueError, TypeError, KinerrError) as exc:
-        raise KinerrError(f"{str(path)!r} is not a valid kinerr workspace: {exc}") from None
+        text = " ".join(str(exc).split())[:300]
+        raise KinerrError(f"{name} is not a MATLAB data file: {text}") from None
+    if "kinerr_workspace" not in data:
+        raise KinerrError(f"{name} is not a kinerr workspace (no kinerr_workspace = {FORMAT_VERSION})")
+    pattern = re.compile(r"(?:p|R|v|w|vd|wd)_(\d+)_sym")
+    suffixes = sorted({m.group(1) for key in data if (m := pattern.fullmatch(key))}, key=lambda s: (len(s), s))
+    if len(suffixes) > 1:
+        found = ", ".join(f"p_{s}_sym" for s in suffixes)
+        raise KinerrError(f"{name} is not a valid kinerr workspace: frame0: variables of several robots ({found})")
+    suffix = suffixes[0] if suffixes else "<n+1>0"
+    variables = {key: f"variable {key}" for key in ("kinerr_workspace", "robot", "robot_source", "gravity")}
+    workspace = {"kinerr_workspace": _plain(data["kinerr_workspace"], scalar=True), "frame0": {}}
+    for key in ("robot", "robot_source", "gravity"):
+        if key in data:
+            workspace[key] = _plain(data[key], scalar=True)
+    numbers = {"nominal": {}, "real": {}, "delta": {}}
+    for quantity in QUANTITIES:
+        base = f"{SHORT[quantity]}_{suffix}"
+        variables[f"frame0.{quantity}"] = f"variable {base}_sym"
+        if base + "_sym" in data:
+            workspace["frame0"][quantity] = _powers(_plain(data[base + "_sym"]))
+        for result, found in numbers.items():
+            key = "rotation_angle" if (quantity == "rotation" and result == "delta") else quantity
+            variables[f"analysis.{result}.{key}"] = f"variable {base}_{result}"
+            if f"{base}_{result}" in data:
+                found[key] = _plain(data[f"{base}_{result}"], scalar=key == "rotation_angle")
+    inputs = {}
+    for key in ("q", "qd", "qdd", "dq", "g", "parameters", "errors"):
+        variables[f"analysis.inputs.{key}"] = f"variable {key}"
+        if key in data:
+            value = data[key]
+            inputs[key] = _mapping(value) if key in ("parameters", "errors") else _plain(value, scalar=key == "g")
+    workspace["analysis"] = None
+    if inputs or any(numbers.values()):
+        variables["analysis.inputs"] = "variables q, qd, qdd, dq, parameters, errors"
+        analysis = {**({"robot": workspace["robot"]} if "robot" in workspace else {}), **numbers}
+        if inputs:
+            analysis["inputs"] = inputs
+        workspace["analysis"] = analysis
+    return workspace, variables
+
+
+def _powers(cells):
+    """MATLAB's ``^`` as ``**`` in every string of nested lists."""
+    if isinstance(cells, str):
+        return cells.replace("^", "**")
+    if isinstance(cells, list):
+        return [_powers(c) for c in cells]
+    return cells

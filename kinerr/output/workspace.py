@@ -11,15 +11,28 @@ by ``sympy.sympify`` as they are; :func:`load_workspace` reads them back with
 kinerr's own safe parser, never with ``eval``. Files are written atomically
 (:func:`kinerr.output.files.write_atomically`), so a failed run leaves no
 partial file.
+
+Reading is defensive: only a regular file of at most :data:`MAX_BYTES` is read,
+and its content, whether JSON or a ``.mat`` file (which
+:func:`kinerr.output.matfile.read_mat` turns into the same structure first), goes
+through one checker, :func:`workspace_from_dict`. A file of the wrong shape is
+refused with one message naming the field: ``'ws.json' is not a valid kinerr
+workspace: analysis.nominal.position: expected 3 numbers, got 2``.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import numbers
+import os
+import stat
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import symengine as se
 import sympy
 
 from kinerr.errors import KinerrError
@@ -31,6 +44,18 @@ from .files import write_atomically
 from .matfile import mat_bytes, read_mat
 
 FORMAT_VERSION = 1
+#: Largest workspace file read (bytes), refused before reading; also the most
+#: that the compressed parts of a ``.mat`` file may expand to.
+MAX_BYTES = 256 * 1024 * 1024
+#: Longest saved expression read back (characters): as large as a file may be, since
+#: kinerr itself writes expressions of tens of millions of characters (the Panda's
+#: full error model: 38 million in one v_dot component, 160 MB in all).
+MAX_EXPRESSION_CHARS = MAX_BYTES
+#: Longest robot name, source or parameter name (characters).
+MAX_TEXT_CHARS = 4096
+MAX_NAME_CHARS = 128
+#: Gravity when a saved analysis gives none (mm/s^2).
+STANDARD_GRAVITY = 9806.65
 
 
 def frame0_strings(model: KinematicModel) -> dict:
@@ -85,8 +110,268 @@ class Workspace:
     analysis: dict | None
 
 
+# ------------------------------------------------------------------ checking
+
+
+class WorkspaceError(KinerrError):
+    """A workspace field of the wrong type, shape or value: ``field`` is its path
+    (``analysis.delta.v[1]``), ``problem`` what is wrong with it."""
+
+    def __init__(self, field: str, problem: str):
+        self.field = field
+        self.problem = _one_line(problem)
+        super().__init__(f"not a valid kinerr workspace: {field}: {self.problem}")
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    """``text`` without control characters (escaped), at most ``limit`` characters."""
+    text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text[: 2 * limit])
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _short(text: str) -> str:
+    return repr(text) if len(text) <= 40 else repr(text[:37]) + "..."
+
+
+def _child(field: str, key) -> str:
+    """The path of ``key`` inside ``field``: ``a.b``, ``a[1]``, ``a['x y']``."""
+    if isinstance(key, int):
+        return f"{field}[{key}]"
+    if isinstance(key, str) and key.isidentifier() and len(key) <= MAX_NAME_CHARS:
+        return f"{field}.{key}" if field else key
+    return f"{field}[{_short(str(key))}]"
+
+
+def _is_array(value) -> bool:
+    """A list, tuple or (at least 1-D) NumPy array; never converts the value."""
+    return isinstance(value, (list, tuple)) or (isinstance(value, np.ndarray) and value.ndim > 0)
+
+
+def _describe(value) -> str:
+    """What a value read from a file is, for a message."""
+    if value is None:
+        return "null"
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f"the text {_short(value)}"
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return _describe(value.item())
+    if _is_array(value):
+        size = len(value)
+        return "an empty array" if size == 0 else f"an array of {size} element{'s' if size > 1 else ''}"
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, numbers.Integral):
+        value = int(value)
+        if abs(value) < 10**20:
+            return repr(value)
+        return f"an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits"
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    if isinstance(value, numbers.Complex):
+        return f"the complex number {complex(value)}"
+    return f"a {type(value).__name__}"
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _number(value, field: str) -> float:
+    """A finite float, or a :class:`WorkspaceError` naming ``field``."""
+    if not _is_number(value):
+        raise WorkspaceError(field, f"expected a number, got {_describe(value)}")
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        shown = repr(x) if isinstance(value, float) else _describe(value)
+        raise WorkspaceError(field, f"{shown} is not a finite number")
+    return x
+
+
+def _sequence(value, field: str, length: int | None, what: str) -> list:
+    if not _is_array(value):
+        expected = f"{length} {what}" if length is not None else what
+        raise WorkspaceError(field, f"expected {expected}, got {_describe(value)}")
+    if length is not None and len(value) != length:
+        raise WorkspaceError(field, f"expected {length} {what}, got {len(value)}")
+    return list(value)
+
+
+def _vector(value, field: str, length: int | None = 3) -> list[float]:
+    """A list of finite floats, of ``length`` if given (else at least one)."""
+    items = _sequence(value, field, length, "numbers" if length != 1 else "number")
+    if length is None and not items:
+        raise WorkspaceError(field, "expected at least one number, got an empty array")
+    return [_number(v, _child(field, k)) for k, v in enumerate(items)]
+
+
+def _matrix3(value, field: str) -> list[list[float]]:
+    """A 3x3 matrix of finite floats, as 3 lists of 3."""
+    rows = _sequence(value, field, 3, "rows of 3 numbers (3x3)")
+    return [_vector(row, _child(field, k)) for k, row in enumerate(rows)]
+
+
+def _mapping(value, field: str) -> Mapping:
+    if not isinstance(value, Mapping):
+        raise WorkspaceError(field, f"expected a mapping, got {_describe(value)}")
+    return value
+
+
+def _get(data: Mapping, key: str, field: str):
+    if key not in data:
+        raise WorkspaceError(_child(field, key), "missing")
+    return data[key]
+
+
+def _text(value, field: str, limit: int = MAX_TEXT_CHARS) -> str:
+    if not isinstance(value, str):
+        raise WorkspaceError(field, f"expected text, got {_describe(value)}")
+    if len(value) > limit:
+        raise WorkspaceError(field, f"has {len(value)} characters, more than the {limit} kinerr reads")
+    return value
+
+
+def _flag(value, field: str) -> bool:
+    """``true``/``false`` (or 0/1, as a ``.mat`` file stores it)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if _is_number(value) and value in (0, 1):
+        return bool(value)
+    raise WorkspaceError(field, f"expected true or false (or 0 or 1), got {_describe(value)}")
+
+
+def _named_numbers(value, field: str) -> dict[str, float]:
+    """A mapping of parameter (or error) names to finite numbers."""
+    out = {}
+    for name, number in _mapping(value, field).items():
+        if not (isinstance(name, str) and name.isidentifier() and name.isascii() and len(name) <= MAX_NAME_CHARS):
+            shown = _short(name) if isinstance(name, str) else _describe(name)
+            raise WorkspaceError(field, f"{shown} is not a parameter name (letters, digits and _)")
+        out[name] = _number(number, _child(field, name))
+    return out
+
+
+#: Names that the printed-expression parser would read as symbols but that are
+#: not finite values (SymPy prints NaN as ``nan``, infinities as ``oo``, ``zoo``).
+_NON_FINITE_NAMES = frozenset({"nan", "inf", "infinity", "oo", "zoo"})
+
+
+def _expression(value, field: str) -> sympy.Basic:
+    """A saved expression string read back with kinerr's safe parser."""
+    text = _text(value, field, MAX_EXPRESSION_CHARS)
+    try:
+        parsed = parse_printed_expression(text)
+        # Checked in SymEngine (faster than SymPy on large expressions), before converting.
+        bad = sorted(str(s) for s in parsed.free_symbols if str(s).lower() in _NON_FINITE_NAMES)
+        if bad:
+            raise WorkspaceError(field, f"{bad[0]!r} is not a finite number")
+        if parsed.has(se.nan, se.zoo, se.oo, -se.oo):
+            raise WorkspaceError(field, "the expression is not finite")
+        return to_sympy(parsed)
+    except WorkspaceError:
+        raise
+    except KinerrError as exc:
+        raise WorkspaceError(field, str(exc)) from None
+    except (RecursionError, RuntimeError, OverflowError, ValueError, TypeError, ZeroDivisionError) as exc:
+        # A bound the parser does not (yet) enforce, or SymEngine refusing a
+        # value: still an unreadable field, not a crash.
+        raise WorkspaceError(field, f"cannot read the expression {_short(text)} ({type(exc).__name__})") from None
+
+
+def _frame0(value, field: str = "frame0") -> dict:
+    frame0 = {}
+    data = _mapping(value, field)
+    for name in QUANTITIES:
+        where = _child(field, name)
+        entries = _get(data, name, field)
+        if name == "rotation":
+            rows = _sequence(entries, where, 3, "rows of 3 expressions (3x3)")
+            rows = [_sequence(row, _child(where, a), 3, "expressions") for a, row in enumerate(rows)]
+            cells = [
+                [_expression(e, _child(_child(where, a), b)) for b, e in enumerate(row)] for a, row in enumerate(rows)
+            ]
+        else:
+            items = _sequence(entries, where, 3, "expressions")
+            cells = [[_expression(e, _child(where, a))] for a, e in enumerate(items)]
+        frame0[name] = sympy.Matrix(cells)
+    return frame0
+
+
+def _quantities(value, field: str, delta: bool) -> dict:
+    """The numbers of one result (nominal, real or delta), checked by shape."""
+    data = _mapping(value, field)
+    out = {}
+    for name in QUANTITIES:
+        if name == "rotation":
+            if delta:
+                out["rotation_angle"] = _number(_get(data, "rotation_angle", field), _child(field, "rotation_angle"))
+            else:
+                out[name] = _matrix3(_get(data, name, field), _child(field, name))
+        else:
+            out[name] = _vector(_get(data, name, field), _child(field, name))
+    return out
+
+
+def _inputs(value, field: str) -> dict:
+    data = _mapping(value, field)
+    q = _vector(_get(data, "q", field), _child(field, "q"), None)
+    out = {"q": q}
+    for key in ("qd", "qdd", "dq"):
+        where = _child(field, key)
+        items = _get(data, key, field)
+        if _is_array(items) and len(items) != len(q):
+            raise WorkspaceError(where, f"expected {len(q)} numbers (as many as q), got {len(items)}")
+        out[key] = _vector(items, where, len(q))
+    out["parameters"] = _named_numbers(_get(data, "parameters", field), _child(field, "parameters"))
+    out["errors"] = _named_numbers(_get(data, "errors", field), _child(field, "errors"))
+    out["g"] = _number(data["g"], _child(field, "g")) if "g" in data else STANDARD_GRAVITY
+    return out
+
+
+def check_analysis(data, field: str = "analysis") -> dict:
+    """A saved analysis (``Analysis.to_dict()`` form) with every field that
+    :func:`analysis_from_dict` uses checked; the numbers as plain floats.
+
+    Other keys (``units``) are kept as they are. Raises :class:`WorkspaceError`.
+    """
+    data = _mapping(data, field)
+    out = dict(data)
+    if "robot" in data:
+        out["robot"] = _text(data["robot"], _child(field, "robot"))
+    if "gravity" in data:
+        out["gravity"] = _flag(data["gravity"], _child(field, "gravity"))
+    out["inputs"] = _inputs(_get(data, "inputs", field), _child(field, "inputs"))
+    for result in ("nominal", "real", "delta"):
+        out[result] = _quantities(_get(data, result, field), _child(field, result), delta=result == "delta")
+    return out
+
+
+def workspace_from_dict(data) -> Workspace:
+    """The :class:`Workspace` of a workspace's content (parsed JSON, or a ``.mat``
+    file in the same structure), every field checked: types, shapes, finite
+    numbers, expressions. Raises :class:`WorkspaceError` naming the field."""
+    data = _mapping(data, "(the file)")
+    version = _get(data, "kinerr_workspace", "")
+    if not _is_number(version) or version != FORMAT_VERSION:
+        raise WorkspaceError("kinerr_workspace", f"expected {FORMAT_VERSION}, got {_describe(version)}")
+    analysis = data.get("analysis")
+    return Workspace(
+        robot=_text(_get(data, "robot", ""), "robot"),
+        robot_source=_text(data.get("robot_source", ""), "robot_source"),
+        gravity=_flag(data.get("gravity", False), "gravity"),
+        frame0=_frame0(_get(data, "frame0", "")),
+        analysis=None if analysis is None else check_analysis(analysis),
+    )
+
+
 def analysis_from_dict(data: dict) -> Analysis:
-    """The :class:`~kinerr.numeric.Analysis` of a saved workspace's numbers."""
+    """The :class:`~kinerr.numeric.Analysis` of a saved workspace's numbers
+    (checked first: :func:`check_analysis`)."""
+    data = check_analysis(data)
     inp = data["inputs"]
     inputs = Inputs(
         q=tuple(inp["q"]),
@@ -95,46 +380,95 @@ def analysis_from_dict(data: dict) -> Analysis:
         dq=tuple(inp["dq"]),
         parameters=tuple(inp["parameters"].items()),
         errors=tuple(inp["errors"].items()),
-        g=float(inp.get("g", 9806.65)),
+        g=inp["g"],
     )
 
     def arrays(d):
-        return {k: (float(v) if k == "rotation_angle" else np.asarray(v, dtype=float)) for k, v in d.items()}
+        return {k: (v if k == "rotation_angle" else np.asarray(v, dtype=float)) for k, v in d.items()}
 
     return Analysis(
-        robot=str(data.get("robot", "")),
+        robot=data.get("robot", ""),
         inputs=inputs,
-        gravity=bool(data.get("gravity", False)),
+        gravity=data.get("gravity", False),
         nominal=arrays(data["nominal"]),
         real=arrays(data["real"]),
         delta=arrays(data["delta"]),
     )
 
 
-def load_workspace(path: str | Path) -> Workspace:
-    """Load a workspace written by :func:`save_workspace` (``.json`` or ``.mat``)."""
-    if Path(path).suffix.lower() == ".mat":
-        return Workspace(**read_mat(path))
+# ------------------------------------------------------------------ reading
+
+
+def read_workspace_bytes(path: str | Path) -> bytes:
+    """The bytes of the workspace file at ``path``: a regular file (not
+    ``/dev/zero``, a FIFO, a directory) of at most :data:`MAX_BYTES`, both
+    checked before reading."""
+    path = Path(path)
+    name = repr(str(path))
     try:
-        data = json.loads(Path(path).read_text("utf-8"))
+        info = path.stat()
     except FileNotFoundError:
-        raise KinerrError(f"workspace {str(path)!r} not found") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise KinerrError(f"{str(path)!r} is not a kinerr workspace: {exc}") from None
-    if not isinstance(data, dict) or data.get("kinerr_workspace") != FORMAT_VERSION:
-        raise KinerrError(f"{str(path)!r} is not a kinerr workspace (no 'kinerr_workspace': {FORMAT_VERSION})")
+        raise KinerrError(f"workspace {name} not found") from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
+        why = getattr(exc, "strerror", None) or str(exc)
+        raise KinerrError(f"cannot read workspace {name}: {_one_line(why)}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise KinerrError(f"cannot read workspace {name}: not a regular file")
+    if info.st_size > MAX_BYTES:
+        raise KinerrError(f"workspace {name} has {info.st_size} bytes, more than the {MAX_BYTES} kinerr reads")
     try:
-        frame0 = {}
-        for name in QUANTITIES:
-            rows = data["frame0"][name]
-            rows = rows if name == "rotation" else [[e] for e in rows]
-            frame0[name] = sympy.Matrix([[to_sympy(parse_printed_expression(e)) for e in row] for row in rows])
-        return Workspace(
-            robot=str(data["robot"]),
-            robot_source=str(data.get("robot_source", "")),
-            gravity=bool(data.get("gravity", False)),
-            frame0=frame0,
-            analysis=data.get("analysis"),
-        )
-    except (KeyError, TypeError, KinerrError) as exc:
-        raise KinerrError(f"{str(path)!r} is not a valid kinerr workspace: {exc}") from None
+        # O_NONBLOCK: should the path have become a FIFO since stat, opening it does not wait.
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+        with os.fdopen(fd, "rb") as file:
+            if not stat.S_ISREG(os.fstat(file.fileno()).st_mode):
+                raise KinerrError(f"cannot read workspace {name}: not a regular file")
+            content = file.read(MAX_BYTES + 1)
+    except FileNotFoundError:
+        raise KinerrError(f"workspace {name} not found") from None
+    except OSError as exc:
+        raise KinerrError(f"cannot read workspace {name}: {_one_line(exc.strerror or str(exc))}") from None
+    if len(content) > MAX_BYTES:
+        raise KinerrError(f"workspace {name} has more than the {MAX_BYTES} bytes kinerr reads")
+    return content
+
+
+def _json_int(text: str):
+    # Beyond 400 digits an integer is no finite double anyway: read it as a float
+    # (inf), which the checker names, instead of hitting Python's digit limit.
+    return int(text) if len(text) <= 400 else float(text)
+
+
+def _field_with_variable(field: str, variables: Mapping[str, str]) -> str:
+    """``field`` with the ``.mat`` variable that holds it, if known."""
+    best = ""
+    for key in variables:
+        if (field == key or field.startswith((key + ".", key + "["))) and len(key) > len(best):
+            best = key
+    return f"{field} ({variables[best]})" if best else field
+
+
+def load_workspace(path: str | Path) -> Workspace:
+    """Load a workspace written by :func:`save_workspace` (``.json`` or ``.mat``).
+
+    Every field is checked before use (:func:`workspace_from_dict`); a file of
+    the wrong shape raises a :class:`KinerrError` naming the field.
+    """
+    content = read_workspace_bytes(path)
+    name = repr(str(path))
+    variables: dict = {}
+    if Path(path).suffix.lower() == ".mat":
+        data, variables = read_mat(path, content, MAX_BYTES)
+    else:
+        try:
+            data = json.loads(content.decode("utf-8-sig"), parse_int=_json_int)
+        except RecursionError:
+            raise KinerrError(f"{name} is not a kinerr workspace: nested too deeply") from None
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise KinerrError(f"{name} is not a kinerr workspace: {_one_line(str(exc))}") from None
+        if not isinstance(data, dict) or "kinerr_workspace" not in data:
+            raise KinerrError(f"{name} is not a kinerr workspace (no 'kinerr_workspace': {FORMAT_VERSION})")
+    try:
+        return workspace_from_dict(data)
+    except WorkspaceError as exc:
+        field = _field_with_variable(exc.field, variables)
+        raise KinerrError(f"{name} is not a valid kinerr workspace: {field}: {exc.problem}") from None

@@ -57,7 +57,7 @@ import symengine as se
 from kinerr.errors import KinerrError
 
 from .description import Step, StepKind
-from .expr import exact_number, parse_expression, to_symengine
+from .expr import exact_number, is_finite_number, nominal_value, parse_expression, to_symengine
 
 #: Columns of a DH row, in the order the convention applies them.
 COLUMNS = {"standard": ("theta", "d", "a", "alpha"), "modified": ("alpha", "a", "theta", "d")}
@@ -67,6 +67,8 @@ _ROW_KEYS = {"type", "name", "theta", "d", "a", "alpha", "limits"}  # limits: re
 _ANGLE_COLUMNS = ("theta", "alpha")
 #: Consecutive axes closer to parallel than this get Hayati's beta (modified DH).
 NEARLY_PARALLEL_DEG = 1.0
+#: An angle cell is expanded (to convert degrees to radians): at most this many terms.
+MAX_EXPANDED_TERMS = 10_000
 
 _X, _Y, _Z = (1, 0, 0), (0, 1, 0), (0, 0, 1)
 
@@ -111,7 +113,19 @@ def table_in(data: Mapping, source: str) -> tuple[str, list] | None:
     return present[0], rows
 
 
-def _cell(row: Mapping, column: str, symbols: Mapping, where: str) -> se.Basic:
+def _expanded_terms(expr: se.Basic, cap: int = 10 * MAX_EXPANDED_TERMS) -> int:
+    """An upper bound (at most ``cap``) on the number of terms of ``se.expand(expr)``."""
+    if isinstance(expr, se.Add):
+        return min(cap, sum(_expanded_terms(a, cap) for a in expr.args))
+    if isinstance(expr, se.Mul):
+        return min(cap, math.prod(_expanded_terms(a, cap) for a in expr.args))
+    if isinstance(expr, se.Pow) and isinstance(expr.args[1], se.Integer):
+        terms, n = _expanded_terms(expr.args[0], cap), abs(int(expr.args[1]))
+        return min(cap, math.comb(terms + n - 1, n))  # monomials of degree n in `terms` terms
+    return 1
+
+
+def _cell(row: Mapping, column: str, symbols: Mapping, where: str, values: Mapping | None = None) -> se.Basic:
     if column not in row:
         raise KinerrError(f"{where}: column {column!r} is missing (a row needs theta, d, a, alpha)")
     value = row[column]
@@ -119,25 +133,36 @@ def _cell(row: Mapping, column: str, symbols: Mapping, where: str) -> se.Basic:
     if isinstance(value, str):
         try:
             expr = parse_expression(value, symbols)
+            if values is not None:
+                nominal_value(expr, values, value)  # file units (deg, mm), as the text
         except KinerrError as exc:
             raise KinerrError(f"{where}: {column}: {exc}") from None
         if angle:
             # the text is in degrees and so are its parameters; inside, a symbol p
             # stands for radians: deg = p*180/pi, and rad = deg*pi/180
             degrees = expr.subs({s: s * 180 / se.pi for s in expr.free_symbols})
+            if _expanded_terms(degrees) > MAX_EXPANDED_TERMS:
+                raise KinerrError(
+                    f"{where}: {column}: {value[:60]!r}: too large once expanded "
+                    f"(more than {MAX_EXPANDED_TERMS:,} terms)"
+                )
             return se.expand(degrees * se.pi / 180)
         return expr
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise KinerrError(f"{where}: {column}: {value!r} is not a number or an expression")
-    if not math.isfinite(value):
-        raise KinerrError(f"{where}: {column}: {value!r} is not a finite number")
+    if not is_finite_number(value):
+        shown = repr(value) if isinstance(value, float) else "the integer"
+        raise KinerrError(f"{where}: {column}: {shown} is not a finite number")
     number = exact_number(value)
     return number * se.pi / 180 if angle else number
 
 
-def read_table(key: str, rows: list, symbols: Mapping, source: str) -> tuple[DHTable, set, set]:
+def read_table(
+    key: str, rows: list, symbols: Mapping, source: str, values: Mapping[str, float] | None = None
+) -> tuple[DHTable, set, set]:
     """Read the rows; returns the table and the parameter names used in angle
-    cells and in length cells."""
+    cells and in length cells. With the nominal parameter ``values`` (file
+    units), every expression cell must be finite and real there."""
     convention = Convention(TABLE_KEYS[key])
     out, angle_names, length_names = [], set(), set()
     for i, row in enumerate(rows, start=1):
@@ -148,7 +173,7 @@ def read_table(key: str, rows: list, symbols: Mapping, source: str) -> tuple[DHT
         jtype = row.get("type", "revolute")
         if jtype not in ("revolute", "prismatic"):
             raise KinerrError(f"{where}: unknown joint type {jtype!r} (use revolute or prismatic)")
-        cells = {c: _cell(row, c, symbols, where) for c in COLUMNS[convention.value]}
+        cells = {c: _cell(row, c, symbols, where, values) for c in COLUMNS[convention.value]}
         for column, value in cells.items():
             names = {str(s) for s in value.free_symbols}
             (angle_names if column in _ANGLE_COLUMNS else length_names).update(names)

@@ -53,6 +53,8 @@ and the example ``q`` must lie within them (ends included).
 from __future__ import annotations
 
 import math
+import re
+import sys
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
@@ -63,7 +65,7 @@ import symengine as se
 from ..errors import KinerrError
 from . import dh, errormodels
 from .description import CalibrationRecord, Example, FixedTransform, Joint, JointType, Robot
-from .expr import exact_number, parse_expression
+from .expr import exact_number, is_finite_number, nominal_value, parse_expression
 from .names import error_name, reserved_names
 
 _TOP_KEYS = {
@@ -92,6 +94,8 @@ _AXIS_TOLERANCE = 1e-9
 def _finite_number(value, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise KinerrError(f"{where}: {value!r} is not a number")
+    if isinstance(value, int) and not is_finite_number(value):
+        raise KinerrError(f"{where}: the integer is not a finite number (beyond the float range, 1.8e308)")
     if not math.isfinite(value):
         raise KinerrError(f"{where}: {value!r} is not a finite number")
     return float(value)
@@ -127,14 +131,18 @@ def _axis(value, where: str) -> tuple:
     return tuple(exact_number(c) for c in components)
 
 
-def _origin(value, names: Mapping[str, se.Symbol], where: str) -> tuple:
+def _origin(value, names: Mapping[str, se.Symbol], values: Mapping[str, float], where: str) -> tuple:
+    """The origin's three cells; an expression must be finite and real at the
+    nominal parameter ``values`` (:func:`kinerr.robot.expr.nominal_value`)."""
     out = []
     for k, item in enumerate(_vector(value, 3, where)):
         if isinstance(item, str):
             try:
-                out.append(parse_expression(item, names))
+                expr = parse_expression(item, names)
+                nominal_value(expr, values, item)
             except KinerrError as exc:
                 raise KinerrError(f"{where}[{k}]: {exc}") from None
+            out.append(expr)
         else:
             out.append(exact_number(_finite_number(item, f"{where}[{k}]")))
     return tuple(out)
@@ -147,8 +155,8 @@ def _rpy(value, where: str) -> tuple:
     return tuple(exact_number(d) * se.pi / 180 for d in degrees)
 
 
-def _fixed(table, names, where: str) -> FixedTransform:
-    origin = _origin(table.get("origin", [0, 0, 0]), names, f"{where}.origin")
+def _fixed(table, names, values, where: str) -> FixedTransform:
+    origin = _origin(table.get("origin", [0, 0, 0]), names, values, f"{where}.origin")
     return FixedTransform(origin=origin, rpy=_rpy(table.get("rpy"), f"{where}.rpy"))
 
 
@@ -293,18 +301,18 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
             Joint(
                 type=jtype,
                 axis=_axis(jtable["axis"], f"{where}: axis"),
-                fixed=_fixed(jtable, symbols, where),
+                fixed=_fixed(jtable, symbols, names, where),
                 limits=_limits(jtable, jtype is JointType.REVOLUTE, where),
             )
         )
 
     tool_table = data.get("tool", {})
     _check_keys(tool_table, _TOOL_KEYS, f"{source}: tool")
-    tool = _fixed(tool_table, symbols, f"{source}: tool")
+    tool = _fixed(tool_table, symbols, names, f"{source}: tool")
     angle_parameters, dh_errors = frozenset(), None
     if dh_data is not None:
         key, rows = dh_data
-        table, angle_names, length_names = dh.read_table(key, rows, symbols, source)
+        table, angle_names, length_names = dh.read_table(key, rows, symbols, source, names)
         length_names |= {str(s) for c in tool.origin for s in c.free_symbols}
         both = sorted(angle_names & length_names)
         if both:
@@ -362,4 +370,11 @@ def robot_from_toml_text(text: str, source: str = "<memory>", error_model: str |
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise KinerrError(f"{source}: malformed TOML: {exc}") from None
+    except ValueError as exc:  # an integer longer than Python converts (sys.get_int_max_str_digits)
+        limit = sys.get_int_max_str_digits()
+        long_number = re.search(rf"[0-9_]{{{limit + 1},}}", text) if limit else None
+        if long_number is None:
+            raise KinerrError(f"{source}: malformed TOML: {exc}") from None
+        line = text.count("\n", 0, long_number.start()) + 1
+        raise KinerrError(f"{source}: malformed TOML: a number of more than {limit} digits (line {line})") from None
     return robot_from_dict(data, source, error_model)
