@@ -15,6 +15,8 @@ import re
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy.io import loadmat, savemat
 
 import kinerr.output.workspace as workspace_module
@@ -646,10 +648,6 @@ def _paths(node, prefix=()):
 
 
 def test_mutated_workspaces_keep_the_contract(tmp_path_factory, saved):
-    pytest.importorskip("hypothesis")
-    from hypothesis import HealthCheck, given, settings
-    from hypothesis import strategies as st
-
     base = _small_workspace(saved)
     paths = [p for p in _paths(base) if p]
     values = st.one_of(
