@@ -117,7 +117,8 @@ def run(args) -> int:
             "Errors that the data could not identify are fixed at 0 (see kinerr calibrate's report).",
             "",
         ]
-        errors = {name: float(v) for name, v in zip(c.names[robot.n :], c.errors[robot.n :])}
+        m = len(c.errors)  # the errors come first among the unknowns (dq1..dqn, then the geometric ones)
+        errors = {name: float(v) for name, v in zip(c.names[robot.n : m], c.errors[robot.n :])}
         text = calibrated_robot_text(
             robot,
             [float(v) for v in c.errors[: robot.n]],
