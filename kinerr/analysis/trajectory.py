@@ -270,6 +270,10 @@ def _profile_segment(
     return q, qd, qdd
 
 
+#: Most samples a waypoint trajectory may have (each is evaluated and written to the CSV files).
+MAX_SAMPLES = 10_000_000
+
+
 def waypoint_trajectory(
     waypoints, profile: Profile, segment_times, dt: float, accel_fraction: float = 1.0 / 3.0
 ) -> JointTrajectory:
@@ -306,6 +310,14 @@ def waypoint_trajectory(
         raise KinerrError(f"the time step must be positive, got {dt:g}")
     if not 0 < accel_fraction <= 0.5:
         raise KinerrError(f"the acceleration fraction must be in (0, 0.5], got {accel_fraction:g}")
+    with np.errstate(over="ignore"):  # the number of steps of each segment, checked before any allocation
+        ratios = times / dt
+    if not np.all(np.isfinite(ratios)) or float(np.sum(np.ceil(ratios))) > MAX_SAMPLES:
+        total = float(np.sum(times))
+        raise KinerrError(
+            f"{total:g} s of motion sampled every {dt:g} s would be more than {MAX_SAMPLES:,} samples; "
+            "give a larger time step (--dt) or shorter segments"
+        )
     t_parts, q_parts, qd_parts, qdd_parts = [], [], [], []
     start = 0.0
     for k, T in enumerate(times):

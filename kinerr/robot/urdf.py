@@ -100,6 +100,15 @@ def _chain(urdf, base: str | None, tip: str | None, path) -> list:
             )
         parent_joint[j.child] = j
         children.setdefault(j.parent, []).append(j)
+    for start in parent_joint:  # a tree: following the parents from any link ends at a root
+        seen, link = [start], start
+        while link in parent_joint:
+            link = parent_joint[link].parent
+            if link in seen:
+                loop = [*seen[seen.index(link) :], link][::-1]  # parent -> child
+                cycle = " -> ".join(repr(name) for name in loop)
+                raise KinerrError(f"{path}: the joints form a cycle ({cycle}): not a tree")
+            seen.append(link)
     known = set(links) | set(parent_joint) | set(children)
     for label, name in (("--base", base), ("--tip", tip)):
         if name is not None and name not in known:
