@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import csv
 import io
-import stat
 from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
 
 from kinerr.errors import KinerrError
-from kinerr.robot import number_from_text
+from kinerr.robot import number_from_text, read_bounded_text
 
 #: Largest CSV file read (bytes); larger ones are refused before reading.
 MAX_BYTES = 512 * 1024 * 1024
@@ -27,23 +26,7 @@ def read_text(path: str | Path, what: str) -> str:
 
     Only regular files of at most :data:`MAX_BYTES` are read (not ``/dev/zero``, a FIFO, ...).
     """
-    path = Path(path)
-    try:
-        info = path.stat()
-    except FileNotFoundError:
-        raise KinerrError(f"{what} {str(path)!r} not found") from None
-    except OSError as exc:
-        raise KinerrError(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise KinerrError(f"cannot read {what} {str(path)!r}: not a regular file")
-    if info.st_size > MAX_BYTES:
-        raise KinerrError(f"{what} {str(path)!r} has {info.st_size} bytes, more than the {MAX_BYTES} kinerr reads")
-    try:
-        return path.read_text("utf-8-sig")
-    except FileNotFoundError:
-        raise KinerrError(f"{what} {str(path)!r} not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise KinerrError(f"cannot read {what} {str(path)!r}: {exc}") from None
+    return read_bounded_text(path, what, MAX_BYTES, "utf-8-sig")
 
 
 def numeric_table(

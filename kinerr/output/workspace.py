@@ -25,8 +25,6 @@ from __future__ import annotations
 import json
 import math
 import numbers
-import os
-import stat
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +35,7 @@ import sympy
 
 from kinerr.errors import KinerrError
 from kinerr.numeric import Analysis, Inputs
-from kinerr.robot import parse_printed_expression, to_sympy
+from kinerr.robot import parse_printed_expression, read_bounded, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
 from .files import write_atomically
@@ -402,34 +400,8 @@ def analysis_from_dict(data: dict) -> Analysis:
 def read_workspace_bytes(path: str | Path) -> bytes:
     """The bytes of the workspace file at ``path``: a regular file (not
     ``/dev/zero``, a FIFO, a directory) of at most :data:`MAX_BYTES`, both
-    checked before reading."""
-    path = Path(path)
-    name = repr(str(path))
-    try:
-        info = path.stat()
-    except FileNotFoundError:
-        raise KinerrError(f"workspace {name} not found") from None
-    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
-        why = getattr(exc, "strerror", None) or str(exc)
-        raise KinerrError(f"cannot read workspace {name}: {_one_line(why)}") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise KinerrError(f"cannot read workspace {name}: not a regular file")
-    if info.st_size > MAX_BYTES:
-        raise KinerrError(f"workspace {name} has {info.st_size} bytes, more than the {MAX_BYTES} kinerr reads")
-    try:
-        # O_NONBLOCK: should the path have become a FIFO since stat, opening it does not wait.
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
-        with os.fdopen(fd, "rb") as file:
-            if not stat.S_ISREG(os.fstat(file.fileno()).st_mode):
-                raise KinerrError(f"cannot read workspace {name}: not a regular file")
-            content = file.read(MAX_BYTES + 1)
-    except FileNotFoundError:
-        raise KinerrError(f"workspace {name} not found") from None
-    except OSError as exc:
-        raise KinerrError(f"cannot read workspace {name}: {_one_line(exc.strerror or str(exc))}") from None
-    if len(content) > MAX_BYTES:
-        raise KinerrError(f"workspace {name} has more than the {MAX_BYTES} bytes kinerr reads")
-    return content
+    checked before reading (:func:`kinerr.robot.read_bounded`)."""
+    return read_bounded(path, "workspace", MAX_BYTES)
 
 
 def _json_int(text: str):

@@ -11,6 +11,7 @@ Imports: :mod:`kinerr.errors` only (no other kinerr layer).
 from .description import CalibrationRecord, Example, FixedTransform, Joint, JointType, Robot, Step, StepKind
 from .errormodels import FRAME_ERRORS, ErrorModel, frame_error_names
 from .expr import exact_number, number_from_text, parse_expression, parse_printed_expression, to_symengine, to_sympy
+from .files import read_bounded, read_bounded_text
 from .library import builtin_robot_names, load_robot, robot_file_text
 from .names import error_name, joint_symbol_names, reserved_names
 from .schema import robot_from_dict, robot_from_toml_text
@@ -37,6 +38,8 @@ __all__ = [
     "number_from_text",
     "parse_expression",
     "parse_printed_expression",
+    "read_bounded",
+    "read_bounded_text",
     "reserved_names",
     "robot_file_text",
     "robot_from_dict",

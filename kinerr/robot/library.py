@@ -10,7 +10,11 @@ from pathlib import Path
 
 from ..errors import KinerrError
 from .description import Robot
+from .files import read_bounded_text
 from .schema import robot_from_toml_text
+
+#: Largest robot file read (bytes).
+MAX_FILE_BYTES = 16 * 1024 * 1024
 
 
 def builtin_robot_names() -> tuple[str, ...]:
@@ -30,12 +34,7 @@ def robot_file_text(spec: str | Path) -> tuple[str, str]:
         return text, f"builtin:{spec_text}"
     path = Path(spec_text)
     if path.suffix.lower() == ".toml" or path.exists() or "/" in spec_text:
-        try:
-            return path.read_text("utf-8"), spec_text
-        except FileNotFoundError:
-            raise KinerrError(f"robot file {spec_text!r} not found") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise KinerrError(f"cannot read robot file {spec_text!r}: {exc}") from None
+        return read_bounded_text(path, "robot file", MAX_FILE_BYTES), spec_text
     raise KinerrError(
         f"unknown robot {spec_text!r}; built-in robots: {', '.join(builtin_robot_names())} "
         "(or give the path of a .toml robot file)"

@@ -37,8 +37,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KinerrError
+from .files import read_bounded
 
 MM_PER_M = 1000.0
+#: Largest URDF file read (bytes).
+MAX_FILE_BYTES = 64 * 1024 * 1024
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _NAMED_AXES = {(1, 0, 0): "x", (0, 1, 0): "y", (0, 0, 1): "z", (-1, 0, 0): "-x", (0, -1, 0): "-y", (0, 0, -1): "-z"}
 #: Rounding of imported numbers (mm, deg): far below any tolerance of interest,
@@ -59,12 +62,7 @@ def _load(path: str | Path):
     from lxml import etree
 
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise KinerrError(f"URDF file {str(path)!r} not found") from None
-    except OSError as exc:
-        raise KinerrError(f"cannot read URDF file {str(path)!r}: {exc.strerror or exc}") from None
+    data = read_bounded(path, "URDF file", MAX_FILE_BYTES)
     try:
         root = etree.fromstring(data)
     except etree.XMLSyntaxError as exc:
