@@ -20,6 +20,7 @@ from .model import (
     _pose_target,
     _right_jacobian_inverse_rows,
     corrected_base_frame,
+    frame_matrix,
     measurement_jacobian,
     measurement_model,
     pose_data,
@@ -104,11 +105,7 @@ class Calibration:
     @property
     def target_frame(self) -> np.ndarray:
         """``[R_t, t]`` (4, 4), the target frame in ``{n+1}`` (``R_t = I`` without pose data)."""
-        T = np.eye(4)
-        if self.target_rotation is not None:
-            T[:3, :3] = self.target_rotation
-        T[:3, 3] = self.target
-        return T
+        return frame_matrix(self.target_rotation, self.target)
 
 
 def _psi(loss: str, r: np.ndarray, f_scale: float) -> tuple[np.ndarray, np.ndarray]:
@@ -422,9 +419,7 @@ def _start_frames(base_frame, target, pose):
 def _target_start(t0, Rt0, pose):
     if not pose:
         return t0
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = Rt0, t0
-    return T
+    return frame_matrix(Rt0, t0)
 
 
 def register(

@@ -167,14 +167,20 @@ def corrected_base_frame(base_frame, correction) -> np.ndarray:
     return B0 @ step
 
 
+def frame_matrix(rotation, translation) -> np.ndarray:
+    """The 4x4 location ``[R, t; 0 0 0 1]`` (``rotation`` None: the identity)."""
+    T = np.eye(4)
+    if rotation is not None:
+        T[:3, :3] = rotation
+    T[:3, 3] = translation
+    return T
+
+
 def corrected_target_frame(target, correction) -> np.ndarray:
     """The target frame ``[R_t0 exp([c]x), t]`` (4, 4) in ``{n+1}`` from a ``target``
     (3-vector, mm, or 4x4 with the estimate ``R_t0``) and ``correction = c`` (deg)."""
     t, Rt0 = _pose_target(target)
-    T = np.eye(4)
-    T[:3, :3] = Rt0 @ rotation_exp(np.asarray(correction, dtype=float).reshape(3) * _DEG)
-    T[:3, 3] = t
-    return T
+    return frame_matrix(Rt0 @ rotation_exp(np.asarray(correction, dtype=float).reshape(3) * _DEG), t)
 
 
 def unknown_names(model, pose: bool = False) -> tuple[str, ...]:

@@ -8,7 +8,16 @@ import numpy as np
 
 from kinerr.errors import KinerrError
 
-from .model import _DEG, MeasurementModel, _frame, _pose_target, measurement_model, predict, rotation_exp_rows
+from .model import (
+    _DEG,
+    MeasurementModel,
+    _frame,
+    _pose_target,
+    frame_matrix,
+    measurement_model,
+    predict,
+    rotation_exp_rows,
+)
 
 
 def random_poses(model, count: int, limits=None, seed=None) -> np.ndarray:
@@ -93,11 +102,7 @@ class SimulatedData:
     @property
     def target_frame(self) -> np.ndarray:
         """The true target frame ``[R_t, t]`` (4, 4) in ``{n+1}``."""
-        T = np.eye(4)
-        if self.target_rotation is not None:
-            T[:3, :3] = self.target_rotation
-        T[:3, 3] = self.target
-        return T
+        return frame_matrix(self.target_rotation, self.target)
 
 
 def simulate(

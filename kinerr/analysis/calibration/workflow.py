@@ -29,7 +29,7 @@ from kinerr.errors import KinerrError
 from .identifiability import identifiability
 from .identify import Calibration, identify, register
 from .measurements import Measurements
-from .model import FRAME_UNKNOWNS, MeasurementModel, measurement_model, predict, rotation_exp_rows
+from .model import FRAME_UNKNOWNS, MeasurementModel, frame_matrix, measurement_model, predict, rotation_exp_rows
 from .simulate import random_poses
 
 #: A row is an outlier when its residual distance exceeds this many times the
@@ -290,8 +290,7 @@ def calibrate(
     measured = (fit.position, _rotations(fit)) if pose else fit.position
     target0 = t0
     if pose:
-        target0 = np.eye(4)
-        target0[:3, :3], target0[:3, 3] = _initial_target_rotation(mm, fit, B0), t0
+        target0 = frame_matrix(_initial_target_rotation(mm, fit, B0), t0)
     weights = {"pose": pose, "sigma_mm": fit.sigma, "sigma_deg": sigma_deg if pose else None, "known": known}
     registration = register(mm, fit.q, measured, B0, target0, **weights)
     start = registration.target_frame if pose else registration.target
