@@ -39,6 +39,7 @@ from .sensitivity import (
     sensitivity_analysis,
 )
 from .tolerance import (
+    MAX_SAMPLES,
     NORMAL_BOUND_SIGMAS,
     Distribution,
     Statistics,
@@ -71,6 +72,7 @@ from .trajectory import (
 __all__ = [
     "FRAME_UNKNOWNS",
     "LOSSES",
+    "MAX_SAMPLES",
     "NORMAL_BOUND_SIGMAS",
     "Calibration",
     "Dependency",

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinerr.errors import KinerrError
+from kinerr.limits import check_seed
 from kinerr.numeric import (
     DELTA_QUANTITIES,
     DELTA_UNITS,
@@ -305,6 +306,7 @@ def monte_carlo(
     """
     if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_SAMPLES:
         raise KinerrError(f"the number of samples must be an integer from 1 to {MAX_SAMPLES}, got {samples!r}")
+    seed = check_seed(seed, "seed")
     if not tolerances.any:
         raise KinerrError(
             f"{model.robot.name}: every tolerance is zero, nothing to sample (add a [tolerances] "

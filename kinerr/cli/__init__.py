@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
+
+import numpy as np
 
 from kinerr._version import __version__
 from kinerr.errors import KinerrError
@@ -101,7 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(_join_vector_values(argv))
-        return args.func(args)
+        # No Python or NumPy warning is printed: what is printed or saved is checked
+        # finite (kinerr.limits.require_finite), and a failure is one line.
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            return args.func(args)
     except KinerrError as exc:
         print(f"kinerr: error: {one_line(str(exc))}", file=sys.stderr)
         return 2

@@ -6,12 +6,19 @@ from __future__ import annotations
 import sys
 from dataclasses import replace
 
-from kinerr.analysis import JointTrajectory, Profile, read_trajectory_csv, waypoint_trajectory, waypoints_from_text
-from kinerr.errors import KinerrError
+from kinerr.analysis import (
+    MAX_SAMPLES,
+    JointTrajectory,
+    Profile,
+    read_trajectory_csv,
+    waypoint_trajectory,
+    waypoints_from_text,
+)
+from kinerr.limits import check_time
 from kinerr.numeric import Inputs, example_inputs, with_overrides
 from kinerr.robot import Robot
 
-from ._common import assignments, number, vector
+from ._common import assignments, number, seed, vector, whole_number
 
 
 def add_configuration_arguments(parser, joint_values: bool = True) -> None:
@@ -68,10 +75,14 @@ def add_tolerance_arguments(parser, default_samples: int) -> None:
 
 
 def integer(text: str, label: str) -> int:
-    value = number(text, label)
-    if value != int(value):
-        raise KinerrError(f"{label}: {text!r} is not a whole number")
-    return int(value)
+    """A whole-number option such as ``--top`` (the command checks its range)."""
+    return whole_number(text, label, -1_000_000_000, 1_000_000_000)
+
+
+def samples_and_seed(args) -> tuple[int, int]:
+    """``--samples`` (a whole number; its range, 1 to :data:`kinerr.analysis.MAX_SAMPLES`,
+    is checked by :func:`kinerr.analysis.monte_carlo`) and ``--seed``."""
+    return whole_number(args.samples, "--samples", -MAX_SAMPLES, 10 * MAX_SAMPLES), seed(args.seed)
 
 
 def tolerance_overrides(args) -> tuple[dict, dict]:
@@ -129,10 +140,15 @@ def trajectory_from_args(robot: Robot, args, default_waypoints=None) -> JointTra
         points = waypoints_from_text(args.waypoints, robot.n)
     else:
         points = default_waypoints
+    # a segment of less than kinerr.limits.MIN_TIME would overflow its accelerations; times <= 0,
+    # and time steps that make too many samples, are refused by waypoint_trajectory
+    segment_times = [
+        t if t <= 0 else check_time(t, "--segment-time") for t in vector(args.segment_time, "--segment-time")
+    ]
     return waypoint_trajectory(
         points,
         Profile(args.profile),
-        vector(args.segment_time, "--segment-time"),
+        segment_times,
         number(args.dt, "--dt"),
         number(args.accel_fraction, "--accel-fraction"),
     )

@@ -7,7 +7,7 @@ import numpy as np
 from kinerr.analysis.calibration import corrected_base_frame
 from kinerr.errors import KinerrError
 
-from ._common import vector
+from ._common import vector, whole_number
 
 #: Largest coordinate of a frame or target given on the command line (mm): 1 km.
 MAX_COORDINATE_MM = 1e6
@@ -22,7 +22,7 @@ def _bounded(values, label: str):
 
 def frame_from_text(text: str | None, label: str) -> np.ndarray | None:
     """``"x,y,z,rx,ry,rz"`` (mm, rotation vector in deg) -> a 4x4 frame; None stays None."""
-    values = vector(text, label)
+    values = vector(text, label, bounded=False)  # the range is MAX_COORDINATE_MM
     if values is None:
         return None
     if len(values) != 6:
@@ -31,7 +31,7 @@ def frame_from_text(text: str | None, label: str) -> np.ndarray | None:
 
 
 def point_from_text(text: str | None, label: str) -> np.ndarray | None:
-    values = vector(text, label)
+    values = vector(text, label, bounded=False)  # the range is MAX_COORDINATE_MM
     if values is None:
         return None
     if len(values) != 3:
@@ -40,22 +40,7 @@ def point_from_text(text: str | None, label: str) -> np.ndarray | None:
 
 
 def positive_integer(text: str, label: str, largest: int) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise KinerrError(f"{label}: {text!r} is not a whole number") from None
+    value = whole_number(text, label, -largest, 10 * largest)
     if not 1 <= value <= largest:
         raise KinerrError(f"{label}: expected a whole number from 1 to {largest}, got {value}")
-    return value
-
-
-def seed(text: str | None) -> int | None:
-    if text is None:
-        return None
-    try:
-        value = int(text)
-    except ValueError:
-        raise KinerrError(f"--seed: {text!r} is not a whole number") from None
-    if value < 0:
-        raise KinerrError(f"--seed: expected a whole number >= 0, got {value}")
     return value

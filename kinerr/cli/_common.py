@@ -6,6 +6,7 @@ import json
 import sys
 
 from kinerr.errors import KinerrError
+from kinerr.limits import check_count, check_seed, require_finite
 from kinerr.robot import Robot, load_robot, number_from_text
 
 DEFAULT_ROBOT = "fanuc-lr-mate-100ib"
@@ -36,15 +37,40 @@ def robot_from_args(args) -> Robot:
     return load_robot(args.robot, error_model=getattr(args, "errors", None))
 
 
-def number(text: str, label: str) -> float:
-    return number_from_text(text, label)
+def number(text: str, label: str, bounded: bool = True) -> float:
+    """A finite number, within the documented range (:mod:`kinerr.limits`) unless
+    not ``bounded`` (the caller checks a range of its own)."""
+    return number_from_text(text, label, bounded)
 
 
-def vector(text: str | None, label: str) -> list[float] | None:
+def whole_number(text: str, label: str, low: int, high: int) -> int:
+    """A whole number from ``low`` to ``high`` (``"1e3"`` is accepted)."""
+    value = number(text, label)
+    if value != int(value):
+        raise KinerrError(f"{label}: {text!r} is not a whole number")
+    return check_count(value, label, low, high)
+
+
+def seed(text: str | None, label: str = "--seed") -> int | None:
+    """A random seed, 0 to 2**64 - 1, read exactly; None stays None (a random seed)."""
+    if text is None:
+        return None
+    stripped = text.strip()
+    if stripped.isascii() and stripped.isdigit():
+        if len(stripped) > 20:  # more digits than 2**64 has
+            raise KinerrError(f"{label}: a number of {len(stripped)} digits is not a seed (0 to 2**64 - 1)")
+        return check_seed(int(stripped), label)
+    value = number(text, label)  # "x" is not a number; "1e3" is a seed
+    if value != int(value) or value < 0:
+        raise KinerrError(f"{label}: {text!r} is not a seed (a whole number from 0 to 2**64 - 1)")
+    return check_seed(int(value), label)
+
+
+def vector(text: str | None, label: str, bounded: bool = True) -> list[float] | None:
     """``"45,12,22.5"`` -> ``[45.0, 12.0, 22.5]``; None stays None."""
     if text is None:
         return None
-    return [number(item.strip(), label) for item in text.split(",")]
+    return [number(item.strip(), label, bounded) for item in text.split(",")]
 
 
 def assignments(items: list[str] | None, label: str) -> dict[str, float]:
@@ -58,5 +84,7 @@ def assignments(items: list[str] | None, label: str) -> dict[str, float]:
     return out
 
 
-def print_json(obj) -> None:
+def print_json(obj, what: str = "the result") -> None:
+    """``obj`` as JSON on stdout, after checking that every number in it is finite."""
+    require_finite(obj, what)
     sys.stdout.write(json.dumps(obj, indent=1, allow_nan=False) + "\n")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from kinerr.limits import require_finite
 from kinerr.numeric import analyze
 from kinerr.output import analysis_table, check_workspace_path, save_workspace
 from kinerr.symbolic import derive_model
@@ -25,13 +26,14 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    if args.save:
+    if args.save is not None:
         check_workspace_path(args.save)  # before any work
     robot = robot_from_args(args)
     inputs = inputs_from_args(robot, args)
     model = derive_model(robot, gravity=args.gravity)
     result = analyze(model, inputs)
-    if args.save:
+    require_finite(result.to_dict(), "the analysis")  # before anything is printed or saved
+    if args.save is not None:
         save_workspace(args.save, model, result)
     if args.format == "json":
         d = result.to_dict()

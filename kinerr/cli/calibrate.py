@@ -8,14 +8,15 @@ from pathlib import Path
 from kinerr.analysis import model_tolerances
 from kinerr.analysis.calibration import LOSSES, calibrate, prior_sigmas, read_measurements, split
 from kinerr.errors import KinerrError
-from kinerr.output import write_atomically
+from kinerr.limits import require_finite
+from kinerr.output import check_destinations, write_files_atomically
 from kinerr.output.calibrated import calibrated_robot_text
 from kinerr.output.calibration_report import calibration_result_json
 from kinerr.output.calibration_tables import calibration_table
 from kinerr.symbolic import derive_model
 
-from ._calibration_args import frame_from_text, point_from_text, seed
-from ._common import add_robot_argument, number, print_json, robot_from_args
+from ._calibration_args import frame_from_text, point_from_text
+from ._common import add_robot_argument, number, print_json, robot_from_args, seed
 
 
 def register(sub) -> None:
@@ -64,12 +65,13 @@ def register(sub) -> None:
 
 def run(args) -> int:
     robot = robot_from_args(args)
-    out = Path(args.output) if args.output else None
+    out = Path(args.output) if args.output is not None else None
     if out is not None and (out.is_dir() or out.suffix.lower() != ".toml"):
         raise KinerrError(f"-o: {args.output!r}: give the path of a .toml robot file")
-    save = Path(args.save) if args.save else None
+    save = Path(args.save) if args.save is not None else None
     if save is not None and (save.is_dir() or save.suffix.lower() != ".json"):
         raise KinerrError(f"--save: {args.save!r}: give the path of a .json file")
+    check_destinations([p for p in (out, save) if p is not None])  # before any work
     data = read_measurements(args.measurements, robot)
     if args.validate:
         fit, holdout = data, read_measurements(args.validate, robot)
@@ -104,6 +106,7 @@ def run(args) -> int:
         base_frame=frame_from_text(args.base_frame, "--base-frame"),
         target=point_from_text(args.target, "--target"),
     )
+    require_finite(run_.to_dict(), "the calibration")  # before anything is written
     if out is not None:
         c = run_.calibration
         digest = hashlib.sha256(Path(args.measurements).read_bytes()).hexdigest()
@@ -132,10 +135,12 @@ def run(args) -> int:
             rms_mm={k: v for k, v in run_.rms_mm.items() if v is not None},
         )
     result_text = calibration_result_json(run_, model) if save is not None else None
+    files = {}
     if out is not None:
-        write_atomically(out, text)
+        files[out] = text
     if save is not None:
-        write_atomically(save, result_text)
+        files[save] = result_text
+    write_files_atomically(files)  # both or neither
     if args.format == "json":
         print_json(run_.to_dict())
     else:

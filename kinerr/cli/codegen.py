@@ -5,7 +5,18 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from kinerr.output import LANGUAGES, function_name, generate, generate_c_header, program, write_atomically
+from kinerr.errors import KinerrError
+from kinerr.output import (
+    LANGUAGES,
+    check_destination,
+    check_destinations,
+    function_name,
+    generate,
+    generate_c_header,
+    program,
+    write_atomically,
+    write_files_atomically,
+)
 from kinerr.symbolic import derive_model
 
 from ._common import add_robot_argument, robot_from_args
@@ -27,30 +38,43 @@ def register(sub) -> None:
     parser.set_defaults(func=run)
 
 
+def _c_paths(output: str) -> tuple[Path, Path]:
+    """The source and header files of ``-o FILE`` for C, checked before any work:
+    the header is FILE with the suffix ``.h``, so FILE itself must not be one."""
+    source_path = Path(check_destination(output))
+    header_path = source_path.with_suffix(".h")
+    if source_path.suffix.lower() == ".h":
+        raise KinerrError(
+            f"-o {output!r}: that is the header's name; give the C source file (FILE.c), "
+            f"the header FILE.h is written beside it"
+        )
+    check_destinations([source_path, header_path])  # both, and not the same file
+    return source_path, header_path
+
+
 def run(args) -> int:
+    if args.output is not None:
+        # before any work: where the files go
+        if args.lang == "c":
+            source_path, header_path = _c_paths(args.output)
+        else:
+            check_destination(args.output)
     model = derive_model(robot_from_args(args), gravity=args.gravity)
     if args.lang != "c":
         # MATLAB finds a function by its file's name: name it after the file
         name = Path(args.output).stem if args.output and args.lang == "matlab" else None
         text = generate(model, args.lang, name=name)
-        if args.output:
+        if args.output is not None:
             write_atomically(args.output, text)
         else:
             sys.stdout.write(text)
         return 0
     header = generate_c_header(program(model))
-    if not args.output:
+    if args.output is None:
         name = function_name(model)
-        sys.stdout.write(f"/* ---- {name}.h ---- */\n{header}\n/* ---- {name}.c ---- */\n")
-        sys.stdout.write(generate(model, "c"))
+        source = generate(model, "c")
+        sys.stdout.write(f"/* ---- {name}.h ---- */\n{header}\n/* ---- {name}.c ---- */\n{source}")
         return 0
-    source_path = Path(args.output)
-    header_path = source_path.with_suffix(".h")
     source = generate(model, "c", header_name=header_path.name)
-    write_atomically(header_path, header)
-    try:
-        write_atomically(source_path, source)
-    except BaseException:
-        header_path.unlink(missing_ok=True)
-        raise
+    write_files_atomically({header_path: header, source_path: source})  # both or neither
     return 0

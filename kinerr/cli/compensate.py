@@ -9,8 +9,9 @@ import numpy as np
 from kinerr.analysis import joint_trajectory_csv, read_joint_samples
 from kinerr.analysis.calibration import compensate
 from kinerr.errors import KinerrError
+from kinerr.limits import require_finite
 from kinerr.numeric import example_inputs, with_overrides
-from kinerr.output import write_atomically
+from kinerr.output import check_destination, write_atomically
 from kinerr.output.calibration_tables import compensation_dict, compensation_table
 from kinerr.symbolic import derive_model
 
@@ -42,9 +43,11 @@ def register(sub) -> None:
 
 def run(args) -> int:
     robot = robot_from_args(args)
-    out = Path(args.output) if args.output else None
+    out = Path(args.output) if args.output is not None else None
     if out is not None and (out.is_dir() or out.suffix.lower() != ".csv"):
         raise KinerrError(f"-o: {args.output!r}: give the path of a .csv file")
+    if out is not None:
+        check_destination(out)  # before any work
     if out is not None and args.csv is None:
         raise KinerrError("-o: the compensated trajectory is written for --csv input")
     inputs = with_overrides(
@@ -72,6 +75,7 @@ def run(args) -> int:
     errors = {f"dq{i}": v for i, v in enumerate(inputs.dq, start=1)} | dict(inputs.errors)
     parameters = np.array([value for _, value in inputs.parameters])  # interface units, robot order
     result = compensate(derive_model(robot), q, errors, robot.joint_limits, parameters=parameters)
+    require_finite(compensation_dict(result, robot.name, single=args.csv is None), "the compensation")
     if out is not None:
         write_atomically(out, joint_trajectory_csv(t, result.q_command))
     if args.format == "json":

@@ -59,7 +59,7 @@ def _frame(text: str) -> int:
 
 
 def run(args) -> int:
-    if args.save:
+    if args.save is not None:
         check_workspace_path(args.save)  # before any work
     if args.latex_fragment and args.format != "latex":
         raise KinerrError("--latex-fragment needs --format latex")
@@ -70,7 +70,7 @@ def run(args) -> int:
     robot = robot_from_args(args)
     model = derive_model(robot, gravity=args.gravity)
     result = derivation(model, frame, quantities)
-    if args.save:
+    if args.save is not None:
         save_workspace(args.save, model)
     if args.format == "json":
         out = {

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from kinerr.numeric import example_inputs, with_overrides
-from kinerr.output import urdf_from_robot, write_atomically
+from kinerr.output import check_destination, urdf_from_robot, write_atomically
 
 from ._common import add_robot_argument, assignments, robot_from_args, vector
 
@@ -27,9 +27,11 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    check_destination(args.output)  # before any work
     robot = robot_from_args(args)
     inputs = with_overrides(
         robot, example_inputs(robot), dq=vector(args.dq, "--dq"), values=assignments(args.param, "--param")
     )
-    write_atomically(args.output, urdf_from_robot(robot, inputs, real=args.real))
+    text = urdf_from_robot(robot, inputs, real=args.real)  # refuses values that are not finite
+    write_atomically(args.output, text)
     return 0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from kinerr.output import write_atomically
+from kinerr.output import check_destination, write_atomically
 from kinerr.robot import robot_from_toml_text, robot_text_from_urdf
 
 
@@ -26,9 +26,11 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    if args.output is not None:
+        check_destination(args.output)  # before any work
     text = robot_text_from_urdf(args.urdf, args.base, args.tip)
-    robot_from_toml_text(text, args.output or "<import-urdf>")  # it must read back
-    if args.output:
+    robot_from_toml_text(text, f"{args.urdf} (imported)")  # it must read back
+    if args.output is not None:
         write_atomically(args.output, text)
     else:
         sys.stdout.write(text)

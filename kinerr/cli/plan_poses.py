@@ -6,11 +6,12 @@ from pathlib import Path
 
 from kinerr.analysis.calibration import PLAN_CRITERIA, plan_poses, pose_limits, poses_csv
 from kinerr.errors import KinerrError
-from kinerr.output import write_atomically
+from kinerr.limits import require_finite
+from kinerr.output import check_destination, write_atomically
 from kinerr.symbolic import derive_model
 
-from ._calibration_args import point_from_text, positive_integer, seed
-from ._common import add_robot_argument, print_json, robot_from_args
+from ._calibration_args import point_from_text, positive_integer
+from ._common import add_robot_argument, print_json, robot_from_args, seed
 
 MAX_POSES = 10_000
 MAX_CANDIDATES = 200_000
@@ -45,9 +46,11 @@ def run(args) -> int:
     candidates = positive_integer(args.candidates, "--candidates", MAX_CANDIDATES)
     if candidates < count:
         raise KinerrError(f"--candidates: the pool of {candidates} is smaller than --count {count}")
-    out = Path(args.output) if args.output else None
+    out = Path(args.output) if args.output is not None else None
     if out is not None and (out.is_dir() or out.suffix.lower() != ".csv"):
         raise KinerrError(f"-o: {args.output!r}: give the path of a .csv file")
+    if out is not None:
+        check_destination(out)  # before any work
     plan = plan_poses(
         derive_model(robot),
         count,
@@ -58,6 +61,7 @@ def run(args) -> int:
         target=point_from_text(args.target, "--target"),
         pose=args.pose,
     )
+    require_finite([plan.value, plan.random_value, plan.poses], "the plan")
     if out is not None:
         write_atomically(out, poses_csv(plan.poses))
     if args.format == "json":

@@ -6,7 +6,8 @@ from pathlib import Path
 
 from kinerr.analysis import model_tolerances
 from kinerr.errors import KinerrError
-from kinerr.output import make_report, report_html, write_atomically
+from kinerr.limits import require_finite
+from kinerr.output import check_destination, make_report, report_html, write_atomically
 from kinerr.output.calibration_report import read_calibration_result
 from kinerr.symbolic import derive_model
 
@@ -15,8 +16,8 @@ from ._analysis_args import (
     add_tolerance_arguments,
     add_trajectory_arguments,
     inputs_from_args,
-    integer,
     progress_bar,
+    samples_and_seed,
     tolerance_overrides,
     trajectory_from_args,
 )
@@ -62,11 +63,12 @@ def register(sub) -> None:
 def run(args) -> int:
     robot = robot_from_args(args)
     inputs = inputs_from_args(robot, args)
-    samples, seed = integer(args.samples, "--samples"), integer(args.seed, "--seed")
+    samples, seed = samples_and_seed(args)
     equations = args.equations or "compact"
     out = Path(args.out)
     if out.is_dir():
         raise KinerrError(f"-o: {args.out!r} is a folder; give the path of the HTML file")
+    check_destination(out)  # before any work
     calibration = None
     if args.calibration is not None:
         calibration = read_calibration_result(args.calibration)
@@ -86,19 +88,23 @@ def run(args) -> int:
         report = make_report(
             model, inputs, tolerances, samples, seed, trajectory, equations, bar.update, calibration=calibration
         )
-    write_atomically(out, report_html(report))
+    # Everything is computed (and checked) before the file is written: the page,
+    # and the summary printed once it is written.
+    s = report.sensitivity.to_dict()
+    summary = {
+        "robot": robot.name,
+        "file": str(out),
+        "equations": equations,
+        "sensitivity": s["quantities"],
+        "tolerance": report.tolerance.to_dict() if report.tolerance else None,
+        "trajectory": report.trajectory.summary() if report.trajectory else None,
+    }
+    if calibration is not None:
+        summary["calibration"] = {"file": str(args.calibration), "rms_mm": calibration["rms_mm"]}
+    require_finite(summary, "the report's result")
+    html = report_html(report)
+    write_atomically(out, html)
     if args.format == "json":
-        s = report.sensitivity.to_dict()
-        summary = {
-            "robot": robot.name,
-            "file": str(out),
-            "equations": equations,
-            "sensitivity": s["quantities"],
-            "tolerance": report.tolerance.to_dict() if report.tolerance else None,
-            "trajectory": report.trajectory.summary() if report.trajectory else None,
-        }
-        if calibration is not None:
-            summary["calibration"] = {"file": str(args.calibration), "rms_mm": calibration["rms_mm"]}
         print_json(summary)
     else:
         print(f"wrote {out}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from kinerr.analysis import sensitivity_analysis
 from kinerr.errors import KinerrError
+from kinerr.limits import require_finite
 from kinerr.output import sensitivity_table
 from kinerr.symbolic import derive_model
 
@@ -33,6 +34,7 @@ def run(args) -> int:
     if top is not None and top < 1:
         raise KinerrError(f"--top: expected a positive number, got {top}")
     result = sensitivity_analysis(derive_model(robot, gravity=args.gravity), inputs)
+    require_finite(result.to_dict(), "the sensitivity analysis")
     if args.format == "json":
         print_json(result.to_dict())
     else:

@@ -18,12 +18,13 @@ from kinerr.analysis.calibration import (
     truth_dict,
 )
 from kinerr.errors import KinerrError
+from kinerr.limits import require_finite
 from kinerr.numeric import example_inputs, with_overrides
-from kinerr.output import write_atomically
+from kinerr.output import check_destinations, write_files_atomically
 from kinerr.symbolic import derive_model
 
-from ._calibration_args import frame_from_text, point_from_text, positive_integer, seed
-from ._common import add_robot_argument, assignments, number, robot_from_args, vector
+from ._calibration_args import frame_from_text, point_from_text, positive_integer
+from ._common import add_robot_argument, assignments, number, robot_from_args, seed, vector
 
 MAX_POSES = 1_000_000
 #: Largest noise standard deviations accepted (a tracker's noise is hundredths of a mm or deg).
@@ -67,10 +68,10 @@ def run(args) -> int:
     robot = robot_from_args(args)
     count = positive_integer(args.poses, "--poses", MAX_POSES) if args.poses is not None else None
     rng_seed = seed(args.seed)
-    noise = number(args.noise, "--noise")
+    noise = number(args.noise, "--noise", bounded=False)
     if not 0 <= noise <= MAX_NOISE_MM:
         raise KinerrError(f"--noise: expected a value from 0 to {MAX_NOISE_MM:g} mm, got {noise:g}")
-    noise_deg = number(args.noise_deg, "--noise-deg")
+    noise_deg = number(args.noise_deg, "--noise-deg", bounded=False)
     if not 0 <= noise_deg <= MAX_NOISE_DEG:
         raise KinerrError(f"--noise-deg: expected a value from 0 to {MAX_NOISE_DEG:g} deg, got {noise_deg:g}")
     if noise_deg and not args.pose:
@@ -79,9 +80,11 @@ def run(args) -> int:
     inputs = with_overrides(
         robot, example_inputs(robot), dq=vector(args.dq, "--dq"), values=assignments(args.param, "--param")
     )
-    out = Path(args.output) if args.output else None
+    out = Path(args.output) if args.output is not None else None
     if out is not None and (out.is_dir() or out.suffix.lower() != ".csv"):
         raise KinerrError(f"-o: {args.output!r}: give the path of a .csv file")
+    if out is not None:
+        check_destinations([out, out.with_suffix(".truth.json")])  # before any work
     rng = np.random.default_rng(rng_seed)
     random_B, random_t = random_frames(rng)
     B = random_B if B is None else B
@@ -108,7 +111,7 @@ def run(args) -> int:
     if out is None:
         print(text, end="")
         return 0
+    require_finite(truth, "the truth file")
     truth_path = out.with_suffix(".truth.json")
-    write_atomically(truth_path, json.dumps(truth, indent=1, allow_nan=False) + "\n")
-    write_atomically(out, text)
+    write_files_atomically({truth_path: json.dumps(truth, indent=1, allow_nan=False) + "\n", out: text})
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from kinerr.analysis import model_tolerances, monte_carlo
+from kinerr.limits import require_finite
 from kinerr.output import tolerance_table
 from kinerr.symbolic import derive_model
 
@@ -10,8 +11,8 @@ from ._analysis_args import (
     add_configuration_arguments,
     add_tolerance_arguments,
     inputs_from_args,
-    integer,
     progress_bar,
+    samples_and_seed,
     tolerance_overrides,
 )
 from ._common import add_robot_argument, print_json, robot_from_args
@@ -35,7 +36,7 @@ def register(sub) -> None:
 def run(args) -> int:
     robot = robot_from_args(args)
     inputs = inputs_from_args(robot, args)
-    samples, seed = integer(args.samples, "--samples"), integer(args.seed, "--seed")
+    samples, seed = samples_and_seed(args)
     model = derive_model(robot, gravity=args.gravity)
     bounds, sigmas = tolerance_overrides(args)
     tolerances = model_tolerances(
@@ -43,6 +44,7 @@ def run(args) -> int:
     )
     with progress_bar(samples, args.quiet) as bar:
         result = monte_carlo(model, inputs, tolerances, samples, seed, progress=bar.update)
+    require_finite(result.to_dict(), "the tolerance analysis")
     if args.format == "json":
         print_json(result.to_dict())
     else:

@@ -8,12 +8,12 @@ prismatic joint values mm, mm/s, mm/s^2; gravity mm/s^2.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 from kinerr.errors import KinerrError
-from kinerr.robot import Robot
+from kinerr.limits import check_number
+from kinerr.robot import Robot, error_name
 
 #: Standard gravity, mm/s^2, the value of ``g`` unless told otherwise.
 STANDARD_GRAVITY = 9806.65
@@ -64,13 +64,23 @@ def example_inputs(robot: Robot) -> Inputs:
 
 
 def _checked_vector(values, n: int, label: str) -> tuple:
+    """``values`` as floats: ``n`` finite numbers within :data:`kinerr.limits.MAX_MAGNITUDE`."""
     values = tuple(values)
     if len(values) != n:
         raise KinerrError(f"{label}: expected {n} values (one per joint), got {len(values)}")
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise KinerrError(f"{label}: {v!r} is not a finite number")
-    return tuple(float(v) for v in values)
+    return tuple(check_number(v, label) for v in values)
+
+
+def check_geometry(robot: Robot, inputs: Inputs, at: str = "the given parameter values") -> None:
+    """Every cell of ``robot`` finite, real and in range with the parameters of
+    ``inputs``, and (``"parameters"`` error model) at the real values ``p + dp``.
+    """
+    params = dict(inputs.parameters)
+    robot.check_cells(params, at)
+    if robot.error_model == "parameters":
+        errors = dict(inputs.errors)
+        real = {p: v + errors.get(error_name(p), 0.0) for p, v in params.items()}
+        robot.check_cells(real, f"{at} plus their errors (the real geometry)")
 
 
 def with_overrides(
@@ -98,4 +108,7 @@ def with_overrides(
                 raise KinerrError(f"unknown parameter or error {name!r} (known: {known})")
         changes["parameters"] = tuple(params.items())
         changes["errors"] = tuple(errors.items())
-    return replace(inputs, **changes)
+    out = replace(inputs, **changes)
+    if values:
+        check_geometry(robot, out)
+    return out

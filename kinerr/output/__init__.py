@@ -10,7 +10,7 @@ Matplotlib is imported only where a plot is made (:mod:`kinerr.output.plots`).
 
 from .analysis_tables import sensitivity_table, tolerance_table, trajectory_table
 from .codegen import LANGUAGES, function_name, generate, generate_c_header, operation_count, program
-from .files import write_atomically
+from .files import check_destination, check_destinations, write_atomically, write_files_atomically
 from .matfile import matlab_text
 from .report import make_report, report_html
 from .tables import analysis_table, derivation_text, robots_table
@@ -29,6 +29,8 @@ __all__ = [
     "Workspace",
     "analysis_from_dict",
     "analysis_table",
+    "check_destination",
+    "check_destinations",
     "check_workspace_path",
     "derivation_text",
     "fixed_locations",
@@ -49,4 +51,5 @@ __all__ = [
     "trajectory_table",
     "urdf_from_robot",
     "write_atomically",
+    "write_files_atomically",
 ]

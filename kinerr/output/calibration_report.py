@@ -36,6 +36,7 @@ import numpy as np
 
 from kinerr.analysis.calibration import LOSSES, CalibrationRun, measurement_model, predict
 from kinerr.errors import KinerrError
+from kinerr.limits import require_finite
 
 #: The residual sets, in the order of the report's tables.
 SETS = ("fit_before", "fit_after", "holdout_before", "holdout_after")
@@ -110,7 +111,9 @@ def calibration_result_dict(run: CalibrationRun, model) -> dict:
 
 def calibration_result_json(run: CalibrationRun, model) -> str:
     """The text of the saved calibration result file (JSON, one indent, finite numbers only)."""
-    return json.dumps(calibration_result_dict(run, model), indent=1, allow_nan=False) + "\n"
+    data = calibration_result_dict(run, model)
+    require_finite(data, "the calibration result")
+    return json.dumps(data, indent=1, allow_nan=False) + "\n"
 
 
 # ------------------------------------------------------------------ reading

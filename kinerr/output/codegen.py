@@ -17,10 +17,16 @@ for a model derived with gravity.
   holds the values, so one call evaluates many configurations.
 * ``c``: C99 and libm only, a header (:func:`generate_c_header`) and a source.
 * ``matlab``: a plain ``.m`` function (runs in MATLAB and GNU Octave).
+
+Generated code never holds a number that is not finite (``numpy.nan``, ``NAN``,
+``Inf``, a literal beyond 1.8e308): such a model is refused with a
+:class:`~kinerr.errors.KinerrError` naming the output component
+(:func:`check_finite_program`).
 """
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -166,8 +172,70 @@ def function_name(model: KinematicModel) -> str:
     return "kinerr_" + re.sub(r"\W", "_", model.robot.name).strip("_").lower()
 
 
+_NOT_FINITE = (se.nan, se.oo, -se.oo, se.zoo)
+
+
+def _non_finite_number(expr):
+    """A number in ``expr`` that no double holds (NaN, an infinity, a magnitude
+    beyond 1.8e308, a complex number), or None."""
+    for number in expr.atoms(se.Number):
+        if number in _NOT_FINITE:
+            return number
+        try:
+            value = float(number)
+        except (OverflowError, RuntimeError, TypeError, ValueError):
+            return number
+        if not math.isfinite(value):
+            return number
+    return None
+
+
+def _component(name: str, j: int) -> str:
+    return f"{name}[{j // 3}][{j % 3}]" if name == "rotation" else f"{name}[{j}]"
+
+
+def check_finite_program(prog: Program, robot_name: str) -> None:
+    """Refuse a program that holds a number that is not finite: generated code
+    never holds a ``nan`` or ``inf`` literal (Python ``numpy.nan``, C ``NAN``,
+    MATLAB ``NaN``) nor a number no double holds. Raises :class:`KinerrError`
+    naming the first output component that uses it.
+
+    Checked after common-subexpression elimination, where each shared part is
+    looked at once (on the full expressions this would take longer than the
+    elimination itself)."""
+    bad_temporaries = {}
+    for symbol, expr in prog.temporaries:
+        bad = _non_finite_number(expr)
+        if bad is not None:
+            bad_temporaries[symbol] = bad
+    defined = dict(prog.temporaries)
+    for name, exprs in prog.outputs.items():
+        for j, expr in enumerate(exprs):
+            bad = _non_finite_number(expr)
+            if bad is None and bad_temporaries:
+                # the temporaries this component uses, directly or through others
+                seen, stack = set(), list(expr.free_symbols)
+                while stack and bad is None:
+                    symbol = stack.pop()
+                    if symbol in seen or symbol not in defined:
+                        continue
+                    seen.add(symbol)
+                    bad = bad_temporaries.get(symbol)
+                    stack.extend(defined[symbol].free_symbols)
+            if bad is not None:
+                shown = str(bad) if len(str(bad)) <= 40 else f"a number of {len(str(bad))} digits"
+                raise KinerrError(
+                    f"cannot generate code for {robot_name}: {_component(name, j)} holds {shown}, not a finite "
+                    "number (a robot value too large for double precision, or a cell that divides by zero)"
+                )
+    if bad_temporaries:  # used by no output (cannot happen after elimination, but never written)
+        bad = next(iter(bad_temporaries.values()))
+        raise KinerrError(f"cannot generate code for {robot_name}: a subexpression holds {bad}, not a finite number")
+
+
 def program(model: KinematicModel) -> Program:
-    """Common-subexpression elimination over all outputs of ``model``."""
+    """Common-subexpression elimination over all outputs of ``model``; refused
+    if they hold a number that is not finite (:func:`check_finite_program`)."""
     s = model.symbols
     inputs = {
         "q": s.q,
@@ -192,7 +260,9 @@ def program(model: KinematicModel) -> Program:
     for name in QUANTITIES:
         outputs[name] = tuple(e.subs(renaming) for e in reduced[k : k + _SIZES[name]])
         k += _SIZES[name]
-    return Program(name=function_name(model), inputs=inputs, temporaries=temporaries, outputs=outputs)
+    prog = Program(name=function_name(model), inputs=inputs, temporaries=temporaries, outputs=outputs)
+    check_finite_program(prog, model.robot.name)
+    return prog
 
 
 def operation_count(prog: Program) -> int:

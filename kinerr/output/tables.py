@@ -18,6 +18,11 @@ def _vector_text(values) -> str:
     return "[" + ", ".join(f"{v:g}" for v in values) + "]"
 
 
+def _cell(value: float) -> str:
+    """A table cell of 18 characters: fixed-point, or exponent form where fixed would not fit."""
+    return f"{value:>18.6f}" if abs(value) < 1e9 else f"{value:>18.9e}"
+
+
 def analysis_table(analysis: Analysis, title: str | None = None) -> str:
     """The nominal / real / delta table of an :class:`Analysis`, with units."""
     inp = analysis.inputs
@@ -41,8 +46,8 @@ def analysis_table(analysis: Analysis, title: str | None = None) -> str:
             label = _LABELS[name] if k == 0 else ""
             unit = UNITS[name] if k == 0 else ""
             lines.append(
-                f"{label:<24}{unit:<9}{axis:<3}{analysis.nominal[name][k]:>18.6f}"
-                f"{analysis.real[name][k]:>18.6f}{analysis.delta[name][k]:>18.6f}"
+                f"{label:<24}{unit:<9}{axis:<3}{_cell(analysis.nominal[name][k])}"
+                f"{_cell(analysis.real[name][k])}{_cell(analysis.delta[name][k])}"
             )
     lines.append("-" * len(header))
     lines.append(f"orientation error: angle of R_nominal^T R_real = {analysis.delta['rotation_angle']:.6f} deg")

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from kinerr.errors import KinerrError
 from kinerr.numeric import Inputs, example_inputs
 from kinerr.robot import MM_PER_M, JointType, Robot, yourdfpy_module
 from kinerr.symbolic import fixed_location, make_symbols, matrix_from_axis_angle, model_terms
@@ -66,11 +67,37 @@ def fixed_locations(robot: Robot, inputs: Inputs, real: bool) -> list[np.ndarray
     return out
 
 
+def _check_finite(robot: Robot, locations: list[np.ndarray], real: bool) -> None:
+    """Refuse joint origins or limits that are not finite: a URDF file never holds
+    ``inf`` or ``nan``. The message names the joint and the field."""
+    chain = "real" if real else "nominal"
+    for i, M in enumerate(locations, start=1):
+        joint = robot.joints[i - 1] if i <= robot.n else None
+        name = f"joint{i}" if joint is not None else "tool_joint"
+        what = f"joint {i}" if joint is not None else "the tool"
+        fields = [("origin xyz (mm)", M[:3, 3]), ("origin rotation", M[:3, :3])]
+        if joint is not None:
+            fields.append(("axis", np.array([float(c) for c in joint.axis])))
+            if joint.limits is not None:
+                fields.append(("limits", np.array([float(v) for v in joint.limits])))
+        for field, values in fields:
+            values = np.asarray(values, dtype=float)
+            if not np.all(np.isfinite(values)):
+                shown = ", ".join(f"{v:g}" for v in values.ravel())
+                raise KinerrError(
+                    f"cannot export the {chain} chain of {robot.name} as URDF: {what} (URDF joint {name!r}): "
+                    f"{field} is not finite ([{shown}]); the parameters or errors are too large for double "
+                    "precision (check --param and --dq)"
+                )
+
+
 def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = False) -> str:
     """The robot's chain as URDF text (metres, radians), nominal or real."""
     yourdfpy = yourdfpy_module()
     inputs = inputs or example_inputs(robot)
-    locations = fixed_locations(robot, inputs, real)
+    with np.errstate(all="ignore"):  # a value that is not finite is named below, not warned about
+        locations = fixed_locations(robot, inputs, real)
+    _check_finite(robot, locations, real)
     links = [yourdfpy.Link(name=f"link{i}") for i in range(robot.n + 1)] + [yourdfpy.Link(name="tool")]
     joints = []
     for i, (M, joint) in enumerate(zip(locations, [*list(robot.joints), None]), start=1):

@@ -9,8 +9,8 @@ A workspace is a JSON object::
 The expression strings are in the symbol names of :mod:`kinerr.symbolic.symbols`, read
 by ``sympy.sympify`` as they are; :func:`load_workspace` reads them back with
 kinerr's own safe parser, never with ``eval``. Files are written atomically
-(:func:`kinerr.output.files.write_atomically`), so a failed run leaves no
-partial file.
+(:func:`kinerr.output.files.write_atomically`), so a failed or killed run
+leaves no partial file.
 
 Reading is defensive: only a regular file of at most :data:`MAX_BYTES` is read,
 and its content, whether JSON or a ``.mat`` file (which
@@ -34,11 +34,12 @@ import symengine as se
 import sympy
 
 from kinerr.errors import KinerrError
+from kinerr.limits import require_finite
 from kinerr.numeric import Analysis, Inputs
 from kinerr.robot import parse_printed_expression, read_bounded, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
-from .files import write_atomically
+from .files import check_destination, write_atomically
 from .matfile import mat_bytes, read_mat
 
 FORMAT_VERSION = 1
@@ -80,9 +81,13 @@ WORKSPACE_SUFFIXES = (".json", ".mat")
 
 
 def check_workspace_path(path: str | Path) -> None:
-    """Refuse, before any work is done, a file name that is not ``.json`` or ``.mat``."""
+    """Refuse, before any work is done, a file name that is empty or not ``.json`` or
+    ``.mat``, or a place that cannot be written (:func:`kinerr.output.files.check_destination`)."""
+    if str(path) == "":
+        raise KinerrError("cannot save a workspace as '': the file name is empty; use a .json or .mat file name")
     if Path(path).suffix.lower() not in WORKSPACE_SUFFIXES:
         raise KinerrError(f"cannot save a workspace as {str(path)!r}: use a .json or .mat file name")
+    check_destination(path)
 
 
 def save_workspace(path: str | Path, model: KinematicModel, analysis: Analysis | None = None) -> None:
@@ -91,7 +96,9 @@ def save_workspace(path: str | Path, model: KinematicModel, analysis: Analysis |
     check_workspace_path(path)
     suffix = Path(path).suffix.lower()
     if suffix == ".json":
-        write_atomically(path, json.dumps(workspace_dict(model, analysis), indent=1) + "\n")
+        data = workspace_dict(model, analysis)
+        require_finite(data, "the workspace")
+        write_atomically(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
     elif suffix == ".mat":
         write_atomically(path, mat_bytes(model, analysis))
 

@@ -19,6 +19,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import symengine as se
 
+from kinerr.errors import KinerrError
+
+from .expr import cell_value
 from .names import error_name
 
 
@@ -217,3 +220,25 @@ class Robot:
 
     def joint_is_revolute(self) -> tuple[bool, ...]:
         return tuple(j.type is JointType.REVOLUTE for j in self.joints)
+
+    def check_cells(self, values: dict[str, float], at: str) -> None:
+        """Raise :class:`kinerr.errors.KinerrError` unless every cell of the
+        description (the origins and the DH cells of the joints and the tool)
+        is finite, real and within :data:`kinerr.limits.MAX_MAGNITUDE` with the
+        parameters at ``values`` (interface units: mm, deg for angle
+        parameters); ``at`` says which values, in the message.
+
+        The reader checks the cells at the nominal values; this checks them
+        again at values given later (``--param l1=...``, or ``l + dl``).
+        """
+        inside = {name: float(np.radians(v)) if name in self.angle_parameters else v for name, v in values.items()}
+        frames = [(f"joint {i}", joint.fixed) for i, joint in enumerate(self.joints, start=1)]
+        for where, fixed in [*frames, ("tool", self.tool)]:
+            cells = [(f"origin[{k}]", c) for k, c in enumerate(fixed.origin)]
+            cells += [(f"{step.kind.value} cell {k}", step.value) for k, step in enumerate(fixed.steps, start=1)]
+            for label, cell in cells:
+                if cell.free_symbols:
+                    try:
+                        cell_value(cell, inside, str(cell), at)
+                    except KinerrError as exc:
+                        raise KinerrError(f"{where} {label}: {exc}") from None

@@ -57,7 +57,7 @@ import symengine as se
 from kinerr.errors import KinerrError
 
 from .description import Step, StepKind
-from .expr import exact_number, is_finite_number, nominal_value, parse_expression, to_symengine
+from .expr import cell_value, exact_number, is_finite_number, nominal_value, parse_expression, to_symengine
 
 #: Columns of a DH row, in the order the convention applies them.
 COLUMNS = {"standard": ("theta", "d", "a", "alpha"), "modified": ("alpha", "a", "theta", "d")}
@@ -146,8 +146,12 @@ def _cell(row: Mapping, column: str, symbols: Mapping, where: str, values: Mappi
                     f"{where}: {column}: {value[:60]!r}: too large once expanded "
                     f"(more than {MAX_EXPANDED_TERMS:,} terms)"
                 )
-            return se.expand(degrees * se.pi / 180)
-        return expr
+        if values is not None:
+            try:
+                cell_value(expr, values, value)  # and within the range of every cell
+            except KinerrError as exc:
+                raise KinerrError(f"{where}: {column}: {exc}") from None
+        return se.expand(degrees * se.pi / 180) if angle else expr
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise KinerrError(f"{where}: {column}: {value!r} is not a number or an expression")
     if not is_finite_number(value):

@@ -48,6 +48,7 @@ import symengine as se
 import sympy
 
 from kinerr.errors import KinerrError
+from kinerr.limits import MAX_MAGNITUDE, check_number
 
 #: Longest expression text in a robot file, in characters.
 MAX_EXPRESSION_LENGTH = 10_000
@@ -94,8 +95,10 @@ def exact_number(value: float | int) -> se.Basic:
     return se.Rational(frac.numerator, frac.denominator)
 
 
-def number_from_text(text: str, where: str) -> float:
-    """A finite float from user text (a command-line value, a CSV cell).
+def number_from_text(text: str, where: str, bounded: bool = True) -> float:
+    """A finite float from user text (a command-line value, a CSV cell), within
+    :data:`kinerr.limits.MAX_MAGNITUDE` unless not ``bounded`` (for a caller
+    that checks a range of its own).
 
     >>> number_from_text(" 2.5", "--g")
     2.5
@@ -108,7 +111,7 @@ def number_from_text(text: str, where: str) -> float:
         raise KinerrError(f"{where}: {_shown(text.strip())} is not a number") from None
     if not math.isfinite(value):
         raise KinerrError(f"{where}: {_shown(text.strip())} is not a finite number")
-    return value
+    return check_number(value, where) if bounded else value
 
 
 def is_finite_number(value) -> bool:
@@ -436,10 +439,11 @@ def parse_expression(text: str, names: Mapping[str, se.Basic]) -> se.Basic:
     return _Parser(text, names).parse()
 
 
-def nominal_value(expr: se.Basic, values: Mapping[str, float], text: str) -> float:
+def nominal_value(expr: se.Basic, values: Mapping[str, float], text: str, at: str = "the nominal parameters") -> float:
     """The value of ``expr`` (read from ``text``) with its parameters at ``values``.
 
-    Raises :class:`KinerrError` unless the value is a finite real number:
+    Raises :class:`KinerrError` unless the value is a finite real number
+    (``at`` says at which values, in the message):
     division by zero, a value beyond the float range, or a non-integer power
     of a base that is not positive there (with any symbol in the exponent,
     a power counts as non-integer).
@@ -453,22 +457,40 @@ def nominal_value(expr: se.Basic, values: Mapping[str, float], text: str) -> flo
     kinerr.errors.KinerrError: expression '1/(l1 - 3)' is not finite at the nominal parameters (division by zero)
     """
     try:
-        return _float(expr, values)
+        value = _float(expr, values)
     except _Unfit as exc:
         if exc.kind == "division":
-            why = "is not finite at the nominal parameters (division by zero)"
+            why = f"is not finite at {at} (division by zero)"
         elif exc.kind == "overflow":
-            why = "is not finite at the nominal parameters (a value beyond the float range, 1.8e308)"
+            why = f"is not finite at {at} (a value beyond the float range, 1.8e308)"
         elif exc.kind == "unknown":
-            why = f"cannot be evaluated at the nominal parameters ({_about(exc.base)} has no value)"
+            why = f"cannot be evaluated at {at} ({_about(exc.base)} has no value)"
         else:
             why = (
-                f"is not real at the nominal parameters (a non-integer power of {_about(exc.base)} = {exc.value:g};"
+                f"is not real at {at} (a non-integer power of {_about(exc.base)} = {exc.value:g};"
                 " non-integer powers need a positive base)"
             )
         raise KinerrError(f"expression {_shown(text)} {why}") from None
     except RecursionError:
         raise KinerrError(f"expression {_shown(text)}: nested too deeply") from None
+    return value
+
+
+def cell_value(expr: se.Basic, values: Mapping[str, float], text: str, at: str = "the nominal parameters") -> float:
+    """:func:`nominal_value` of a robot file cell (a length in mm or an angle),
+    which must also lie within :data:`kinerr.limits.MAX_MAGNITUDE`.
+
+    >>> l1 = se.Symbol("l1")
+    >>> cell_value(parse_expression("l1**4", {"l1": l1}), {"l1": 2000.0}, "l1**4")
+    Traceback (most recent call last):
+    ...
+    kinerr.errors.KinerrError: expression 'l1**4' is out of range at the nominal parameters: 1.6e+13 (|value| <= 1e+12)
+    """
+    value = nominal_value(expr, values, text, at)
+    if abs(value) > MAX_MAGNITUDE:
+        rule = f"|value| <= {MAX_MAGNITUDE:g}"
+        raise KinerrError(f"expression {_shown(text)} is out of range at {at}: {value:g} ({rule})")
+    return value
 
 
 #: Functions that appear in kinerr's own printed expressions.

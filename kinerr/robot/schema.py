@@ -63,9 +63,10 @@ import numpy as np
 import symengine as se
 
 from ..errors import KinerrError
+from ..limits import MAX_JOINTS, check_number
 from . import dh, errormodels
 from .description import CalibrationRecord, Example, FixedTransform, Joint, JointType, Robot
-from .expr import exact_number, is_finite_number, nominal_value, parse_expression
+from .expr import cell_value, exact_number, is_finite_number, parse_expression
 from .names import error_name, reserved_names
 
 _TOP_KEYS = {
@@ -92,13 +93,12 @@ _AXIS_TOLERANCE = 1e-9
 
 
 def _finite_number(value, where: str) -> float:
+    """A number of the file, finite and within :data:`kinerr.limits.MAX_MAGNITUDE`."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise KinerrError(f"{where}: {value!r} is not a number")
     if isinstance(value, int) and not is_finite_number(value):
         raise KinerrError(f"{where}: the integer is not a finite number (beyond the float range, 1.8e308)")
-    if not math.isfinite(value):
-        raise KinerrError(f"{where}: {value!r} is not a finite number")
-    return float(value)
+    return check_number(value, where)
 
 
 def _check_keys(table, allowed: set[str], where: str) -> None:
@@ -123,7 +123,7 @@ def _axis(value, where: str) -> tuple:
             raise KinerrError(f"{where}: unknown axis {value!r} (use x, y, z, -x, -y, -z or [ax, ay, az])")
         return tuple(se.Integer(c) for c in _NAMED_AXES[value])
     components = [_finite_number(c, where) for c in _vector(value, 3, where)]
-    norm = math.sqrt(sum(c * c for c in components))
+    norm = math.hypot(*components)  # no underflow: [1e-200, 0, 0] has norm 1e-200, not 0
     if norm == 0.0:
         raise KinerrError(f"{where}: the axis vector is zero")
     if abs(norm - 1.0) > _AXIS_TOLERANCE:
@@ -133,13 +133,13 @@ def _axis(value, where: str) -> tuple:
 
 def _origin(value, names: Mapping[str, se.Symbol], values: Mapping[str, float], where: str) -> tuple:
     """The origin's three cells; an expression must be finite and real at the
-    nominal parameter ``values`` (:func:`kinerr.robot.expr.nominal_value`)."""
+    nominal parameter ``values`` and in range (:func:`kinerr.robot.expr.cell_value`)."""
     out = []
     for k, item in enumerate(_vector(value, 3, where)):
         if isinstance(item, str):
             try:
                 expr = parse_expression(item, names)
-                nominal_value(expr, values, item)
+                cell_value(expr, values, item)
             except KinerrError as exc:
                 raise KinerrError(f"{where}[{k}]: {exc}") from None
             out.append(expr)
@@ -265,6 +265,8 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
             f"{source}: joints: expected at least one [[joints]] table (or a [[dh]] or [[modified_dh]] table)"
         )
     n = len(joints_data)
+    if n > MAX_JOINTS:
+        raise KinerrError(f"{source}: joints: {n} joints; kinerr takes at most {MAX_JOINTS}")
     file_model = errormodels.read_error_model(data, source)
     error_model, excluded = errormodels.chosen_model(file_model, error_model, source)
 
@@ -370,6 +372,8 @@ def robot_from_toml_text(text: str, source: str = "<memory>", error_model: str |
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise KinerrError(f"{source}: malformed TOML: {exc}") from None
+    except RecursionError:  # tomllib descends once per level of nested arrays or inline tables
+        raise KinerrError(f"{source}: malformed TOML: arrays or inline tables nested too deeply") from None
     except ValueError as exc:  # an integer longer than Python converts (sys.get_int_max_str_digits)
         limit = sys.get_int_max_str_digits()
         long_number = re.search(rf"[0-9_]{{{limit + 1},}}", text) if limit else None

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KinerrError
+from ..limits import MAX_MAGNITUDE
 from .files import read_bounded
 
 MM_PER_M = 1000.0
@@ -69,6 +70,8 @@ def _load(path: str | Path):
         raise KinerrError(f"{path}: malformed URDF (not well-formed XML): {exc}") from None
     if root.tag != "robot":
         raise KinerrError(f"{path}: malformed URDF: the root element is <{root.tag}>, not <robot>")
+    if not root.get("name"):
+        raise KinerrError(f"{path}: malformed URDF: the <robot> element has no name attribute")
     yourdfpy = yourdfpy_module()
     try:
         return yourdfpy.URDF.load(
@@ -82,8 +85,9 @@ def _load(path: str | Path):
         raise KinerrError(f"{path}: malformed URDF: {type(exc).__name__}: {exc}") from None
 
 
-def _chain(urdf, base: str | None, tip: str | None, path) -> list:
-    """The joints from ``base`` to ``tip``, in order from the base."""
+def _chain(urdf, base: str | None, tip: str | None, path) -> tuple[list, str]:
+    """The joints from ``base`` to ``tip``, in order from the base, and the base link
+    (the root link if ``base`` is None)."""
     joints = urdf.robot.joints
     links = [link.name for link in urdf.robot.links]
     for j in joints:
@@ -128,14 +132,31 @@ def _chain(urdf, base: str | None, tip: str | None, path) -> list:
                 )
             seen.append(below[0])
             tip = below[0].child
-        return seen
+        return seen, base
     chain, link = [], tip
     while link != base:
         if link not in parent_joint:
             raise KinerrError(f"{path}: no path from link {base!r} to link {tip!r} ({tip!r} is not below {base!r})")
         chain.append(parent_joint[link])
         link = parent_joint[link].parent
-    return chain[::-1]
+    return chain[::-1], base
+
+
+def _check_joint_numbers(joint, path) -> None:
+    """A joint's origin and axis: finite, and the origin within
+    :data:`kinerr.limits.MAX_MAGNITUDE` mm."""
+    if joint.axis is not None:
+        axis = np.asarray(joint.axis, dtype=float)
+        if axis.shape != (3,) or not np.isfinite(axis).all():
+            raise KinerrError(f"{path}: joint {joint.name!r}: the axis must be three finite numbers")
+    if joint.origin is not None:
+        origin = np.asarray(joint.origin, dtype=float)
+        if not np.isfinite(origin).all():
+            raise KinerrError(f"{path}: joint {joint.name!r}: the origin holds a number that is not finite")
+        if np.abs(origin[:3, 3]).max() * MM_PER_M > MAX_MAGNITUDE:
+            raise KinerrError(
+                f"{path}: joint {joint.name!r}: the origin is out of range (|xyz| <= {MAX_MAGNITUDE / MM_PER_M:g} m)"
+            )
 
 
 def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:
@@ -188,7 +209,9 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
     chain from ``base`` while it does not branch.
     """
     urdf = _load(path)
-    chain = _chain(urdf, base, tip, path)
+    chain, base = _chain(urdf, base, tip, path)
+    for j in chain:
+        _check_joint_numbers(j, path)
     for j in chain:
         if j.type not in _MOVING and j.type != "fixed":
             raise KinerrError(
@@ -197,10 +220,8 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
             )
     moving = [j for j in chain if j.type in _MOVING]
     if not moving:
-        raise KinerrError(
-            f"{path}: the chain from {chain[0].parent if chain else base!r} to "
-            f"{chain[-1].child if chain else tip!r} has no moving joint"
-        )
+        end = chain[-1].child if chain else base
+        raise KinerrError(f"{path}: the chain from link {base!r} to link {end!r} has no moving joint")
     first = chain[0].parent if chain else base
     last = chain[-1].child
     lines = [
@@ -232,10 +253,11 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
         table = ["", "[tool]" if joint is None else "[[joints]]"]
         if joint is not None:
             axis = np.array([0.0, 0.0, 1.0] if joint.axis is None else joint.axis, dtype=float)
-            norm = np.linalg.norm(axis)
-            if norm == 0.0:
+            largest = np.max(np.abs(axis))
+            if largest == 0.0:
                 raise KinerrError(f"{path}: joint {joint.name!r} has a zero axis")
-            axis = axis / norm
+            axis = axis / largest  # scaled first, so that a tiny or huge axis neither under- nor overflows
+            axis = axis / np.linalg.norm(axis)
             key = tuple(round(c) for c in axis)
             axis_text = (
                 _quote(_NAMED_AXES[key])

@@ -1,0 +1,171 @@
+"""The documented limits of kinerr's input, and the checks that enforce them.
+
+Every number a user gives (a robot file cell and its evaluated value, a
+command-line option, a CSV cell, a tolerance, a seed, a sample count, a time)
+is checked here, where it enters, so that the work after it cannot overflow
+or run without bound:
+
+* any value (mm, deg, s, and their rates): finite and within
+  :data:`MAX_MAGNITUDE` (10^12) in absolute value; this keeps products of
+  lengths, joint rates and accelerations far inside the float range
+  (1.8e308), so a finite input gives a finite result;
+* counts (samples, poses, rows): whole numbers in a stated range;
+* seeds: whole numbers from 0 to :data:`MAX_SEED`;
+* time steps and durations: at least :data:`MIN_TIME` (1 ns);
+* robots: at most :data:`MAX_JOINTS` joints (and robot files of at most
+  16 MiB, :data:`kinerr.robot.library.MAX_FILE_BYTES`).
+
+The message of every refusal names where the value came from (``where``: the
+option, the file and field, or the row and column) and the rule it broke.
+What is printed or saved is checked once more by :func:`require_finite`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from kinerr.errors import KinerrError
+
+#: The largest absolute value of any number from the user (mm, deg, s, per s, per s^2).
+MAX_MAGNITUDE = 1e12
+#: The largest random seed (seeds are whole numbers from 0).
+MAX_SEED = 2**64 - 1
+#: The shortest time step or duration, s.
+MIN_TIME = 1e-9
+#: The most joints a robot may have (far beyond any serial robot; checked before any symbolic work).
+MAX_JOINTS = 500
+
+
+def _shown(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def check_number(value, where: str, *, low: float = -MAX_MAGNITUDE, high: float = MAX_MAGNITUDE) -> float:
+    """``value`` as a float, if it is a finite number in ``[low, high]``.
+
+    >>> check_number(2.5, "--g")
+    2.5
+    >>> check_number(1e200, "--qd")
+    Traceback (most recent call last):
+    ...
+    kinerr.errors.KinerrError: --qd: 1e+200 is out of range (|value| <= 1e+12)
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise KinerrError(f"{where}: {_shown(value)} is not a number")
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        raise KinerrError(f"{where}: {_shown(value)} is not a finite number")
+    if not low <= number <= high:
+        if low == -MAX_MAGNITUDE and high == MAX_MAGNITUDE:
+            rule = f"|value| <= {MAX_MAGNITUDE:g}"
+        else:
+            rule = f"from {low:g} to {high:g}"
+        raise KinerrError(f"{where}: {number:g} is out of range ({rule})")
+    return number
+
+
+def check_positive(value, where: str, *, low: float = 0.0, high: float = MAX_MAGNITUDE) -> float:
+    """A finite number above ``low`` (exclusive) and at most ``high``.
+
+    >>> check_positive(0.1, "--tol dl1")
+    0.1
+    """
+    number = check_number(value, where)
+    if not low < number <= high:
+        raise KinerrError(f"{where}: {number:g} is out of range (greater than {low:g}, at most {high:g})")
+    return number
+
+
+def check_time(value, where: str, *, high: float = MAX_MAGNITUDE) -> float:
+    """A time step or duration, s: at least :data:`MIN_TIME`, at most ``high``.
+
+    >>> check_time(0.01, "--dt")
+    0.01
+    """
+    number = check_number(value, where)
+    if not MIN_TIME <= number <= high:
+        raise KinerrError(f"{where}: {number:g} s is out of range (from {MIN_TIME:g} s to {high:g} s)")
+    return number
+
+
+def check_count(value, where: str, low: int, high: int) -> int:
+    """A whole number in ``[low, high]`` (a float that is whole is accepted).
+
+    >>> check_count(3.0, "--top", 1, 100)
+    3
+    """
+    number = check_number(value, where, low=-math.inf, high=math.inf)
+    if number != int(number):
+        raise KinerrError(f"{where}: {_shown(value)} is not a whole number")
+    if not low <= number <= high:
+        raise KinerrError(f"{where}: {int(number)} is out of range (a whole number from {low:,} to {high:,})")
+    return int(number)
+
+
+def check_seed(value, where: str = "--seed") -> int:
+    """A random seed: a whole number from 0 to :data:`MAX_SEED`.
+
+    >>> check_seed(7)
+    7
+    """
+    if isinstance(value, int) and not isinstance(value, bool):
+        if not 0 <= value <= MAX_SEED:
+            raise KinerrError(f"{where}: {_shown(value)} is out of range (a whole number from 0 to 2**64 - 1)")
+        return value
+    number = check_number(value, where, low=-math.inf, high=math.inf)
+    if number != int(number) or not 0 <= number <= MAX_SEED:
+        raise KinerrError(f"{where}: {_shown(value)} is not a seed (a whole number from 0 to 2**64 - 1)")
+    return int(number)
+
+
+def _first_non_finite(data, path: str):
+    """The path and value of the first non-finite number in ``data``, or None."""
+    if isinstance(data, Mapping):
+        for key, item in data.items():
+            found = _first_non_finite(item, f"{path}.{key}" if path else str(key))
+            if found:
+                return found
+        return None
+    if isinstance(data, np.ndarray):
+        if data.dtype.kind in "fc" and not np.isfinite(data).all():
+            index = tuple(int(i) for i in np.argwhere(~np.isfinite(data))[0])
+            return f"{path}[{']['.join(map(str, index))}]", data[index]
+        if data.dtype.kind == "O":
+            return _first_non_finite(data.tolist(), path)
+        return None
+    if isinstance(data, (list, tuple)):
+        for k, item in enumerate(data):
+            found = _first_non_finite(item, f"{path}[{k}]")
+            if found:
+                return found
+        return None
+    if isinstance(data, (float, np.floating)) and not math.isfinite(data):
+        return path, data
+    if isinstance(data, (complex, np.complexfloating)):
+        return path, data
+    return None
+
+
+def require_finite(data, what: str) -> None:
+    """Refuse a result (nested dicts, lists, arrays of numbers) that holds a
+    NaN, an infinity or a complex number: kinerr never prints or saves one.
+
+    >>> require_finite({"delta": {"v": [0.0, float("inf")]}}, "the analysis")
+    Traceback (most recent call last):
+    ...
+    kinerr.errors.KinerrError: the analysis is not finite: delta.v[1] = inf (...)
+    """
+    found = _first_non_finite(data, "")
+    if found:
+        path, value = found
+        raise KinerrError(
+            f"{what} is not finite: {path or 'the value'} = {value} (the inputs are too large for double "
+            "precision, or a robot cell divides by zero or leaves the real numbers at these values)"
+        )
