@@ -148,7 +148,7 @@ def test_a_cell_that_divides_by_zero_at_a_given_parameter_value(tmp_path, capsys
     _one_error_line(
         capsys,
         ["analyze", robot, "--param", "l1=151"],
-        "joint 2 origin[1]: expression 'l0/(-151 + l1)' is not finite at the given parameter values (division by zero)",
+        "joint 2 origin[1]: expression 'l0/(-151 + l1)' is not finite at the parameter values (division by zero)",
     )
     _one_error_line(capsys, ["analyze", robot, "--param", "dl1=1"], "plus their errors (the real geometry)")
     _one_error_line(capsys, ["sensitivity", robot, "--param", "l1=151"], "division by zero")
@@ -158,7 +158,7 @@ def test_with_overrides_checks_the_cells_in_the_library():
     robot = robot_from_toml_text(_fanuc_with('origin = [0, 0, "l2"]', 'origin = [0, 0, "l2**2"]'), "sq.toml")
     inputs = example_inputs(robot)
     assert with_overrides(robot, inputs, values={"l2": 1e5}).parameters[2] == ("l2", 1e5)
-    with pytest.raises(KinerrError, match=r"joint 3 origin\[2\]: .* out of range at the given parameter values"):
+    with pytest.raises(KinerrError, match=r"joint 3 origin\[2\]: .* out of range at the parameter values"):
         with_overrides(robot, inputs, values={"l2": 1e7})  # l2**2 = 1e14 mm
     with pytest.raises(KinerrError, match=r"qd: 1e\+200 is out of range"):
         with_overrides(robot, inputs, qd=[1e200, 0, 0, 0, 0])

@@ -71,7 +71,7 @@ def _checked_vector(values, n: int, label: str) -> tuple:
     return tuple(check_number(v, label) for v in values)
 
 
-def check_geometry(robot: Robot, inputs: Inputs, at: str = "the given parameter values") -> None:
+def check_geometry(robot: Robot, inputs: Inputs, at: str = "the parameter values") -> None:
     """Every cell of ``robot`` finite, real and in range with the parameters of
     ``inputs``, and (``"parameters"`` error model) at the real values ``p + dp``.
     """
@@ -86,7 +86,8 @@ def check_geometry(robot: Robot, inputs: Inputs, at: str = "the given parameter 
 def with_overrides(
     robot: Robot, inputs: Inputs, q=None, qd=None, qdd=None, dq=None, values: Mapping[str, float] | None = None
 ) -> Inputs:
-    """``inputs`` with joint vectors replaced and parameters or errors set by name.
+    """``inputs`` with joint vectors replaced and parameters or errors set by name,
+    its cells checked at those values (:func:`check_geometry`).
 
     ``values`` maps a parameter name (``l1``) or an error name (``dl1``) to mm.
     """
@@ -109,6 +110,5 @@ def with_overrides(
         changes["parameters"] = tuple(params.items())
         changes["errors"] = tuple(errors.items())
     out = replace(inputs, **changes)
-    if values:
-        check_geometry(robot, out)
+    check_geometry(robot, out)
     return out

@@ -241,4 +241,4 @@ class Robot:
                     try:
                         cell_value(cell, inside, str(cell), at)
                     except KinerrError as exc:
-                        raise KinerrError(f"{where} {label}: {exc}") from None
+                        raise KinerrError(f"{self.source}: {where} {label}: {exc}") from None
