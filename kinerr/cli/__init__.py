@@ -23,6 +23,7 @@ from . import (
     codegen,
     compensate,
     derive,
+    dynamics,
     export_urdf,
     identifiability,
     import_urdf,
@@ -40,6 +41,7 @@ from . import (
 COMMANDS = (
     robots,
     analyze,
+    dynamics,
     derive,
     show,
     codegen,
@@ -57,7 +59,7 @@ COMMANDS = (
 )
 
 #: Options whose value is a comma-separated vector that may start with '-'.
-VECTOR_OPTIONS = ("--q", "--qd", "--qdd", "--dq", "--waypoints")
+VECTOR_OPTIONS = ("--q", "--qd", "--qdd", "--dq", "--waypoints", "--payload")
 
 
 class _Parser(argparse.ArgumentParser):

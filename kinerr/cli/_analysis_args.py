@@ -21,8 +21,9 @@ from kinerr.robot import Robot
 from ._common import assignments, number, seed, vector, whole_number
 
 
-def add_configuration_arguments(parser, joint_values: bool = True) -> None:
-    """``--q --qd --qdd`` (if ``joint_values``), ``--dq``, ``--param``, ``--gravity``, ``--g``."""
+def add_configuration_arguments(parser, joint_values: bool = True, gravity: bool = True) -> None:
+    """``--q --qd --qdd`` (if ``joint_values``), ``--dq``, ``--param``, and
+    ``--gravity``, ``--g`` (mm/s^2) if ``gravity`` (else the command sets ``g``)."""
     if joint_values:
         parser.add_argument("--q", help="joint coordinates, comma-separated (deg or mm)")
         parser.add_argument("--qd", help="joint velocities (deg/s or mm/s)")
@@ -34,8 +35,9 @@ def add_configuration_arguments(parser, joint_values: bool = True) -> None:
         metavar="NAME=VALUE",
         help="set a parameter (l1=151) or an error (dl1=0.2), mm; repeatable",
     )
-    parser.add_argument("--gravity", action="store_true", help="seed vd_0 = [0, 0, g] (Newton-Euler)")
-    parser.add_argument("--g", default=None, help="gravity in mm/s^2 (default 9806.65)")
+    if gravity:
+        parser.add_argument("--gravity", action="store_true", help="seed vd_0 = [0, 0, g] (Newton-Euler)")
+        parser.add_argument("--g", default=None, help="gravity in mm/s^2 (default 9806.65)")
 
 
 def inputs_from_args(robot: Robot, args) -> Inputs:
@@ -49,7 +51,7 @@ def inputs_from_args(robot: Robot, args) -> Inputs:
         dq=vector(args.dq, "--dq"),
         values=assignments(args.param, "--param"),
     )
-    if args.g is not None:
+    if getattr(args, "g", None) is not None:
         inputs = replace(inputs, g=number(args.g, "--g"))
     return inputs
 

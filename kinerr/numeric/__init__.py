@@ -2,7 +2,8 @@
 
 The inputs (a configuration with its errors, in interface units), the
 compiled single-configuration evaluator and :func:`analyze` (nominal, real
-and delta = nominal - real), the batched evaluator over arrays of
+and delta = nominal - real), the joint torques of the dynamic model
+(:mod:`kinerr.numeric.dynamics`), the batched evaluator over arrays of
 configurations, and the deltas and norms of whole batches.
 
 Imports: :mod:`kinerr.errors`, :mod:`kinerr.robot`, :mod:`kinerr.symbolic`.
@@ -20,33 +21,55 @@ from .deltas import (
     rotation_vector,
     vee,
 )
+from .dynamics import (
+    DYNAMICS_UNITS,
+    MM_PER_M,
+    TORQUE_TERMS,
+    DynamicsAnalysis,
+    DynamicsEvaluator,
+    analyze_dynamics,
+    gravity_torques,
+    joint_torques,
+    mass_matrix_at,
+    torque_terms,
+)
 from .evaluate import UNITS, Analysis, ErrorSymbol, Evaluator, analyze, error_symbols, outputs_from_raw, rotation_angle
 from .inputs import STANDARD_GRAVITY, Inputs, example_inputs, with_overrides
 
 __all__ = [
     "DELTA_QUANTITIES",
     "DELTA_UNITS",
+    "DYNAMICS_UNITS",
     "LABELS",
+    "MM_PER_M",
     "STANDARD_GRAVITY",
+    "TORQUE_TERMS",
     "UNITS",
     "Analysis",
     "BatchEvaluator",
     "BatchResult",
+    "DynamicsAnalysis",
+    "DynamicsEvaluator",
     "ErrorSymbol",
     "Evaluator",
     "Inputs",
     "analyze",
+    "analyze_dynamics",
     "deltas",
     "error_symbols",
     "evaluate_batch",
     "example_inputs",
+    "gravity_torques",
     "iter_batches",
+    "joint_torques",
+    "mass_matrix_at",
     "norms",
     "orientation_delta",
     "outputs_from_raw",
     "outputs_from_rows",
     "rotation_angle",
     "rotation_vector",
+    "torque_terms",
     "vee",
     "with_overrides",
 ]

@@ -10,6 +10,7 @@ Matplotlib is imported only where a plot is made (:mod:`kinerr.output.plots`).
 
 from .analysis_tables import sensitivity_table, tolerance_table, trajectory_table
 from .codegen import LANGUAGES, function_name, generate, generate_c_header, operation_count, program
+from .dynamics_table import dynamics_table
 from .files import check_destination, check_destinations, write_atomically, write_files_atomically
 from .matfile import matlab_text
 from .report import make_report, report_html
@@ -33,6 +34,7 @@ __all__ = [
     "check_destinations",
     "check_workspace_path",
     "derivation_text",
+    "dynamics_table",
     "fixed_locations",
     "frame0_strings",
     "function_name",

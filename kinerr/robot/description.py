@@ -24,6 +24,8 @@ from kinerr.errors import KinerrError
 from .expr import cell_value
 from .names import error_name
 
+_ZERO = se.Integer(0)
+
 
 class JointType(enum.Enum):
     """Kind of joint motion: rotation about, or translation along, the axis."""
@@ -86,6 +88,57 @@ class FixedTransform:
 
 
 @dataclass(frozen=True)
+class Inertial:
+    """The mass properties of one rigid body (a link, or the payload), in its frame.
+
+    Attributes
+    ----------
+    mass : symengine expression
+        ``m``, kg (positive).
+    com : tuple of 3 symengine expressions
+        ``c``: the centre of mass in the body's frame (``{i}`` for link ``i``,
+        ``{n+1}`` for the payload), mm.
+    inertia : tuple of 6 symengine expressions
+        ``ixx, iyy, izz, ixy, ixz, iyz``: the inertia tensor about the centre
+        of mass, axes of the same frame, kg m^2 (positive definite, principal
+        moments obeying the triangle inequality). :meth:`matrix` is the 3x3 form.
+
+    Every cell is exact, a number or an expression in the nominal parameter
+    symbols (mm; rad for angle parameters).
+    """
+
+    mass: se.Basic
+    com: tuple
+    inertia: tuple
+
+    def matrix(self) -> se.Matrix:
+        """``[[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]``, kg m^2."""
+        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
+        return se.Matrix([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+@dataclass(frozen=True)
+class Drive:
+    """What a joint's drive adds to its torque: ``Ia qdd + fv qd + fc sign(qd)``.
+
+    Attributes
+    ----------
+    Ia : symengine expression
+        Rotor inertia reflected to the joint: kg m^2 (revolute) or kg (prismatic).
+    fv : symengine expression
+        Viscous friction: N m s/rad (revolute) or N s/m (prismatic).
+    fc : symengine expression
+        Coulomb friction: N m (revolute) or N (prismatic).
+
+    All non-negative, exact numbers or expressions in the nominal parameters.
+    """
+
+    Ia: se.Basic = _ZERO
+    fv: se.Basic = _ZERO
+    fc: se.Basic = _ZERO
+
+
+@dataclass(frozen=True)
 class Joint:
     """One joint and the fixed transform that precedes its motion.
 
@@ -94,12 +147,20 @@ class Joint:
     ``limits`` is the range ``(lo, hi)`` of the coordinate ``q_i`` in
     interface units, deg (revolute) or mm (prismatic), ``lo < hi``, both
     finite; None when the robot file gives none.
+
+    ``inertial`` holds the mass properties of link ``i`` (the body that joint
+    ``i`` moves) in frame ``{i}``; None for a massless link. ``drive`` holds
+    the joint's rotor inertia and friction (zero when the file gives none).
+    ``name`` is the joint's name in the robot file, or None.
     """
 
     type: JointType
     axis: tuple
     fixed: FixedTransform
     limits: tuple[float, float] | None = None
+    inertial: Inertial | None = None
+    drive: Drive = Drive()
+    name: str | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -168,6 +229,8 @@ class Robot:
         checks are in :mod:`kinerr.analysis.tolerance`.
     calibration : CalibrationRecord or None
         The file's ``[calibration]`` table (written by ``kinerr calibrate -o``).
+    payload : Inertial or None
+        A rigid body fixed to the tool frame ``{n+1}`` (its data in ``{n+1}``).
     """
 
     name: str
@@ -182,6 +245,7 @@ class Robot:
     geometric_errors: tuple | None = None
     angle_parameters: frozenset = frozenset()
     calibration: CalibrationRecord | None = field(default=None, hash=False)
+    payload: Inertial | None = None
 
     @property
     def n(self) -> int:
@@ -217,6 +281,16 @@ class Robot:
         return np.array(
             [j.limits if j.limits is not None else (-np.inf, np.inf) for j in self.joints], dtype=float
         ).reshape(self.n, 2)
+
+    @property
+    def has_inertial_data(self) -> bool:
+        """Whether any link has mass properties (the dynamic model needs them)."""
+        return any(joint.inertial is not None for joint in self.joints)
+
+    def joint_label(self, i: int) -> str:
+        """``joint i`` or ``joint i (name)`` (1-based ``i``), for messages."""
+        name = self.joints[i - 1].name
+        return f"joint {i}" if name is None else f"joint {i} ({name})"
 
     def joint_is_revolute(self) -> tuple[bool, ...]:
         return tuple(j.type is JointType.REVOLUTE for j in self.joints)

@@ -39,6 +39,12 @@ So frame ``{i}`` of kinerr is the DH frame in which joint ``i``'s axis is
 Craig's frame ``i`` of the modified one. ``T(0,n+1)`` equals the product of
 the DH matrices times the tool transform.
 
+Both are fixed to link ``i``. The standard DH link frame ``i`` (in which
+published inertial data of a standard DH table are given, Corke's toolbox
+for one) sits in kinerr's ``{i}`` at ``Trans(x, a_i) Rot(x, alpha_i)``
+(:func:`link_frame`, at the nominal ``a_i``, ``alpha_i``: the link's mass
+moves with ``{i}``); in the modified convention the two frames are the same.
+
 Errors of the cells (used only by the ``"dh"`` error model), by row ``i``:
 ``dtheta<i>`` (prismatic joints), ``dd<i>`` (revolute joints), ``da<i>``,
 ``dalpha<i>`` and, modified only, ``dbeta<i>``. The cell that carries the
@@ -63,7 +69,7 @@ from .expr import cell_value, exact_number, is_finite_number, nominal_value, par
 COLUMNS = {"standard": ("theta", "d", "a", "alpha"), "modified": ("alpha", "a", "theta", "d")}
 #: The TOML key of each convention's table.
 TABLE_KEYS = {"dh": "standard", "modified_dh": "modified"}
-_ROW_KEYS = {"type", "name", "theta", "d", "a", "alpha", "limits"}  # limits: read by kinerr.robot.schema
+_ROW_KEYS = {"type", "name", "theta", "d", "a", "alpha", "limits", "inertial"}  # read by kinerr.robot.schema
 _ANGLE_COLUMNS = ("theta", "alpha")
 #: Consecutive axes closer to parallel than this get Hayati's beta (modified DH).
 NEARLY_PARALLEL_DEG = 1.0
@@ -219,6 +225,17 @@ def x_steps(table: DHTable, i: int) -> tuple:
     """``Trans(x, a_i) Rot(x, alpha_i)`` of standard row ``i``."""
     row = table.rows[i - 1]
     return (Step(StepKind.TRANSLATION, _X, row.a, f"da{i}"), Step(StepKind.ROTATION, _X, row.alpha, f"dalpha{i}"))
+
+
+def link_frame(table: DHTable, i: int) -> tuple[se.Matrix, se.Matrix]:
+    """``(R, p)``: the convention's link frame ``i`` (1-based) in kinerr's frame
+    ``{i}``, nominal and exact; ``R = Rot(x, alpha_i)`` and ``p = (a_i, 0, 0)``
+    (mm) for a standard row, the identity for a modified one (module docstring)."""
+    if table.convention is Convention.MODIFIED:
+        return se.eye(3), se.zeros(3, 1)
+    row = table.rows[i - 1]
+    c, s = se.cos(row.alpha), se.sin(row.alpha)
+    return se.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]]), se.Matrix([row.a, 0, 0])
 
 
 def tool_steps(table: DHTable) -> tuple:

@@ -18,14 +18,29 @@ The TOML schema (every key is checked; unknown keys are rejected)::
                                      # R = Rz(yaw) Ry(pitch) Rx(roll)
     limits = [-170, 170]             # optional joint range [lo, hi] of q: deg (revolute)
                                      # or mm (prismatic); finite numbers, lo < hi
+    [joints.inertial]                # optional: link i (the body joint i moves)
+    mass = 4.8                       # kg, > 0
+    com = [0, "l2/2", 0]             # centre of mass, mm, in {i}
+    inertia = [0.07, 0.09, 0.01, 0, 0, 0]   # ixx, iyy, izz, ixy, ixz, iyz, kg m^2,
+                                     # about the centre of mass, axes of {i}
+    Ia = 0.58                        # optional: reflected rotor inertia, kg m^2 (kg)
+    fv = 1.6                         # optional: viscous friction, N m s/rad (N s/m)
+    fc = 0.4                         # optional: Coulomb friction, N m (N)
     # instead of [[joints]]: [[dh]] or [[modified_dh]] rows with theta, d, a,
     # alpha (deg, mm; numbers or expressions), an optional type and optional
-    # limits (as above); see kinerr.robot.dh
+    # limits (as above); see kinerr.robot.dh. A row's [dh.inertial] (or
+    # [modified_dh.inertial]) is given in that convention's link frame i: the
+    # standard DH frame i (as in Corke's toolbox), converted exactly to {i};
+    # Craig's frame i (modified), which is {i}
     errors = "parameters"            # optional: "parameters", "dh" or "full" (kinerr.robot.errormodels)
     exclude_errors = ["dl0"]         # optional: errors left out of the model
     [tool]                           # fixed frame {n+1} in {n}; optional
     origin = [0, "l4", 0]
     rpy = [0, 0, 0]
+    [payload]                        # optional: a body fixed to {n+1}: mass, com
+    mass = 1.0                       # (mm, in {n+1}) and inertia, as [joints.inertial]
+    com = [0, 0, 40]
+    inertia = [0.001, 0.001, 0.001, 0, 0, 0]
     [example]                        # default numbers for `kinerr analyze`; optional
     q = [...]                        # deg (revolute) or mm (prismatic); within the limits
     qd = [...]                       # per second
@@ -42,6 +57,10 @@ The TOML schema (every key is checked; unknown keys are rejected)::
     measurements = "data.csv"        # optional: the measurement file and its SHA-256
     sha256 = "..."
     rms_mm = { fit_before = 0.5, fit_after = 0.01 }   # optional
+
+The ``inertial`` tables and the ``[payload]`` (their checks, frames and
+units) are described in :mod:`kinerr.robot.inertial`; a link without one is
+massless, and a robot without any has no dynamic model.
 
 Joint limits are kept as given, in interface units, on :attr:`Joint.limits`
 (None where a joint has none); :attr:`Robot.joint_limits` is the (n, 2) array
@@ -64,8 +83,8 @@ import symengine as se
 
 from ..errors import KinerrError
 from ..limits import MAX_JOINTS, check_number
-from . import dh, errormodels
-from .description import CalibrationRecord, Example, FixedTransform, Joint, JointType, Robot
+from . import dh, errormodels, inertial
+from .description import CalibrationRecord, Drive, Example, FixedTransform, Joint, JointType, Robot
 from .expr import cell_value, exact_number, is_finite_number, parse_expression
 from .names import error_name, reserved_names
 
@@ -82,10 +101,11 @@ _TOP_KEYS = {
     "errors",
     "exclude_errors",
     "calibration",
+    "payload",
 }
 _CALIBRATION_KEYS = {"base_frame", "target", "target_rotation", "measurements", "sha256", "rms_mm"}
 _ROTATION_TOLERANCE = 1e-6
-_JOINT_KEYS = {"type", "axis", "origin", "rpy", "name", "limits"}
+_JOINT_KEYS = {"type", "axis", "origin", "rpy", "name", "limits", "inertial"}
 _TOOL_KEYS = {"origin", "rpy"}
 _EXAMPLE_KEYS = {"q", "qd", "qdd", "dq", "errors"}
 _NAMED_AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1)}
@@ -292,6 +312,8 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
     for i, jtable in enumerate(joints_data if dh_data is None else [], start=1):
         where = f"{source}: joint {i}"
         _check_keys(jtable, _JOINT_KEYS, where)
+        joint_name = _joint_name(jtable, where)
+        body, drive = _link_inertial(jtable, symbols, names, f"{source}: {_label(i, joint_name)}")
         jtype_text = jtable.get("type")
         try:
             jtype = JointType(jtype_text)
@@ -305,6 +327,9 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
                 axis=_axis(jtable["axis"], f"{where}: axis"),
                 fixed=_fixed(jtable, symbols, names, where),
                 limits=_limits(jtable, jtype is JointType.REVOLUTE, where),
+                inertial=body,
+                drive=drive,
+                name=joint_name,
             )
         )
 
@@ -321,17 +346,24 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
             raise KinerrError(f"{source}: parameters.{both[0]}: used both as an angle and as a length")
         angle_parameters = frozenset(angle_names)
         nominal = {symbols[p]: math.radians(v) if p in angle_parameters else v for p, v in names.items()}
-        joints = [
-            Joint(
-                type=JointType.REVOLUTE if row.revolute else JointType.PRISMATIC,
-                axis=(se.Integer(0), se.Integer(0), se.Integer(1)),
-                fixed=FixedTransform(
-                    origin=(se.Integer(0),) * 3, rpy=(se.Integer(0),) * 3, steps=dh.fixed_steps(table, i, nominal)
-                ),
-                limits=_limits(rows[i - 1], row.revolute, f"{source}: {key} row {i}"),
+        joints = []
+        for i, row in enumerate(table.rows, start=1):
+            body, drive = _link_inertial(rows[i - 1], symbols, names, f"{source}: {_label(i, row.name)}")
+            if body is not None:
+                body = inertial.in_parent_frame(body, *dh.link_frame(table, i))
+            joints.append(
+                Joint(
+                    type=JointType.REVOLUTE if row.revolute else JointType.PRISMATIC,
+                    axis=(se.Integer(0), se.Integer(0), se.Integer(1)),
+                    fixed=FixedTransform(
+                        origin=(se.Integer(0),) * 3, rpy=(se.Integer(0),) * 3, steps=dh.fixed_steps(table, i, nominal)
+                    ),
+                    limits=_limits(rows[i - 1], row.revolute, f"{source}: {key} row {i}"),
+                    inertial=body,
+                    drive=drive,
+                    name=row.name,
+                )
             )
-            for i, row in enumerate(table.rows, start=1)
-        ]
         tool = FixedTransform(origin=tool.origin, rpy=tool.rpy, steps=dh.tool_steps(table))
         dh_errors = dh.error_units(table, nominal)
     parameter_units = [(p, "deg" if p in angle_parameters else "mm") for p in names]
@@ -349,6 +381,9 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
     if not isinstance(tolerances, Mapping):
         raise KinerrError(f"{source}: tolerances: expected a table")
     calibration = _calibration(data.get("calibration"), f"{source}: calibration")
+    payload = None
+    if "payload" in data:
+        payload = inertial.read_body(data["payload"], symbols, names, f"{source}: payload")
     return Robot(
         name=name,
         title=title,
@@ -362,7 +397,27 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
         geometric_errors=geometric_errors,
         angle_parameters=angle_parameters,
         calibration=calibration,
+        payload=payload,
     )
+
+
+def _joint_name(table: Mapping, where: str) -> str | None:
+    name = table.get("name")
+    if name is not None and not isinstance(name, str):
+        raise KinerrError(f"{where}: name: expected a string")
+    return name
+
+
+def _label(i: int, name: str | None) -> str:
+    return f"joint {i}" if name is None else f"joint {i} ({name})"
+
+
+def _link_inertial(table: Mapping, symbols, values, where: str):
+    """``(Inertial or None, Drive)`` of a chain row's ``inertial`` table
+    (:mod:`kinerr.robot.inertial`), in the row's own frame."""
+    if "inertial" not in table:
+        return None, Drive()
+    return inertial.read_link(table["inertial"], symbols, values, f"{where}: inertial")
 
 
 def robot_from_toml_text(text: str, source: str = "<memory>", error_model: str | None = None) -> Robot:
