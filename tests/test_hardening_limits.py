@@ -306,3 +306,13 @@ def test_the_joint_count_is_bounded_before_any_work(tmp_path, capsys):
     robot = tmp_path / "long.toml"
     robot.write_text('name = "long"\n' + joint * (MAX_JOINTS + 1))
     _one_error_line(capsys, ["analyze", robot], f"joints: {MAX_JOINTS + 1} joints; kinerr takes at most {MAX_JOINTS}")
+
+
+def test_running_out_of_memory_is_one_line(capsys, monkeypatch):
+    import kinerr.cli.analyze as command
+
+    def exhausted(model, inputs):
+        raise MemoryError
+
+    monkeypatch.setattr(command, "analyze", exhausted)
+    _one_error_line(capsys, ["analyze"], "not enough memory for this run")

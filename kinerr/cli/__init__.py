@@ -114,5 +114,12 @@ def main(argv: list[str] | None = None) -> int:
     except KinerrError as exc:
         print(f"kinerr: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
+    except MemoryError:  # a run within the limits that still needs more memory than this machine has
+        print(
+            "kinerr: error: not enough memory for this run (fewer samples, a shorter trajectory or a smaller "
+            "robot need less)",
+            file=sys.stderr,
+        )
+        return 2
     except BrokenPipeError:
         return 0
