@@ -42,6 +42,7 @@ from kinerr.numeric import (
     Inputs,
     deltas,
     error_symbols,
+    lambdify,
     outputs_from_rows,
     vee,
 )
@@ -107,7 +108,7 @@ class SensitivityEvaluator:
         for name in QUANTITIES:
             outputs.extend(first_order.jacobian[name])  # row by row
         backend = "llvm" if evaluator.backend == "llvm" else "lambda"
-        self._function = se.Lambdify(evaluator.args, outputs, backend=backend, cse=True)
+        self._function = lambdify(evaluator.args, outputs, backend=backend)
         self._to_internal = np.array([e.to_internal for e in self.errors])
 
     def sensitivities(self, arguments: np.ndarray) -> dict:

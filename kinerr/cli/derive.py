@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from kinerr.display import derivation, parse_quantities
 from kinerr.errors import KinerrError
 from kinerr.output import check_workspace_path, frame0_strings, save_workspace
@@ -70,6 +72,9 @@ def run(args) -> int:
     robot = robot_from_args(args)
     model = derive_model(robot, gravity=args.gravity)
     result = derivation(model, frame, quantities)
+    note = result.fallback_note()
+    if note is not None:
+        print(f"kinerr: note: {note}", file=sys.stderr)
     if args.save is not None:
         save_workspace(args.save, model)
     if args.format == "json":

@@ -14,7 +14,8 @@ def register(sub) -> None:
         help="write the nominal or real chain as URDF",
         description="Write the robot's chain as URDF (metres, radians). With --real, "
         "every error (the example's, or as given) is applied and the joint errors dq "
-        "are folded into the joint origins.",
+        "are folded into the joint origins. Each link with mass data gets its <inertial> "
+        "(the payload the tool link's).",
     )
     add_robot_argument(parser)
     parser.add_argument("--real", action="store_true", help="apply the errors (default: nominal)")

@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 
 from kinerr.output import check_destination, write_atomically
-from kinerr.robot import robot_from_toml_text, robot_text_from_urdf
+from kinerr.robot import robot_from_toml_text
+from kinerr.robot.urdf import import_urdf
 
 
 def register(sub) -> None:
@@ -14,7 +15,10 @@ def register(sub) -> None:
         help="read the serial chain of a URDF into a robot file",
         description="Read the chain from link --base to link --tip of a URDF "
         "(revolute, continuous, prismatic joints; fixed joints folded into the next "
-        "origin), metres to mm, every origin coordinate a parameter with an error.",
+        "origin), metres to mm, every origin coordinate a parameter with an error. "
+        "Each link's <inertial> becomes its [joints.inertial] in kinerr's frame {i}; links "
+        "joined by fixed joints are merged into their parent's body, links behind moving "
+        "joints outside the chain are folded in at joint value 0 (a note says which).",
     )
     parser.add_argument("urdf", metavar="FILE.urdf", help="the URDF file")
     parser.add_argument("--base", metavar="LINK", help="first link of the chain (default: the root link)")
@@ -28,8 +32,10 @@ def register(sub) -> None:
 def run(args) -> int:
     if args.output is not None:
         check_destination(args.output)  # before any work
-    text = robot_text_from_urdf(args.urdf, args.base, args.tip)
+    text, notes = import_urdf(args.urdf, args.base, args.tip)
     robot_from_toml_text(text, f"{args.urdf} (imported)")  # it must read back
+    for note in notes:
+        print(f"kinerr: note: {note}", file=sys.stderr)
     if args.output is not None:
         write_atomically(args.output, text)
     else:

@@ -17,6 +17,16 @@ seed study:
 4. Every factored subexpression that occurs more than once, in any component,
    and is not trivially short, becomes a ``sigma``; every angle sum too.
 
+Steps 2 and 3 work on the expanded polynomial, whose size grows exponentially
+with the number of joints. They are attempted only within a size budget:
+measured on the expression graph before anything is expanded, the size
+written out (:data:`MAX_SIGMA_TREE_SIZE`) and a bound on the expanded terms
+(:data:`MAX_EXPANDED_TERMS` per entry, :data:`MAX_TOTAL_EXPANDED_TERMS` for the
+matrix); then the number of terms of the Fourier form, counted as it is made
+and stopped at :data:`MAX_SIGMA_SPECTRUM`. Beyond it the form names only the common
+subexpressions (exact too, less compact) and says so in :attr:`CompactForm.note`.
+Every measure is a count, so the result does not depend on the machine.
+
 Each step is an identity, so :meth:`CompactForm.expand` gives back an
 expression equal to the input (the tests check this at many random points).
 The numbering is deterministic: angle sums first, then the subexpressions in
@@ -44,6 +54,7 @@ import symengine as se
 import sympy
 
 from kinerr.robot import to_symengine, to_sympy
+from kinerr.symbolic.cse import common_subexpressions, substitute_together, tree_size
 
 from . import trigpoly
 from .printing import latex_of, matlab_of, text_of
@@ -71,10 +82,14 @@ class CompactForm:
     where : tuple of (str, sympy.Expr)
         ``(name, definition)`` in order; a definition uses only the input's
         symbols and earlier ``σ``.
+    note : str or None
+        Why the trigonometric σ-form was not attempted (the size budget), when
+        only common subexpressions are named; None for the σ-form.
     """
 
     expr: sympy.Matrix
     where: tuple
+    note: str | None = None
 
     @property
     def sigmas(self) -> int:
@@ -184,6 +199,39 @@ def _real_value_pairs(symbols) -> list[tuple[sympy.Symbol, sympy.Symbol]]:
 #: trigonometric canonical form is skipped and only common subexpressions are
 #: named (the result is still exact, just less compact).
 MAX_EXPANDED_TERMS = 20000
+#: The same budget for all the entries of a matrix together: the σ-form's
+#: time grows with the total (reading the expansion in, its Fourier form,
+#: the factoring). The tool in {0} of every built-in robot with its own error
+#: model (what ``kinerr derive`` shows by default) is within it where it was
+#: within the bound per entry (the largest, the Adept Cobra's v: 14,368); a
+#: 10-joint chain's angular velocity (30,239: 10 s) is not, nor are some
+#: intermediate frames and "full" error models of the built-in robots whose
+#: σ-forms took a minute or more (the Franka Panda's frame {6} v_dot, 47,501:
+#: 60 s; the FANUC LR Mate 200iD's frame {5} rotation, "full" model, 74,691: 137 s).
+MAX_TOTAL_EXPANDED_TERMS = 20000
+#: Within those bounds, the σ-form is still given up as soon as the Fourier
+#: forms of the entries (:func:`kinerr.display.trigpoly.fourier_form`) reach
+#: more than this many terms together: the Fourier form, its product form and
+#: the factoring take time and memory in proportion to it (a 15-joint chain's
+#: rotation has 844,000: a minute and 1 GB), and the bounds on the expanded
+#: terms do not see it (the terms of a product of sines and cosines of k angles
+#: give up to 2^k Fourier terms each). The largest σ-form of a built-in robot
+#: with its own error model, in any frame (the Franka Panda's rotation), has 207,391.
+MAX_SIGMA_SPECTRUM = 250_000
+#: The σ-form is not attempted for a matrix with more than this many nodes
+#: written out as trees (:func:`kinerr.symbolic.cse.tree_size`, measured on
+#: the graph), before the substitution of the real values and the bound
+#: above: SymEngine's substitution and the walks below can take time
+#: exponential in the depth of such expressions. The largest σ-form of a
+#: built-in robot (any frame and error model) has 109,549.
+MAX_SIGMA_TREE_SIZE = 10**6
+#: Above this many nodes written out as trees, the common subexpressions are
+#: found by :func:`kinerr.symbolic.cse.common_subexpressions` (linear in the
+#: size of the expression graph) instead of SymEngine's ``cse``, which can take
+#: time exponential in the depth of such expressions. No built-in robot, in any
+#: frame and error model, comes near (the largest quantity, the Franka Panda's
+#: v_dot with the "full" error model and gravity, has 3.2e7).
+MAX_CSE_TREE_SIZE = 10**8
 
 
 def expanded_size_bound(expr, memo: dict | None = None, cap: int = 10**9) -> int:
@@ -207,9 +255,12 @@ def expanded_size_bound(expr, memo: dict | None = None, cap: int = 10**9) -> int
 
 
 def _substituted(entries: list, substitution: dict) -> list:
-    """Entries (SymEngine) with ``substitution`` applied."""
+    """Entries (SymEngine) with ``substitution`` applied, in one call: a
+    subexpression shared by several entries stays shared (one by one, each
+    entry would get its own copy, and the walks below would compare the copies
+    as trees, in time exponential in the depth)."""
     se_sub = {to_symengine(k): to_symengine(v) for k, v in substitution.items()}
-    return [to_symengine(e).subs(se_sub) for e in entries]
+    return substitute_together([to_symengine(e) for e in entries], se_sub)
 
 
 # ---------------------------------------------------------------- factoring
@@ -334,6 +385,8 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
     """
     rows, cols = matrix.shape
     entries = [to_symengine(e) for row in matrix.tolist() for e in row]
+    if tree_size(entries, cap=MAX_SIGMA_TREE_SIZE + 1) > MAX_SIGMA_TREE_SIZE:
+        return _cse_form(rows, cols, entries, f"more than {MAX_SIGMA_TREE_SIZE:,} nodes written out as trees")
     free = {to_sympy(s) for e in entries for s in e.free_symbols}
     pairs = _real_value_pairs(free)
     real = {x: sympy.Symbol(f"_kinerr_real_{x.name}") for x, _ in pairs}
@@ -341,12 +394,14 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
     shown = {real[x]: dx + x for x, dx in pairs}  # how a real value is printed
 
     substituted = _substituted(entries, substitution)
-    memo = {}
-    if any(expanded_size_bound(e, memo) > MAX_EXPANDED_TERMS for e in substituted):
-        return _cse_form(rows, cols, entries)
+    note = sigma_budget_note(substituted)
+    if note is not None:
+        return _cse_form(rows, cols, entries, note)
     expanded = [to_sympy(se.expand(e)) for e in substituted]
     variables = trigpoly.trig_variables(expanded, preferred=[real[x] for x, _ in pairs])
-    forms = [trigpoly.fourier_form(e, variables) for e in expanded]
+    forms = _fourier_forms(expanded, variables)
+    if forms is None:
+        return _cse_form(rows, cols, entries, f"more than {MAX_SIGMA_SPECTRUM:,} Fourier terms")
     n_gens, n_angles = len(variables.gens), len(variables.angles)
     A = trigpoly.choose_angle_basis(forms, n_angles)
     pairs_opaque = trigpoly.pythagorean_pairs(variables.gens)
@@ -448,8 +503,44 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
     return CompactForm(expr=sympy.Matrix(rows, cols, out), where=tuple(where))
 
 
-def _cse_form(rows: int, cols: int, entries: list) -> CompactForm:
-    """Fallback for very large entries: common subexpressions only (SymEngine's cse)."""
+def _fourier_forms(expanded: list, variables) -> list | None:
+    """The Fourier forms of the entries, or None once they have more than
+    :data:`MAX_SIGMA_SPECTRUM` terms together (the work stops there)."""
+    forms = []
+    remaining = MAX_SIGMA_SPECTRUM
+    for e in expanded:
+        try:
+            form = trigpoly.fourier_form(e, variables, max_terms=remaining)
+        except trigpoly.SpectrumTooLarge:
+            return None
+        remaining -= len(form)
+        forms.append(form)
+    return forms
+
+
+def sigma_budget_note(entries) -> str | None:
+    """None if the trigonometric σ-form of ``entries`` (SymEngine, with the
+    real values substituted) is within the size budget, else why not. The
+    bound is computed on the expression graph, before anything is expanded."""
+    memo = {}
+    cap = 10 * MAX_TOTAL_EXPANDED_TERMS
+    bounds = [expanded_size_bound(e, memo, cap) for e in entries]
+    if max(bounds, default=0) > MAX_EXPANDED_TERMS:
+        return f"more than {MAX_EXPANDED_TERMS:,} expanded terms in an entry"
+    if sum(bounds) > MAX_TOTAL_EXPANDED_TERMS:
+        return f"more than {MAX_TOTAL_EXPANDED_TERMS:,} expanded terms in all"
+    return None
+
+
+def _cse_form(rows: int, cols: int, entries: list, note: str | None = None) -> CompactForm:
+    """Fallback for very large entries: common subexpressions only (SymEngine's
+    cse; for the largest, :func:`kinerr.symbolic.cse.common_subexpressions`,
+    whose intermediates are named ``σ1, σ2, ...`` directly)."""
+    if tree_size(entries, cap=MAX_CSE_TREE_SIZE + 1) > MAX_CSE_TREE_SIZE:
+        replacements, reduced = common_subexpressions(entries, prefix=SIGMA, first=1)
+        where = tuple((str(symbol), to_sympy(definition)) for symbol, definition in replacements)
+        out = [to_sympy(e) for e in reduced]
+        return CompactForm(expr=sympy.Matrix(rows, cols, out), where=where, note=note)
     replacements, reduced = se.cse(entries)
     rename = {}
     where = []
@@ -458,7 +549,7 @@ def _cse_form(rows: int, cols: int, entries: list) -> CompactForm:
         where.append((sigma.name, to_sympy(definition).xreplace(rename)))
         rename[to_sympy(symbol)] = sigma
     out = [to_sympy(e).xreplace(rename) for e in reduced]
-    return CompactForm(expr=sympy.Matrix(rows, cols, out), where=tuple(where))
+    return CompactForm(expr=sympy.Matrix(rows, cols, out), where=tuple(where), note=note)
 
 
 def _coefficient(c: Fraction) -> sympy.Rational:

@@ -185,6 +185,22 @@ class Derivation:
             parts.append(self.forms[q].to_markdown(latex_name(q, self.n, self.frame)))
         return "\n\n".join(parts) + "\n"
 
+    @property
+    def notes(self) -> dict:
+        """``{quantity: note}`` for the quantities written with common
+        subexpressions only, beyond the σ-form's size budget (:attr:`CompactForm.note`)."""
+        return {q: self.forms[q].note for q in self.quantities if self.forms[q].note}
+
+    def fallback_note(self) -> str | None:
+        """One line that says which quantities are beyond the σ-form's size
+        budget, and why, or None if there are none (for the command line to
+        print once)."""
+        notes = self.notes
+        if not notes:
+            return None
+        reasons = "; ".join(dict.fromkeys(notes.values()))
+        return f"{', '.join(notes)}: too large for the σ-form ({reasons}); only the common subexpressions are named"
+
     def compact_strings(self) -> dict:
         """``{quantity: {"expr": [...], "where": {"σ1": "...", ...}}}``."""
         return {q: self.forms[q].to_strings() for q in self.quantities}

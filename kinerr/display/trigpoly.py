@@ -203,7 +203,11 @@ def _poly_product(a: dict, b: dict) -> dict:
     return {e: c for e, c in out.items() if c}
 
 
-def fourier_form(expression, variables: TrigVariables) -> dict:
+class SpectrumTooLarge(ValueError):
+    """A Fourier form (:func:`fourier_form`) would have more terms than allowed."""
+
+
+def fourier_form(expression, variables: TrigVariables, max_terms: int | None = None) -> dict:
     """The Fourier form ``{(monomial, phase): coefficient}`` of an *expanded*
     SymPy polynomial in ``variables``; ``monomial`` is an exponent tuple over
     ``variables.gens``, ``phase`` an integer tuple over ``variables.angles``,
@@ -213,7 +217,11 @@ def fourier_form(expression, variables: TrigVariables) -> dict:
     of single angles, then converted one angle at a time,
     ``cos^a sin^b = 2^-(a+b) (e^{ix} + e^{-ix})^a (-i)^b (e^{ix} - e^{-ix})^b``,
     merging equal terms after each angle (exact integer arithmetic over one
-    common denominator ``L 2^D``)."""
+    common denominator ``L 2^D``).
+
+    With ``max_terms``, :class:`SpectrumTooLarge` is raised as soon as the
+    terms collected, or those after an angle is converted, are more: the work
+    stays in proportion to ``max_terms`` (times the largest power of a cos or sin)."""
     gen_index = {g: k for k, g in enumerate(variables.gens)}
     angle_index = {a: k for k, a in enumerate(variables.angles)}
     n = len(variables.angles)
@@ -256,6 +264,8 @@ def fourier_form(expression, variables: TrigVariables) -> dict:
     products = {k: c for k, c in products.items() if c}
     if not products:
         return {}
+    if max_terms is not None and len(products) > max_terms:
+        raise SpectrumTooLarge(f"more than {max_terms:,} Fourier terms")
     common = 1
     for c in products.values():
         common = common * c.denominator // gcd(common, c.denominator)
@@ -283,6 +293,8 @@ def fourier_form(expression, variables: TrigVariables) -> dict:
                 re, im = new[key]
                 new[key] = (re + x * u - y * w, im + x * w + y * u)
         state = {key: c for key, c in new.items() if c != (0, 0)}
+        if max_terms is not None and len(state) > max_terms:
+            raise SpectrumTooLarge(f"more than {max_terms:,} Fourier terms")
     return {(mono, phase): (Fraction(x, scale), Fraction(y, scale)) for (mono, _, phase), (x, y) in state.items()}
 
 

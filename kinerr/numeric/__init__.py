@@ -35,6 +35,7 @@ from .dynamics import (
 )
 from .evaluate import UNITS, Analysis, ErrorSymbol, Evaluator, analyze, error_symbols, outputs_from_raw, rotation_angle
 from .inputs import STANDARD_GRAVITY, Inputs, example_inputs, with_overrides
+from .lambdify import lambdify
 
 __all__ = [
     "DELTA_QUANTITIES",
@@ -62,6 +63,7 @@ __all__ = [
     "gravity_torques",
     "iter_batches",
     "joint_torques",
+    "lambdify",
     "mass_matrix_at",
     "norms",
     "orientation_delta",

@@ -40,6 +40,7 @@ from kinerr.errors import KinerrError
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
 from .evaluate import STANDARD_GRAVITY, Evaluator, numpy_function
+from .lambdify import lambdify
 
 RESULTS = ("nominal", "real", "delta")
 _SIZES = {"position": 3, "rotation": 9, "v": 3, "omega": 3, "v_dot": 3, "omega_dot": 3}
@@ -124,7 +125,7 @@ class BatchEvaluator:
         if evaluator.backend == "numpy":
             self._function = numpy_function(self.args, outputs)
         else:
-            self._function = se.Lambdify(self.args, outputs, backend=evaluator.backend, cse=True)
+            self._function = lambdify(self.args, outputs, backend=evaluator.backend)
 
     def __call__(self, args: np.ndarray, out: np.ndarray) -> None:
         """Evaluate argument rows (rows, n_args) into ``out`` (rows, 24)."""

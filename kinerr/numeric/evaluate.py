@@ -2,7 +2,8 @@
 
 The derived model is compiled once into a single function of every symbol
 (SymEngine ``Lambdify`` with common-subexpression elimination, LLVM backend
-where the installed SymEngine has it) and then called twice: with the errors
+where the installed SymEngine has it; for very large models, long chains,
+NumPy operations on the expression graph, see :class:`Evaluator`) and then called twice: with the errors
 as given (**real**) and with every error at zero (**nominal**), so the nominal
 model is exactly the real model with zero errors. ``delta = nominal - real``.
 
@@ -16,15 +17,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 import symengine as se
 
 from kinerr.errors import KinerrError
-from kinerr.robot import to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
+from kinerr.symbolic.cse import tree_size
 
 from .inputs import STANDARD_GRAVITY, Inputs
+from .lambdify import lambdify
 
 _SHAPES = {"position": (3,), "rotation": (3, 3), "v": (3,), "omega": (3,), "v_dot": (3,), "omega_dot": (3,)}
 _ANGULAR = ("omega", "omega_dot")
@@ -71,24 +74,157 @@ def error_symbols(model: KinematicModel) -> tuple[ErrorSymbol, ...]:
     return tuple(out)
 
 
-def numpy_function(args, outputs):
-    """The NumPy fallback of SymEngine's ``Lambdify``: SymPy ``lambdify`` with
-    ``cse=True``, called like a Lambdify on rows of arguments, shape
-    ``(len(args),)`` or ``(N, len(args))``, with an optional ``out`` of shape
-    ``(N, len(outputs))``."""
-    import sympy
+#: NumPy's functions for SymEngine's (by class name).
+_NUMPY_FUNCTIONS = {
+    "sin": np.sin,
+    "cos": np.cos,
+    "tan": np.tan,
+    "asin": np.arcsin,
+    "acos": np.arccos,
+    "atan": np.arctan,
+    "atan2": np.arctan2,
+    "sinh": np.sinh,
+    "cosh": np.cosh,
+    "tanh": np.tanh,
+    "log": np.log,
+    "Abs": np.abs,
+}
+#: Rows evaluated at once by :func:`numpy_function` are bounded so that its
+#: live intermediates hold about this many numbers.
+_BLOCK_NUMBERS = 1 << 22
 
-    function = sympy.lambdify([to_sympy(a) for a in args], [to_sympy(e) for e in outputs], "numpy", cse=True)
+
+def _constant(x) -> float:
+    """An atom without symbols as a float, rationals correctly rounded."""
+    if isinstance(x, se.Integer):
+        return float(int(x))
+    if isinstance(x, se.Rational):
+        numerator, denominator = x.get_num_den()
+        return float(Fraction(int(numerator), int(denominator)))
+    try:
+        return float(x)
+    except (TypeError, ValueError, RuntimeError):
+        raise KinerrError(f"cannot evaluate the model with NumPy: {x} is not a real number") from None
+
+
+def _program(args, outputs):
+    """The expression graph of ``outputs`` as a list of operations on
+    registers, each distinct subexpression once (inputs before their users),
+    and after each operation the registers no later operation reads."""
+    index = {a: k for k, a in enumerate(args)}
+    register = {}  # node -> register number
+    constants = []  # (register, value)
+    columns = []  # (register, column of the arguments)
+    operations = []  # (kind, output register, input registers, extra)
+    stack = [(e, False) for e in reversed(outputs)]
+    while stack:
+        x, done = stack.pop()
+        if x in register:
+            continue
+        args_x = x.args
+        if not done and args_x:
+            stack.append((x, True))
+            stack.extend((a, False) for a in reversed(args_x) if a not in register)
+            continue
+        k = len(register)
+        register[x] = k
+        if not args_x:
+            if x in index:
+                columns.append((k, index[x]))
+            elif x.free_symbols:
+                raise KinerrError(f"cannot evaluate the model: {x} is not among its arguments")
+            else:
+                constants.append((k, _constant(x)))
+            continue
+        inputs = [register[a] for a in args_x]
+        if isinstance(x, se.Add):
+            operations.append(("add", k, inputs, None))
+        elif isinstance(x, se.Mul):
+            operations.append(("mul", k, inputs, None))
+        elif isinstance(x, se.Pow):
+            operations.append(("pow", k, inputs, None))
+        else:
+            function = _NUMPY_FUNCTIONS.get(type(x).__name__)
+            if function is None:
+                raise KinerrError(f"cannot evaluate the model with NumPy: no function for {type(x).__name__}")
+            operations.append(("call", k, inputs, function))
+    last_read = {}
+    for step, (_, _, inputs, _) in enumerate(operations):
+        for r in inputs:
+            last_read[r] = step
+    keep = {register[e] for e in outputs}
+    released = [[] for _ in operations]
+    for r, step in last_read.items():
+        if r not in keep:
+            released[step].append(r)
+    program = [
+        (kind, k, inputs, extra, tuple(released[step])) for step, (kind, k, inputs, extra) in enumerate(operations)
+    ]
+    live = peak = len(columns) + len(constants)
+    for _, _, _, _, gone in program:
+        live += 1
+        peak = max(peak, live)
+        live -= len(gone)
+    return len(register), peak, columns, constants, program, [register[e] for e in outputs]
+
+
+def _run(program, n_registers, columns, constants, results, rows):
+    values = [None] * n_registers
+    for k, c in columns:
+        values[k] = rows[:, c]
+    for k, v in constants:
+        values[k] = v
+    for kind, k, inputs, extra, released in program:
+        if kind == "add":
+            acc = values[inputs[0]] + values[inputs[1]]
+            for r in inputs[2:]:
+                acc += values[r]
+        elif kind == "mul":
+            acc = values[inputs[0]] * values[inputs[1]]
+            for r in inputs[2:]:
+                acc *= values[r]
+        elif kind == "pow":
+            acc = np.power(values[inputs[0]], values[inputs[1]])
+        else:
+            acc = extra(*[values[r] for r in inputs])
+        values[k] = acc
+        for r in released:
+            values[r] = None
+    return [values[r] for r in results]
+
+
+def numpy_function(args, outputs):
+    """The NumPy route of evaluation, called like a SymEngine ``Lambdify`` on
+    rows of arguments, shape ``(len(args),)`` or ``(N, len(args))``, with an
+    optional ``out`` of shape ``(N, len(outputs))``.
+
+    The expression graph is walked once (:func:`_program`): every distinct
+    subexpression becomes one NumPy operation on whole columns of rows, so the
+    preparation and the work per row are linear in the size of the graph; it
+    serves models too large for SymEngine's ``cse`` and for LLVM (see
+    :class:`Evaluator`). No code is generated.
+    """
+    n_registers, live, columns, constants, program, results = _program(list(args), list(outputs))
+    block = max(16, _BLOCK_NUMBERS // max(live, 1))
 
     def call(arguments, out=None):
-        rows = np.atleast_2d(arguments)
+        rows = np.atleast_2d(np.asarray(arguments, dtype=float))
         if out is None:
-            out = np.empty((rows.shape[0], len(outputs)))
-        for k, column in enumerate(function(*rows.T)):
-            out[:, k] = column
+            out = np.empty((rows.shape[0], len(results)))
+        for start in range(0, rows.shape[0], block):
+            stop = min(start + block, rows.shape[0])
+            for k, column in enumerate(_run(program, n_registers, columns, constants, results, rows[start:stop])):
+                out[start:stop, k] = column
         return out if np.ndim(arguments) == 2 else out[0]
 
     return call
+
+
+#: Models larger than this (nodes of the outputs written out as trees,
+#: :func:`kinerr.symbolic.cse.tree_size`) are evaluated by the NumPy route by
+#: default (see :class:`Evaluator`). The largest built-in model, the Franka
+#: Panda with the "full" error model and gravity, has 4.5e7.
+MAX_LLVM_TREE_SIZE = 10**8
 
 
 class Evaluator:
@@ -100,9 +236,18 @@ class Evaluator:
     ``position (3), rotation (9, row by row), v, omega, v_dot, omega_dot (3 each)``.
 
     ``backend`` is ``"llvm"`` (SymEngine's LLVM JIT, the default where the
-    installed SymEngine has it), ``"numpy"`` (SymPy ``lambdify`` on NumPy
-    arrays, the fallback) or ``"lambda"`` (SymEngine's interpreter); all three
-    share the common subexpressions of all outputs (``cse=True``).
+    installed SymEngine has it), ``"numpy"`` (NumPy operations on whole
+    columns, one per distinct subexpression, :func:`numpy_function`, the
+    fallback) or ``"lambda"`` (SymEngine's interpreter); all three share the
+    common subexpressions of all outputs.
+
+    By default a model whose outputs, written out as trees, have more than
+    :data:`MAX_LLVM_TREE_SIZE` nodes (a chain of about 20 joints or more; no
+    built-in robot in any error model) takes the NumPy route: its size is
+    measured on the expression graph before anything is compiled. SymEngine's
+    ``cse`` (which ``Lambdify`` runs) can take time exponential in the depth of
+    such a model (:mod:`kinerr.symbolic.cse`), and LLVM's compilation time
+    grows faster than the model; the NumPy route is linear in its size.
     """
 
     def __init__(self, model: KinematicModel, backend: str | None = None):
@@ -117,14 +262,15 @@ class Evaluator:
         outputs = model.flat_outputs()
         self.n_outputs = len(outputs)
         if backend is None:
-            backend = "llvm" if getattr(se, "have_llvm", False) else "numpy"
+            large = tree_size(outputs, cap=MAX_LLVM_TREE_SIZE + 1) > MAX_LLVM_TREE_SIZE
+            backend = "llvm" if getattr(se, "have_llvm", False) and not large else "numpy"
         if backend not in ("llvm", "numpy", "lambda"):
             raise KinerrError(f"unknown evaluation backend {backend!r} (use llvm, numpy or lambda)")
         self.backend = backend
         if backend == "numpy":
             self._function = numpy_function(self.args, outputs)
         else:
-            self._function = se.Lambdify(self.args, outputs, backend=backend, cse=True)
+            self._function = lambdify(self.args, outputs, backend)  # renamed: no clash with the cse names
         revolute = np.array(model.robot.joint_is_revolute(), dtype=bool)
         self._joint_scale = np.where(revolute, math.pi / 180.0, 1.0)
         angles = model.robot.angle_parameters

@@ -13,6 +13,14 @@ robot's ``limits`` (deg to rad, mm to m; they bound the URDF joint value,
 which is kinerr's ``q``); a joint without limits gets placeholders (``±pi``
 rad, ``±1`` m). Effort and velocity are always 0 placeholders: kinerr does
 not know them.
+
+Mass properties: link ``i``'s ``<inertial>`` is kinerr's body of link ``i``
+(its frame ``{i}`` is URDF link ``link<i>``'s, nominal or real: the mass
+moves with its link), origin ``xyz`` its centre of mass (mm to m), ``rpy`` 0,
+the inertia about the centre of mass in the axes of ``{i}``; the payload is
+the ``tool`` link's. Expressions are taken at the parameters of the inputs.
+The drive terms (``Ia``, ``fv``, ``fc``) are not written: URDF has no rotor
+inertia, and its ``<dynamics>`` is read by few tools.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import symengine as se
 
 from kinerr.errors import KinerrError
 from kinerr.numeric import Inputs, example_inputs
@@ -38,14 +47,43 @@ def _motion(joint, dq: float) -> np.ndarray:
     return T
 
 
+def _parameter_values(robot: Robot, symbols, inputs: Inputs) -> dict:
+    """The parameter symbols at the values of ``inputs`` (mm; rad for angle parameters)."""
+    return dict(
+        zip(symbols.params, (v * (math.pi / 180 if p in robot.angle_parameters else 1.0) for p, v in inputs.parameters))
+    )
+
+
+def body_numbers(robot: Robot, inputs: Inputs) -> list[tuple[float, np.ndarray, np.ndarray] | None]:
+    """``(mass kg, com mm, inertia 3x3 kg m^2)`` of links 1..n and then of the
+    payload (None where massless), numeric at the parameters of ``inputs``."""
+    symbols = make_symbols(robot.n, robot.parameter_names, robot.error_names)
+    values = _parameter_values(robot, symbols, inputs)
+    out = []
+    for body in [*(joint.inertial for joint in robot.joints), robot.payload]:
+        if body is None:
+            out.append(None)
+            continue
+
+        def number(cell):
+            return float(cell.subs(values)) if isinstance(cell, se.Basic) else float(cell)
+
+        out.append(
+            (
+                number(body.mass),
+                np.array([number(c) for c in body.com]),
+                np.array([[number(c) for c in row] for row in body.matrix().tolist()]),
+            )
+        )
+    return out
+
+
 def fixed_locations(robot: Robot, inputs: Inputs, real: bool) -> list[np.ndarray]:
     """``Fixed_1 .. Fixed_n`` and the tool's, numeric (mm), nominal or with
     every error of ``inputs`` (joint errors folded in when ``real``)."""
     symbols = make_symbols(robot.n, robot.parameter_names, robot.error_names)
     real_subs, cell_errors, frame_errors = model_terms(robot, symbols)
-    values = dict(
-        zip(symbols.params, (v * (math.pi / 180 if p in robot.angle_parameters else 1.0) for p, v in inputs.parameters))
-    )
+    values = _parameter_values(robot, symbols, inputs)
     named = dict(inputs.errors)
     units = dict(robot.error_units)
     for symbol in symbols.dparams:
@@ -67,10 +105,22 @@ def fixed_locations(robot: Robot, inputs: Inputs, real: bool) -> list[np.ndarray
     return out
 
 
-def _check_finite(robot: Robot, locations: list[np.ndarray], real: bool) -> None:
-    """Refuse joint origins or limits that are not finite: a URDF file never holds
-    ``inf`` or ``nan``. The message names the joint and the field."""
+def _check_finite(robot: Robot, locations: list[np.ndarray], real: bool, bodies=()) -> None:
+    """Refuse joint origins, limits or mass properties that are not finite: a URDF
+    file never holds ``inf`` or ``nan``. The message names the joint (or link) and the field."""
     chain = "real" if real else "nominal"
+    for i, body in enumerate(bodies, start=1):
+        if body is None:
+            continue
+        what = f"link {i} (URDF link 'link{i}')" if i <= robot.n else "the payload (URDF link 'tool')"
+        for field, values in zip(("mass", "com (mm)", "inertia"), body):
+            values = np.atleast_1d(np.asarray(values, dtype=float))
+            if not np.all(np.isfinite(values)):
+                shown = ", ".join(f"{v:g}" for v in values.ravel())
+                raise KinerrError(
+                    f"cannot export the {chain} chain of {robot.name} as URDF: {what}: {field} is not finite "
+                    f"([{shown}]); the parameters are too large for double precision (check --param)"
+                )
     for i, M in enumerate(locations, start=1):
         joint = robot.joints[i - 1] if i <= robot.n else None
         name = f"joint{i}" if joint is not None else "tool_joint"
@@ -91,14 +141,27 @@ def _check_finite(robot: Robot, locations: list[np.ndarray], real: bool) -> None
                 )
 
 
+def _urdf_inertial(yourdfpy, body):
+    """A URDF ``<inertial>`` (m, origin at the centre of mass, axes of the link) or None."""
+    if body is None:
+        return None
+    mass, com, inertia = body
+    origin = np.eye(4)
+    origin[:3, 3] = com / MM_PER_M
+    return yourdfpy.Inertial(origin=origin, mass=mass, inertia=inertia)
+
+
 def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = False) -> str:
     """The robot's chain as URDF text (metres, radians), nominal or real."""
     yourdfpy = yourdfpy_module()
     inputs = inputs or example_inputs(robot)
     with np.errstate(all="ignore"):  # a value that is not finite is named below, not warned about
         locations = fixed_locations(robot, inputs, real)
-    _check_finite(robot, locations, real)
-    links = [yourdfpy.Link(name=f"link{i}") for i in range(robot.n + 1)] + [yourdfpy.Link(name="tool")]
+        bodies = body_numbers(robot, inputs)
+    _check_finite(robot, locations, real, bodies)
+    inertials = [None, *(_urdf_inertial(yourdfpy, body) for body in bodies)]
+    names = [f"link{i}" for i in range(robot.n + 1)] + ["tool"]
+    links = [yourdfpy.Link(name=name, inertial=inertial) for name, inertial in zip(names, inertials)]
     joints = []
     for i, (M, joint) in enumerate(zip(locations, [*list(robot.joints), None]), start=1):
         origin = M.copy()
@@ -135,4 +198,4 @@ def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = Fal
     return text.decode("utf-8") if isinstance(text, bytes) else text
 
 
-__all__ = ["fixed_locations", "urdf_from_robot"]
+__all__ = ["body_numbers", "fixed_locations", "urdf_from_robot"]

@@ -23,6 +23,20 @@ specification, and a range with ``lower >= upper`` is not kept); continuous
 joints have none. The example ``q`` is 0, or the middle of the limits of a
 joint whose range does not hold 0.
 
+Mass properties (:func:`import_urdf`): link ``i``'s body is the child link of
+moving joint ``i`` with every link hanging from it except through moving joint
+``i+1``: links joined by fixed joints are merged into it (as URDF readers such
+as Pinocchio do), and links behind moving joints outside the chain (beyond the
+tip, or on a side branch such as a gripper's fingers) are folded in at joint
+value 0, with a note. Each ``<inertial>`` (origin ``xyz``, ``rpy``) is taken
+into frame ``{i}`` exactly, ``c = R xyz + p``, ``I = R I_urdf R^T`` with
+``(R, p)`` the link frame in ``{i}``, and the parts are combined by the
+parallel-axis theorem (:func:`merge_bodies`); the result is written as the
+row's ``[joints.inertial]`` (mass kg, com mm, inertia kg m^2 about the com). A
+link without ``<inertial>``, or with zero mass and inertia, is massless, and a
+massless chain gets no inertial tables. A mass that is negative or not finite,
+or an inertia that is not positive definite, is refused, naming the link.
+
 Export, which needs the symbolic model, is in :mod:`kinerr.output.urdf`.
 """
 
@@ -39,6 +53,7 @@ import numpy as np
 from ..errors import KinerrError
 from ..limits import MAX_MAGNITUDE
 from .files import read_bounded
+from .inertial import TRIANGLE_TOLERANCE, check_inertia
 
 MM_PER_M = 1000.0
 #: Largest URDF file read (bytes).
@@ -206,8 +221,16 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
     """The robot-file (TOML) text of the chain from link ``base`` to ``tip``.
 
     Without ``base``, the URDF's root link; without ``tip``, follow the
-    chain from ``base`` while it does not branch.
+    chain from ``base`` while it does not branch. The notes of
+    :func:`import_urdf` are comments in the text.
     """
+    return import_urdf(path, base, tip)[0]
+
+
+def import_urdf(path: str | Path, base: str | None = None, tip: str | None = None) -> tuple[str, tuple[str, ...]]:
+    """The robot-file text of :func:`robot_text_from_urdf` and its notes
+    (joints held at 0 to fold the bodies behind them into a link; inertias
+    kept though they break the triangle inequality), for the caller to show."""
     urdf = _load(path)
     chain, base = _chain(urdf, base, tip, path)
     for j in chain:
@@ -224,12 +247,16 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
         raise KinerrError(f"{path}: the chain from link {base!r} to link {end!r} has no moving joint")
     first = chain[0].parent if chain else base
     last = chain[-1].child
+    bodies, notes = _chain_bodies(urdf, moving, path)
     lines = [
         f"# Imported from {Path(path).name} by kinerr import-urdf: the chain from link",
         f"# {first!r} to link {last!r}. URDF metres are converted to mm, radians to degrees.",
         "# Every origin coordinate is a parameter x<i>, y<i>, z<i> of frame {i} (mm; the tool is",
         "# {n+1}); fixed joints are folded into the next origin. The limits of revolute and",
         "# prismatic joints are kept (deg, mm); continuous joints have none.",
+        "# Each link's <inertial> (and those of the links fixed to it) is link i's",
+        "# [joints.inertial] in frame {i}: mass kg, com mm, inertia kg m^2 about the com.",
+        *(f"# Note: {note}." for note in notes),
         "",
         f"name = {_quote(_identifier(urdf.robot.name))}",
         f"title = {_quote(urdf.robot.name + ' (from URDF)')}",
@@ -274,6 +301,8 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
             examples["qd"].append(30.0 if jtype == "revolute" else 100.0)
             examples["qdd"].append(10.0 if jtype == "revolute" else 50.0)
         table += [f'origin = ["x{i}", "y{i}", "z{i}"]', f"rpy = [{', '.join(rpy)}]"]
+        if joint is not None and bodies[i - 1] is not None:
+            table += _inertial_table(bodies[i - 1])
         tables += table
     lines += tables
     lines += [
@@ -281,4 +310,131 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
         "[example]                 # q in deg (mm for prismatic joints); errors are 0",
         *(f"{k} = [{', '.join(repr(v) for v in vals)}]" for k, vals in examples.items()),
     ]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n", tuple(notes)
+
+
+def _link_body(link, path):
+    """``(mass kg, com m, inertia 3x3 kg m^2 about the com)`` of a link's
+    ``<inertial>``, in the link's frame (the inertial origin's rotation applied),
+    or None for a link without one or with zero mass (and zero inertia): checked
+    finite, the mass not negative, the inertia positive definite."""
+    inertial = link.inertial
+    where = f"{path}: link {link.name!r}: <inertial>"
+    if inertial is None:
+        return None
+    if inertial.mass is None:
+        raise KinerrError(f"{where}: the <mass> is missing")
+    mass = float(inertial.mass)
+    origin = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, dtype=float)
+    inertia = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, dtype=float)
+    for field, values in (("mass", np.array([mass])), ("origin", origin), ("inertia", inertia)):
+        if not np.isfinite(values).all():
+            raise KinerrError(f"{where}: the {field} holds a number that is not finite")
+    if (
+        np.abs(origin[:3, 3]).max() * MM_PER_M > MAX_MAGNITUDE
+        or mass > MAX_MAGNITUDE
+        or np.abs(inertia).max() > MAX_MAGNITUDE
+    ):
+        raise KinerrError(f"{where}: a number is out of range (|value| <= {MAX_MAGNITUDE:g})")
+    if mass < 0:
+        raise KinerrError(f"{where}: the mass {mass:g} kg is negative")
+    if mass == 0:
+        if np.any(inertia != 0):
+            raise KinerrError(f"{where}: the mass is 0 kg but the inertia is not zero")
+        return None
+    ixx, iyy, izz, ixy, ixz, iyz = (
+        inertia[0, 0],
+        inertia[1, 1],
+        inertia[2, 2],
+        inertia[0, 1],
+        inertia[0, 2],
+        inertia[1, 2],
+    )
+    check_inertia([ixx, iyy, izz, ixy, ixz, iyz], f"{where}: inertia", triangle=False)
+    R = origin[:3, :3]
+    return mass, origin[:3, 3].copy(), R @ inertia @ R.T
+
+
+def merge_bodies(bodies) -> tuple[float, np.ndarray, np.ndarray]:
+    """One rigid body from several given in the same frame, each ``(mass, com,
+    inertia about its com)``: total mass, centre of mass, and the inertia about
+    it by the parallel-axis theorem, ``I = sum(I_k + m_k (|d_k|^2 E - d_k d_k^T))``,
+    ``d_k = c_k - c`` (any consistent units).
+
+    >>> point = np.zeros((3, 3))
+    >>> m, c, inertia = merge_bodies([(1.0, np.array([1.0, 0, 0]), point), (1.0, np.array([-1.0, 0, 0]), point)])
+    >>> m, c.tolist(), np.diag(inertia).tolist()
+    (2.0, [0.0, 0.0, 0.0], [0.0, 2.0, 2.0])
+    """
+    mass = sum(m for m, _, _ in bodies)
+    com = sum(m * c for m, c, _ in bodies) / mass
+    inertia = np.zeros((3, 3))
+    for m, c, tensor in bodies:
+        d = c - com
+        inertia = inertia + tensor + m * (d @ d * np.eye(3) - np.outer(d, d))
+    return mass, com, inertia
+
+
+def _chain_bodies(urdf, moving: list, path) -> tuple[list, list[str]]:
+    """The body of each moving joint's link, in its frame ``{i}`` (the child link
+    of moving joint ``i``), SI, or None (massless): that link and every link
+    hanging from it, except through the next moving joint of the chain; links
+    joined by fixed joints are merged, links behind other moving joints (beyond
+    the tip, or on a side branch) are folded in at joint value 0 (their origin
+    only). Also the notes: one per joint held at 0, one per link whose inertia
+    breaks the triangle inequality. A massless chain has no body at all."""
+    links = {link.name: link for link in urdf.robot.links}
+    children = {}
+    for j in urdf.robot.joints:
+        children.setdefault(j.parent, []).append(j)
+    bodies, notes = [], []
+    for i, joint in enumerate(moving):
+        stop = moving[i + 1].name if i + 1 < len(moving) else None
+        parts, stack = [], [(joint.child, np.eye(4))]
+        while stack:
+            name, T = stack.pop()
+            body = _link_body(links[name], path) if name in links else None
+            if body is not None:
+                m, c, tensor = body
+                R = T[:3, :3]
+                parts.append((m, R @ c + T[:3, 3], R @ tensor @ R.T))
+            for below in children.get(name, []):
+                if below.name == stop:
+                    continue
+                _check_joint_numbers(below, path)
+                if below.type != "fixed":
+                    notes.append(
+                        f"joint {below.name!r} ({below.type}) is not in the chain: held at 0, the links behind it "
+                        f"are folded into link {i + 1} ({joint.child!r})"
+                    )
+                origin = np.eye(4) if below.origin is None else np.asarray(below.origin, dtype=float)
+                stack.append((below.child, T @ origin))
+        body = merge_bodies(parts) if parts else None
+        if body is not None and _breaks_triangle(body[2]):
+            notes.append(
+                f"the inertia of link {i + 1} breaks the triangle inequality: kept, with check_triangle = false"
+            )
+        bodies.append(body)
+    return bodies, notes
+
+
+def _breaks_triangle(inertia: np.ndarray) -> bool:
+    moments = np.linalg.eigvalsh(inertia)
+    return bool(moments[2] > moments[0] + moments[1] + TRIANGLE_TOLERANCE * moments[2])
+
+
+def _inertial_table(body) -> list[str]:
+    """The ``[joints.inertial]`` lines of a body ``(kg, m, kg m^2)``: com in mm."""
+    mass, com, tensor = body
+    scale = np.abs(tensor).max()
+    cells = [tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1], tensor[0, 2], tensor[1, 2]]
+    cells = [0.0 if abs(v) <= 1e-15 * scale else float(v) + 0.0 for v in cells]
+    lines = [
+        "[joints.inertial]          # kg; mm in {i}; kg m^2 about the com, axes of {i}",
+        f"mass = {float(mass)!r}",
+        f"com = [{', '.join(_number(c * MM_PER_M) for c in com)}]",
+        f"inertia = [{', '.join(repr(v) for v in cells)}]   # ixx, iyy, izz, ixy, ixz, iyz",
+    ]
+    if _breaks_triangle(tensor):
+        lines.append("check_triangle = false     # the URDF's data break the triangle inequality")
+    return lines

@@ -56,7 +56,7 @@ import numpy as np
 import symengine as se
 
 from kinerr.errors import KinerrError
-from kinerr.numeric import error_symbols
+from kinerr.numeric import error_symbols, lambdify
 from kinerr.symbolic import KinematicModel
 
 #: Names of the instrument-frame correction ``b`` and of the target ``t``.
@@ -232,7 +232,7 @@ class ToolPoseDerivatives:
         outputs += [se.diff(f, x) for f in R for x in variables]
         if backend is None:
             backend = "llvm" if getattr(se, "have_llvm", False) else "lambda"
-        self._function = se.Lambdify(self.args, outputs, backend=backend, cse=True)
+        self._function = lambdify(self.args, outputs, backend=backend)
         robot = model.robot
         self._joint_scale = np.where(np.array(robot.joint_is_revolute(), dtype=bool), _DEG, 1.0)
         self._error_scale = np.array([e.to_internal for e in self.errors])
