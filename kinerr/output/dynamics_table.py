@@ -5,6 +5,8 @@ from __future__ import annotations
 from kinerr.numeric import MM_PER_M, TORQUE_TERMS, DynamicsAnalysis
 from kinerr.robot import Robot
 
+from .tables import _cell, _vector_text
+
 _LABELS = {
     "tau": "tau",
     "inertial": "  inertial M(q) qdd",
@@ -12,14 +14,6 @@ _LABELS = {
     "gravity": "  gravity",
     "friction": "  friction",
 }
-
-
-def _vector_text(values) -> str:
-    return "[" + ", ".join(f"{v:g}" for v in values) + "]"
-
-
-def _cell(value: float) -> str:
-    return f"{value:>18.6f}" if abs(value) < 1e9 else f"{value:>18.9e}"
 
 
 def dynamics_table(analysis: DynamicsAnalysis, robot: Robot) -> str:
