@@ -4,7 +4,13 @@ A :class:`JointTrajectory` holds sample times ``t`` (s) and, at each, the
 joint coordinates ``q`` (deg for revolute joints, mm for prismatic ones), the
 velocities ``qd`` (per s) and the accelerations ``qdd`` (per s^2). It comes
 from a CSV file (:func:`read_trajectory_csv`) or from joint-space waypoints
-with a motion profile (:func:`waypoint_trajectory`).
+with a motion profile (:func:`waypoint_trajectory`). Either way it has at most
+:data:`MAX_SAMPLES` (10 million) samples: a CSV file's rows are counted while it
+is read (streamed, :mod:`kinerr.analysis.csvdata`), a waypoint trajectory's
+samples before they are made. CSV times increase by at least
+:data:`kinerr.limits.MIN_TIME` (1 ns) from row to row and every cell is a
+finite number within :data:`kinerr.limits.MAX_MAGNITUDE` (1e12), so that the
+spline derivatives stay finite.
 
 Derivatives not given in a CSV file come from the interpolating cubic spline
 of each joint's ``q(t)`` with not-a-knot ends (the same spline as SciPy's
@@ -30,23 +36,28 @@ velocity at both ends, ``f = 1/3`` by default so the peak velocity is
 batches (the same numbers as :func:`kinerr.numeric.evaluate.analyze` at each sample),
 and the contribution ``|S_j e_j|`` of every error (:mod:`kinerr.analysis.sensitivity`)
 along the motion. Units of the results as in :mod:`kinerr.numeric.deltas`.
+The CSV output (:func:`results_csv`, :func:`contributions_csv`) is also
+available in pieces (:func:`results_csv_blocks`, :func:`contributions_csv_blocks`),
+a block of rows at a time, to write a long trajectory without its whole text.
 """
 
 from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from kinerr.errors import KinerrError
+from kinerr.limits import MIN_TIME
 from kinerr.numeric import DELTA_QUANTITIES, Evaluator, Inputs, deltas, norms, outputs_from_rows
 from kinerr.robot import number_from_text
 from kinerr.symbolic import KinematicModel
 
-from .csvdata import csv_text, numeric_table, read_text
+from .csvdata import csv_blocks, csv_text, numeric_table, read_numeric_table
 from .sensitivity import SensitivityEvaluator, error_values, first_order_model
 
 #: Fewest samples for the spline derivatives.
@@ -54,6 +65,10 @@ SPLINE_MIN_SAMPLES = 4
 
 #: Rows evaluated per batch.
 CHUNK = 8192
+
+#: Most samples a trajectory may have, from waypoints or a CSV file (each is
+#: evaluated and written to the CSV files).
+MAX_SAMPLES = 10_000_000
 
 _VECTOR_QUANTITIES = ("position", "v", "omega", "v_dot", "omega_dot")
 
@@ -86,20 +101,33 @@ class JointTrajectory:
 
 
 def _thomas(sub: np.ndarray, diag: np.ndarray, sup: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve a diagonally dominant tridiagonal system for every column of ``rhs`` (K, k)."""
+    """Solve a diagonally dominant tridiagonal system for every column of ``rhs`` (K, k).
+
+    ``sub[i]``, ``diag[i]``, ``sup[i]``: the coefficients of unknowns ``i-1``, ``i``,
+    ``i+1`` in row ``i``. The Thomas algorithm on Python floats (one list per column):
+    the same operations in the same order as on NumPy rows, so the same numbers, without
+    NumPy's cost per scalar operation (a million rows: about 3 s instead of 10 s).
+    """
     size = len(diag)
-    c = np.empty(size)
-    d = np.empty_like(rhs)
-    c[0] = sup[0] / diag[0]
-    d[0] = rhs[0] / diag[0]
+    sub_, diag_, sup_ = sub.tolist(), diag.tolist(), sup.tolist()
+    c = [0.0] * size
+    denominators = [0.0] * size
+    c[0] = sup_[0] / diag_[0]
+    denominators[0] = diag_[0]
     for i in range(1, size):
-        denom = diag[i] - sub[i] * c[i - 1]
-        c[i] = sup[i] / denom if i < size - 1 else 0.0
-        d[i] = (rhs[i] - sub[i] * d[i - 1]) / denom
+        denominator = diag_[i] - sub_[i] * c[i - 1]
+        denominators[i] = denominator
+        c[i] = sup_[i] / denominator if i < size - 1 else 0.0
     x = np.empty_like(rhs)
-    x[-1] = d[-1]
-    for i in range(size - 2, -1, -1):
-        x[i] = d[i] - c[i] * x[i + 1]
+    for j in range(rhs.shape[1]):
+        r = rhs[:, j].tolist()
+        d = [0.0] * size
+        d[0] = r[0] / denominators[0]
+        for i in range(1, size):
+            d[i] = (r[i] - sub_[i] * d[i - 1]) / denominators[i]
+        for i in range(size - 2, -1, -1):
+            d[i] = d[i] - c[i] * d[i + 1]
+        x[:, j] = d
     return x
 
 
@@ -166,15 +194,29 @@ def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.nda
 # ------------------------------------------------------------------ CSV input
 
 
-def _samples(text: str, n: int, source: str) -> tuple[dict, dict]:
-    """The columns of a trajectory CSV (checked: names, groups, increasing t) and the groups' names."""
+#: Most rows of samples in a trajectory CSV file: as many as a waypoint
+#: trajectory may have (:data:`MAX_SAMPLES`, 10 million), counted while the file
+#: is read (:func:`kinerr.analysis.csvdata.read_numeric_table`).
+MAX_CSV_ROWS = MAX_SAMPLES
+
+
+def _columns(n: int) -> tuple[dict, set, str]:
     groups = {
         "q": [f"q{i}" for i in range(1, n + 1)],
         "qd": [f"qd{i}" for i in range(1, n + 1)],
         "qdd": [f"qdd{i}" for i in range(1, n + 1)],
     }
     allowed = {"t", *groups["q"], *groups["qd"], *groups["qdd"]}
-    names, data, lines = numeric_table(text, source, allowed, f"t, q1..q{n}, optional qd1..qd{n} and qdd1..qdd{n}")
+    return groups, allowed, f"t, q1..q{n}, optional qd1..qd{n} and qdd1..qdd{n}"
+
+
+def _samples(table, n: int, source: str) -> tuple[dict, dict]:
+    """The columns of a trajectory CSV (checked: names, groups, increasing t) and the groups' names.
+
+    ``table`` is what :func:`kinerr.analysis.csvdata.numeric_table` returns.
+    """
+    groups, _, _ = _columns(n)
+    names, data, lines = table
     missing = [c for c in ["t"] + groups["q"] if c not in names]
     for key in ("qd", "qdd"):
         present = [c for c in groups[key] if c in names]
@@ -186,41 +228,55 @@ def _samples(text: str, n: int, source: str) -> tuple[dict, dict]:
             f"qd and qdd columns are optional, but all or none of each)"
         )
     times = data[:, names.index("t")]
-    for k in range(1, len(times)):
-        if not times[k] > times[k - 1]:
+    if len(times) > 1:
+        # t must increase strictly, by at least MIN_TIME: spline derivatives divide by the steps
+        steps = np.diff(times)
+        bad = np.flatnonzero(~(steps >= MIN_TIME))
+        if bad.size:
+            k = int(bad[0]) + 1
+            if not times[k] > times[k - 1]:
+                raise KinerrError(
+                    f"{source}, line {lines[k]}: time {times[k]:g} s is not after the previous row's "
+                    f"{times[k - 1]:g} s (t must increase strictly)"
+                )
             raise KinerrError(
-                f"{source}, line {lines[k]}: time {times[k]:g} s is not after the previous row's "
-                f"{times[k - 1]:g} s (t must increase strictly)"
+                f"{source}, line {lines[k]}: time {float(times[k])!r} s is only {steps[k - 1]:g} s after the "
+                f"previous row's {float(times[k - 1])!r} s (column t: the time step must be at least {MIN_TIME:g} s)"
             )
     if len(data) < 1:
         raise KinerrError(f"{source}: the file has a header but no samples")
     return {name: data[:, k] for k, name in enumerate(names)}, groups
 
 
+def _table_of_text(text: str, n: int, source: str):
+    _, allowed, columns_help = _columns(n)
+    return numeric_table(text, source, allowed, columns_help, MAX_CSV_ROWS)
+
+
+def _table_of_file(path: str | Path, n: int):
+    _, allowed, columns_help = _columns(n)
+    return read_numeric_table(path, "trajectory file", allowed, columns_help, MAX_CSV_ROWS)
+
+
+def _joint_samples(column: dict, groups: dict) -> tuple[np.ndarray, np.ndarray]:
+    return column["t"].copy(), np.column_stack([column[c] for c in groups["q"]])
+
+
 def joint_samples_from_csv_text(text: str, n: int, source: str = "<csv>") -> tuple[np.ndarray, np.ndarray]:
     """The times ``t`` (N,) and joint values ``q`` (N, n) of a trajectory CSV
     (:func:`trajectory_from_csv_text`'s format), without the derivatives: any
     number of rows from one."""
-    column, groups = _samples(text, n, source)
-    return column["t"], np.column_stack([column[c] for c in groups["q"]])
+    return _joint_samples(*_samples(_table_of_text(text, n, source), n, source))
 
 
-def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointTrajectory:
-    """Read a joint trajectory: a header row, then one row per sample.
-
-    Columns: ``t`` (s, strictly increasing), ``q1..qn`` (deg or mm), and
-    optionally all of ``qd1..qdn`` (per s) and all of ``qdd1..qddn`` (per
-    s^2), in any order. A missing group is computed from the spline (module
-    docstring). Error messages name the line of the file.
-    """
-    column, groups = _samples(text, n, source)
+def _trajectory(column: dict, groups: dict, source: str) -> JointTrajectory:
     if len(column["t"]) < 2:
         raise KinerrError(f"{source}: a trajectory needs at least 2 rows of samples, got {len(column['t'])}")
-    t = column["t"]
-    q = np.column_stack([column[c] for c in groups["q"]])
+    t, q = _joint_samples(column, groups)
     given = {
         key: np.column_stack([column[c] for c in groups[key]]) for key in ("qd", "qdd") if groups[key][0] in column
     }
+    column.clear()  # the table's columns: not needed beyond here
     if len(given) < 2:
         qd_fit, qdd_fit = spline_derivatives(t, q)
     qd = given["qd"] if "qd" in given else qd_fit
@@ -230,15 +286,31 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
     return JointTrajectory(t=t, q=q, qd=qd, qdd=qdd, source=f"{source} ({how})")
 
 
+def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointTrajectory:
+    """Read a joint trajectory: a header row, then one row per sample.
+
+    Columns: ``t`` (s, strictly increasing, by at least
+    :data:`kinerr.limits.MIN_TIME` from row to row), ``q1..qn`` (deg or mm),
+    and optionally all of ``qd1..qdn`` (per s) and all of ``qdd1..qddn`` (per
+    s^2), in any order. A missing group is computed from the spline (module
+    docstring). Every cell is a finite number within
+    :data:`kinerr.limits.MAX_MAGNITUDE`; at most :data:`MAX_CSV_ROWS` rows
+    (10 million, the limit of waypoint trajectories). Error messages name the
+    line (and column) of the file.
+    """
+    return _trajectory(*_samples(_table_of_text(text, n, source), n, source), source)
+
+
 def read_joint_samples(path: str | Path, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Read ``t`` and ``q`` of a trajectory CSV file (:func:`joint_samples_from_csv_text`)."""
-    return joint_samples_from_csv_text(read_text(path, "trajectory file"), n, str(path))
+    """Read ``t`` and ``q`` of a trajectory CSV file (:func:`joint_samples_from_csv_text`),
+    streamed (:func:`kinerr.analysis.csvdata.read_numeric_table`)."""
+    return _joint_samples(*_samples(_table_of_file(path, n), n, str(path)))
 
 
 def read_trajectory_csv(path: str | Path, n: int) -> JointTrajectory:
-    """Read a trajectory CSV file (see :func:`trajectory_from_csv_text`)."""
-    text = read_text(path, "trajectory file")
-    return trajectory_from_csv_text(text, n, str(path))
+    """Read a trajectory CSV file (see :func:`trajectory_from_csv_text`), streamed
+    (:func:`kinerr.analysis.csvdata.read_numeric_table`): at most :data:`MAX_CSV_ROWS` rows."""
+    return _trajectory(*_samples(_table_of_file(path, n), n, str(path)), str(path))
 
 
 # ------------------------------------------------------------------ waypoints
@@ -268,10 +340,6 @@ def _profile_segment(
     qd = np.where(accel, a * tau, np.where(decel, a * (T - tau), V))
     qdd = np.where(accel, a, np.where(decel, -a, 0.0 * a))
     return q, qd, qdd
-
-
-#: Most samples a waypoint trajectory may have (each is evaluated and written to the CSV files).
-MAX_SAMPLES = 10_000_000
 
 
 def waypoint_trajectory(
@@ -429,23 +497,27 @@ def evaluate_trajectory(
     sensitivity_evaluator = sensitivity_evaluator or SensitivityEvaluator(first_order_model(model), evaluator)
     values = error_values(evaluator, inputs)
     parameters = [v for _, v in inputs.parameters]
-    nominal_parts, real_parts, contribution_parts = [], [], []
+    nominal, real, contributions = {}, {}, {}
     tr = trajectory
+
+    def store(into: dict, part: slice, values: dict) -> None:
+        """Each chunk's results go into arrays of the trajectory's length, made
+        at the first chunk (no list of chunks to join: half the peak memory)."""
+        for name, value in values.items():
+            if name not in into:
+                into[name] = np.empty((len(tr), *value.shape[1:]), dtype=value.dtype)
+            into[name][part] = value
+
     for start in range(0, len(tr), CHUNK):
         part = slice(start, start + CHUNK)
         nominal_rows = evaluator.arguments(
             tr.q[part], tr.qd[part], tr.qdd[part], np.zeros(len(values)), parameters, inputs.g
         )
         real_rows = evaluator.arguments(tr.q[part], tr.qd[part], tr.qdd[part], values, parameters, inputs.g)
-        nominal_parts.append(outputs_from_rows(evaluator.raw(nominal_rows)))
-        real_parts.append(outputs_from_rows(evaluator.raw(real_rows)))
+        store(nominal, part, outputs_from_rows(evaluator.raw(nominal_rows)))
+        store(real, part, outputs_from_rows(evaluator.raw(real_rows)))
         S = sensitivity_evaluator.sensitivities(nominal_rows)
-        contribution_parts.append({name: np.linalg.norm(S[name] * values, axis=1) for name in S})
-
-    def joined(parts):
-        return {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
-
-    nominal, real = joined(nominal_parts), joined(real_parts)
+        store(contributions, part, {name: np.linalg.norm(S[name] * values, axis=1) for name in S})
     return TrajectoryResult(
         robot=model.robot.name,
         title=model.robot.title,
@@ -455,7 +527,7 @@ def evaluate_trajectory(
         nominal=nominal,
         real=real,
         delta=deltas(nominal, real),
-        contributions=joined(contribution_parts),
+        contributions=contributions,
     )
 
 
@@ -477,10 +549,7 @@ def joint_trajectory_csv(t, q) -> str:
     return csv_text(["t"] + [f"q{i}" for i in range(1, q.shape[1] + 1)], [np.asarray(t, dtype=float), *q.T])
 
 
-def results_csv(result: TrajectoryResult) -> str:
-    """One row per sample: ``t, q.., qd.., qdd..``, then ``nominal_<quantity>_<x|y|z>``,
-    ``real_...`` (position, v, omega, v_dot, omega_dot), ``delta_...`` (also
-    orientation, the rotation vector) and ``abs_delta_<quantity>``."""
+def _results_table(result: TrajectoryResult) -> tuple[list[str], list[np.ndarray]]:
     header, columns = _joint_columns(result.trajectory)
     for prefix, table in (("nominal", result.nominal), ("real", result.real)):
         for name in _VECTOR_QUANTITIES:
@@ -494,14 +563,44 @@ def results_csv(result: TrajectoryResult) -> str:
     for name, size in result.delta_norms.items():
         header.append(f"abs_delta_{name}")
         columns.append(size)
-    return csv_text(header, columns, digits=12)
+    return header, columns
 
 
-def contributions_csv(result: TrajectoryResult) -> str:
-    """One row per sample: ``t``, then ``<quantity>_<error>`` = ``|S_j e_j|``."""
+def _contributions_table(result: TrajectoryResult) -> tuple[list[str], list[np.ndarray]]:
     header, columns = ["t"], [result.trajectory.t]
     for name in DELTA_QUANTITIES:
         for j, e in enumerate(result.errors):
             header.append(f"{name}_{e.name}")
             columns.append(result.contributions[name][:, j])
-    return csv_text(header, columns, digits=12)
+    return header, columns
+
+
+#: Significant digits of the numbers in trajectory.csv and contributions.csv.
+RESULT_DIGITS = 12
+
+
+def results_csv(result: TrajectoryResult) -> str:
+    """One row per sample: ``t, q.., qd.., qdd..``, then ``nominal_<quantity>_<x|y|z>``,
+    ``real_...`` (position, v, omega, v_dot, omega_dot), ``delta_...`` (also
+    orientation, the rotation vector) and ``abs_delta_<quantity>``.
+
+    The same text as :func:`results_csv_blocks` joined; for a long trajectory,
+    write those pieces to the file one by one instead of building this text."""
+    return csv_text(*_results_table(result), digits=RESULT_DIGITS)
+
+
+def results_csv_blocks(result: TrajectoryResult) -> Iterator[str]:
+    """:func:`results_csv` in pieces (the header, then a block of rows at a time:
+    :func:`kinerr.analysis.csvdata.csv_blocks`), for writing a file without the whole text."""
+    return csv_blocks(*_results_table(result), digits=RESULT_DIGITS)
+
+
+def contributions_csv(result: TrajectoryResult) -> str:
+    """One row per sample: ``t``, then ``<quantity>_<error>`` = ``|S_j e_j|``
+    (:func:`contributions_csv_blocks` joined)."""
+    return csv_text(*_contributions_table(result), digits=RESULT_DIGITS)
+
+
+def contributions_csv_blocks(result: TrajectoryResult) -> Iterator[str]:
+    """:func:`contributions_csv` in pieces, a block of rows at a time."""
+    return csv_blocks(*_contributions_table(result), digits=RESULT_DIGITS)

@@ -16,17 +16,29 @@ def register(sub) -> None:
         "not finite, is an error that names the field.",
     )
     parser.add_argument("file", help="a workspace written by --save (.json or .mat)")
-    parser.add_argument("--equations", action="store_true", help="print every symbolic expression in full")
+    parser.add_argument("--equations", action="store_true", help="print every symbolic expression in full (as saved)")
     parser.set_defaults(func=run)
 
 
 def _printable(text: str) -> str:
     """Text from the file with control characters escaped, so that it stays on its line."""
+    if text.isprintable():
+        return text
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
+def _expression_text(text: str) -> str:
+    """A checked expression's saved text (``^`` read as ``**``) on one line: its
+    white space (the reader allows any) as single spaces."""
+    return text if text.isprintable() else _printable(" ".join(text.split()))
+
+
 def run(args) -> int:
-    ws = load_workspace(args.file)  # checked: every field used below has its type, shape and finite value
+    # Checked: every field used below has its type, shape and finite value; every
+    # expression is read and checked, then dropped (only its text is kept):
+    # SymPy conversion and printing, and keeping the parsed trees (7 GB), made a
+    # large workspace (the Panda's full error model, 160 MB) slow.
+    ws = load_workspace(args.file, keep_expressions=False)
     lines = [
         f"kinerr workspace {_printable(args.file)}: robot {_printable(ws.robot)} ({_printable(ws.robot_source)})"
         + (", vd_0 = [0, 0, g]" if ws.gravity else "")
@@ -36,10 +48,10 @@ def run(args) -> int:
         lines += ["", analysis_table(analysis, _printable(ws.robot))]
     lines += ["", "symbolic results in frame {0} (angles in rad inside the expressions):"]
     for name in QUANTITIES:
-        matrix = ws.frame0[name]
-        size = sum(len(str(e)) for e in matrix)
-        lines.append(f"  {name}: {matrix.rows}x{matrix.cols}, {size} characters")
+        texts = ws.frame0_text[name]
+        size = sum(len(text) for text in texts)
+        lines.append(f"  {name}: {'3x3' if name == 'rotation' else '3x1'}, {size} characters")
         if args.equations:
-            lines += [f"    {name}[{index}] = {expr}" for index, expr in enumerate(matrix)]
+            lines += [f"    {name}[{index}] = {_expression_text(text)}" for index, text in enumerate(texts)]
     print("\n".join(lines))  # all at once: a failure above prints nothing
     return 0

@@ -29,6 +29,7 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+import symengine as se
 import sympy
 
 from kinerr.errors import KinerrError
@@ -43,9 +44,21 @@ SHORT = {"position": "p", "rotation": "R", "v": "v", "omega": "w", "v_dot": "vd"
 def matlab_text(expr) -> str:
     """An expression as MATLAB text (``^`` for powers), for ``str2sym``.
 
+    A SymEngine expression (the model's) is printed by SymEngine, the text that
+    a JSON workspace holds with ``**`` as ``^``: SymEngine's printer is C++,
+    where SymPy's (used for SymPy expressions) took 99% of the time of saving
+    the Panda's full error model (its 24 entries, 160 MB of text: minutes).
+    Both print the same operators with the same precedence rules: powers of
+    powers in parentheses, unary minus below ``^`` (``-x^2`` is ``-(x^2)`` in
+    MATLAB as in Python), functions ``sin``, ``cos``, ``sqrt`` and ``pi`` by name.
+
     >>> matlab_text(parse_printed_expression("l1**2*sin(q1 + dq1)"))
     'l1^2*sin(dq1 + q1)'
+    >>> matlab_text(parse_printed_expression("-(l1 + l2)**2/2 - (l1**2)**3"))
+    '-l1^6 + (-1/2)*(l1 + l2)^2'
     """
+    if isinstance(expr, se.Basic):
+        return str(expr).replace("**", "^")
     return sympy.sstr(to_sympy(expr), order="none").replace("**", "^")
 
 

@@ -27,6 +27,7 @@ import math
 import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
 
 import numpy as np
@@ -103,16 +104,55 @@ def save_workspace(path: str | Path, model: KinematicModel, analysis: Analysis |
         write_atomically(path, mat_bytes(model, analysis))
 
 
+class SympyMatrices(Mapping):
+    """Quantity -> SymPy matrix, each converted from its SymEngine matrix when
+    first looked up (then kept): reading a workspace checks every expression
+    in SymEngine, and only what is used is converted (the Panda's full error
+    model: 160 MB of expressions; ``kinerr show`` converts none)."""
+
+    def __init__(self, matrices: Mapping[str, se.DenseMatrix] | None):
+        self._kept = matrices is not None
+        self._symengine = dict(matrices) if matrices is not None else dict.fromkeys(QUANTITIES)
+        self._sympy: dict[str, sympy.Matrix] = {}
+
+    def __getitem__(self, name: str) -> sympy.Matrix:
+        if not self._kept:
+            raise KinerrError("the workspace was loaded without its expressions (keep_expressions=False)")
+        if name not in self._sympy:
+            self._sympy[name] = sympy.Matrix(to_sympy(self._symengine[name]))
+        return self._sympy[name]
+
+    def __iter__(self):
+        return iter(self._symengine)
+
+    def __len__(self) -> int:
+        return len(self._symengine)
+
+    def __repr__(self) -> str:
+        if not self._kept:
+            return "SympyMatrices(not kept)"
+        shapes = ", ".join(f"{name!r}: {m.rows}x{m.cols}" for name, m in self._symengine.items())
+        return f"SympyMatrices({{{shapes}}})"
+
+
 @dataclass(frozen=True)
 class Workspace:
     """A loaded workspace: ``frame0`` maps each quantity to a SymPy matrix
-    (3x1, or 3x3 for rotation); ``analysis`` is the saved numbers or None."""
+    (3x1, or 3x3 for rotation; converted when first looked up: :class:`SympyMatrices`);
+    ``analysis`` is the saved numbers or None.
+
+    ``frame0_symengine`` holds the same matrices in SymEngine (as read and
+    checked), ``frame0_text`` each quantity's expressions as the file holds them
+    (row by row, MATLAB's ``^`` read as ``**``), for printing without converting.
+    """
 
     robot: str
     robot_source: str
     gravity: bool
-    frame0: dict
+    frame0: Mapping
     analysis: dict | None
+    frame0_symengine: Mapping = dataclass_field(default_factory=dict, compare=False, repr=False)
+    frame0_text: Mapping = dataclass_field(default_factory=dict, compare=False, repr=False)
 
 
 # ------------------------------------------------------------------ checking
@@ -265,18 +305,18 @@ def _named_numbers(value, field: str) -> dict[str, float]:
 _NON_FINITE_NAMES = frozenset({"nan", "inf", "infinity", "oo", "zoo"})
 
 
-def _expression(value, field: str) -> sympy.Basic:
-    """A saved expression string read back with kinerr's safe parser."""
+def _expression(value, field: str) -> se.Basic:
+    """A saved expression string read back with kinerr's safe parser, checked
+    (in SymEngine: converting to SymPy is left to :class:`SympyMatrices`)."""
     text = _text(value, field, MAX_EXPRESSION_CHARS)
     try:
         parsed = parse_printed_expression(text)
-        # Checked in SymEngine (faster than SymPy on large expressions), before converting.
         bad = sorted(str(s) for s in parsed.free_symbols if str(s).lower() in _NON_FINITE_NAMES)
         if bad:
             raise WorkspaceError(field, f"{bad[0]!r} is not a finite number")
         if parsed.has(se.nan, se.zoo, se.oo, -se.oo):
             raise WorkspaceError(field, "the expression is not finite")
-        return to_sympy(parsed)
+        return parsed
     except WorkspaceError:
         raise
     except KinerrError as exc:
@@ -287,8 +327,10 @@ def _expression(value, field: str) -> sympy.Basic:
         raise WorkspaceError(field, f"cannot read the expression {_short(text)} ({type(exc).__name__})") from None
 
 
-def _frame0(value, field: str = "frame0") -> dict:
-    frame0 = {}
+def _frame0(value, field: str = "frame0", keep: bool = True) -> tuple[dict, dict]:
+    """Each quantity's checked expressions as a SymEngine matrix (none if not
+    ``keep``: each is read, checked and dropped), and its texts (row by row)."""
+    frame0, texts = {}, {}
     data = _mapping(value, field)
     for name in QUANTITIES:
         where = _child(field, name)
@@ -296,14 +338,20 @@ def _frame0(value, field: str = "frame0") -> dict:
         if name == "rotation":
             rows = _sequence(entries, where, 3, "rows of 3 expressions (3x3)")
             rows = [_sequence(row, _child(where, a), 3, "expressions") for a, row in enumerate(rows)]
-            cells = [
-                [_expression(e, _child(_child(where, a), b)) for b, e in enumerate(row)] for a, row in enumerate(rows)
-            ]
+            places = [[_child(_child(where, a), b) for b in range(3)] for a in range(3)]
         else:
-            items = _sequence(entries, where, 3, "expressions")
-            cells = [[_expression(e, _child(where, a))] for a, e in enumerate(items)]
-        frame0[name] = sympy.Matrix(cells)
-    return frame0
+            rows = [[e] for e in _sequence(entries, where, 3, "expressions")]
+            places = [[_child(where, a)] for a in range(3)]
+        if keep:
+            frame0[name] = se.DenseMatrix(
+                [[_expression(e, place) for e, place in zip(row, row_places)] for row, row_places in zip(rows, places)]
+            )
+        else:  # one at a time, each dropped when checked: the Panda's largest entries parse to gigabytes
+            for row, row_places in zip(rows, places):
+                for e, place in zip(row, row_places):
+                    _expression(e, place)
+        texts[name] = [e for row in rows for e in row]  # checked text: _expression read each
+    return frame0, texts
 
 
 def _quantities(value, field: str, delta: bool) -> dict:
@@ -355,21 +403,31 @@ def check_analysis(data, field: str = "analysis") -> dict:
     return out
 
 
-def workspace_from_dict(data) -> Workspace:
+def workspace_from_dict(data, *, keep_expressions: bool = True) -> Workspace:
     """The :class:`Workspace` of a workspace's content (parsed JSON, or a ``.mat``
     file in the same structure), every field checked: types, shapes, finite
-    numbers, expressions. Raises :class:`WorkspaceError` naming the field."""
+    numbers, expressions. Raises :class:`WorkspaceError` naming the field.
+
+    ``keep_expressions=False``: every expression is read and checked, then
+    dropped; the workspace has only their texts (``frame0_text``), and looking
+    up ``frame0`` raises :class:`KinerrError` (``kinerr show`` needs no more)."""
     data = _mapping(data, "(the file)")
     version = _get(data, "kinerr_workspace", "")
     if not _is_number(version) or version != FORMAT_VERSION:
         raise WorkspaceError("kinerr_workspace", f"expected {FORMAT_VERSION}, got {_describe(version)}")
     analysis = data.get("analysis")
+    robot = _text(_get(data, "robot", ""), "robot")
+    robot_source = _text(data.get("robot_source", ""), "robot_source")
+    gravity = _flag(data.get("gravity", False), "gravity")
+    frame0, texts = _frame0(_get(data, "frame0", ""), keep=keep_expressions)
     return Workspace(
-        robot=_text(_get(data, "robot", ""), "robot"),
-        robot_source=_text(data.get("robot_source", ""), "robot_source"),
-        gravity=_flag(data.get("gravity", False), "gravity"),
-        frame0=_frame0(_get(data, "frame0", "")),
+        robot=robot,
+        robot_source=robot_source,
+        gravity=gravity,
+        frame0=SympyMatrices(frame0 if keep_expressions else None),
         analysis=None if analysis is None else check_analysis(analysis),
+        frame0_symengine=frame0,
+        frame0_text=texts,
     )
 
 
@@ -426,11 +484,13 @@ def _field_with_variable(field: str, variables: Mapping[str, str]) -> str:
     return f"{field} ({variables[best]})" if best else field
 
 
-def load_workspace(path: str | Path) -> Workspace:
+def load_workspace(path: str | Path, *, keep_expressions: bool = True) -> Workspace:
     """Load a workspace written by :func:`save_workspace` (``.json`` or ``.mat``).
 
     Every field is checked before use (:func:`workspace_from_dict`); a file of
-    the wrong shape raises a :class:`KinerrError` naming the field.
+    the wrong shape raises a :class:`KinerrError` naming the field. With
+    ``keep_expressions=False`` the expressions are checked but not kept (only
+    their texts: :func:`workspace_from_dict`), for printing a large workspace.
     """
     content = read_workspace_bytes(path)
     name = repr(str(path))
@@ -447,7 +507,7 @@ def load_workspace(path: str | Path) -> Workspace:
         if not isinstance(data, dict) or "kinerr_workspace" not in data:
             raise KinerrError(f"{name} is not a kinerr workspace (no 'kinerr_workspace': {FORMAT_VERSION})")
     try:
-        return workspace_from_dict(data)
+        return workspace_from_dict(data, keep_expressions=keep_expressions)
     except WorkspaceError as exc:
         field = _field_with_variable(exc.field, variables)
         raise KinerrError(f"{name} is not a valid kinerr workspace: {field}: {exc.problem}") from None

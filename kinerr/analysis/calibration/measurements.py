@@ -10,8 +10,11 @@ A CSV file with a header row, one row per pose, columns in any order:
 * optionally ``sigma``: the standard deviation of this row's position
   coordinates, mm (a per-row weight; > 0).
 
-Every cell must be a finite number and every ``q`` within the robot's joint
-limits; messages name the file, the line and the column.
+Every cell must be a finite number within :data:`kinerr.limits.MAX_MAGNITUDE`
+(1e12) and every ``q`` within the robot's joint limits; messages name the file,
+the line and the column. Files are read with the streamed CSV reader of
+:mod:`kinerr.analysis.csvdata` (a byte-order mark ignored, at most
+:data:`kinerr.analysis.csvdata.MAX_ROWS` rows).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import numpy as np
 from kinerr.errors import KinerrError
 from kinerr.robot import Robot
 
-from ..csvdata import csv_text, numeric_table, read_text
+from ..csvdata import csv_text, numeric_table, read_numeric_table
 
 POSITION_COLUMNS = ("x", "y", "z")
 ROTATION_COLUMNS = ("rx", "ry", "rz")
@@ -85,12 +88,27 @@ def _unit(revolute: bool) -> str:
     return "deg" if revolute else "mm"
 
 
+def _measurement_columns(robot: Robot) -> tuple[set, str]:
+    n = robot.n
+    allowed = {*(f"q{i}" for i in range(1, n + 1)), *POSITION_COLUMNS, *ROTATION_COLUMNS, "sigma"}
+    return allowed, f"q1..q{n}, x, y, z, optional rx, ry, rz and sigma"
+
+
+def _poses_columns(robot: Robot) -> tuple[set, str]:
+    allowed, _ = _measurement_columns(robot)
+    return allowed, f"q1..q{robot.n} (other measurement columns are ignored)"
+
+
 def measurements_from_csv_text(text: str, robot: Robot, source: str = "<csv>") -> Measurements:
     """Read measurement rows (module docstring) for ``robot``."""
+    return _measurements(numeric_table(text, source, *_measurement_columns(robot)), robot, source)
+
+
+def _measurements(table, robot: Robot, source: str) -> Measurements:
+    names, data, lines = table
+    lines = np.asarray(lines).tolist()  # Python ints: Measurements.lines is a tuple of int
     n = robot.n
     joints = [f"q{i}" for i in range(1, n + 1)]
-    allowed = {*joints, *POSITION_COLUMNS, *ROTATION_COLUMNS, "sigma"}
-    names, data, lines = numeric_table(text, source, allowed, f"q1..q{n}, x, y, z, optional rx, ry, rz and sigma")
     missing = [c for c in [*joints, *POSITION_COLUMNS] if c not in names]
     rotation_given = [c for c in ROTATION_COLUMNS if c in names]
     if rotation_given:
@@ -139,10 +157,13 @@ def poses_from_csv_text(text: str, robot: Robot, source: str = "<csv>") -> np.nd
 
     A measurement file is a poses file too: its other columns are not read.
     """
+    return _poses(numeric_table(text, source, *_poses_columns(robot)), robot, source)
+
+
+def _poses(table, robot: Robot, source: str) -> np.ndarray:
+    names, data, lines = table
     n = robot.n
     joints = [f"q{i}" for i in range(1, n + 1)]
-    allowed = {*joints, *POSITION_COLUMNS, *ROTATION_COLUMNS, "sigma"}
-    names, data, lines = numeric_table(text, source, allowed, f"q1..q{n} (other measurement columns are ignored)")
     missing = [c for c in joints if c not in names]
     if missing:
         raise KinerrError(f"{source}: missing columns {', '.join(missing)} (need q1..q{n})")
@@ -154,8 +175,9 @@ def poses_from_csv_text(text: str, robot: Robot, source: str = "<csv>") -> np.nd
 
 
 def read_poses(path: str | Path, robot: Robot) -> np.ndarray:
-    """Read a poses file (:func:`poses_from_csv_text`)."""
-    return poses_from_csv_text(read_text(path, "poses file"), robot, str(path))
+    """Read a poses file (:func:`poses_from_csv_text`), streamed
+    (:func:`kinerr.analysis.csvdata.read_numeric_table`)."""
+    return _poses(read_numeric_table(path, "poses file", *_poses_columns(robot)), robot, str(path))
 
 
 def poses_csv(q) -> str:
@@ -165,8 +187,9 @@ def poses_csv(q) -> str:
 
 
 def read_measurements(path: str | Path, robot: Robot) -> Measurements:
-    """Read a measurement file (module docstring)."""
-    return measurements_from_csv_text(read_text(path, "measurement file"), robot, str(path))
+    """Read a measurement file (module docstring), streamed
+    (:func:`kinerr.analysis.csvdata.read_numeric_table`)."""
+    return _measurements(read_numeric_table(path, "measurement file", *_measurement_columns(robot)), robot, str(path))
 
 
 def measurements_csv(q, position, rotation=None, sigma=None) -> str:
