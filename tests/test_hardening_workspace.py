@@ -528,6 +528,34 @@ def test_mat_compression_bomb_is_refused(tmp_path, capsys, saved, monkeypatch):
     _refused(capsys, target, "expands to more than the 1048576 bytes kinerr reads")
 
 
+def test_mat_that_crashes_scipys_reader_is_one_line(tmp_path, capsys):
+    """Zeros over a variable's header make SciPy 1.17's compiled reader segfault;
+    read in a child process, that is one line and exit 2, not a dead process."""
+    good = tmp_path / "W.mat"
+    assert main(["analyze", "--save", str(good)]) == 0
+    capsys.readouterr()
+    data = good.read_bytes()
+    damaged = tmp_path / "Z.mat"
+    damaged.write_bytes(data[:188] + b"\0" * 512 + data[700:])
+    _refused(capsys, damaged, "Z.mat' is not a MATLAB data file kinerr can read: SciPy's reader crashed on it")
+
+
+def test_mat_errors_and_results_cross_the_child_process(tmp_path, capsys, saved, monkeypatch):
+    """The child hands back the reader's one-line errors and its result; without
+    ``os.fork`` the file is read in the process itself, to the same answer."""
+    variables = {k: v for k, v in saved[1].items() if k != "kinerr_workspace"}
+    target = tmp_path / "ws.mat"
+    _write_mat(target, variables)
+    _refused(capsys, target, "is not a kinerr workspace (no kinerr_workspace = 1)")
+    good = tmp_path / "good.mat"
+    assert main(["analyze", "--save", str(good)]) == 0
+    capsys.readouterr()
+    forked = load_workspace(good)
+    monkeypatch.delattr(os, "fork")
+    _refused(capsys, target, "is not a kinerr workspace (no kinerr_workspace = 1)")
+    assert load_workspace(good) == forked
+
+
 # ------------------------------------------------------------------ files that are no workspace
 
 

@@ -7,6 +7,7 @@ import base64
 import copy
 import json
 import math
+import os
 from html.parser import HTMLParser
 
 import numpy as np
@@ -27,6 +28,7 @@ from kinerr.cli import main
 from kinerr.errors import KinerrError
 from kinerr.numeric import example_inputs
 from kinerr.output.calibration_report import (
+    MAX_RESULT_BYTES,
     SETS,
     calibration_result_dict,
     calibration_result_from_dict,
@@ -211,6 +213,19 @@ def test_files_that_are_no_calibration_result(tmp_path):
             read_calibration_result(tmp_path / name)
     with pytest.raises(KinerrError, match="not found"):
         read_calibration_result(tmp_path / "missing.json")
+    with pytest.raises(KinerrError, match="is a folder"):
+        read_calibration_result(tmp_path)
+    with pytest.raises(KinerrError, match="calibration result '/dev/zero': not a regular file"):
+        read_calibration_result("/dev/zero")
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    with pytest.raises(KinerrError, match="not a regular file"):
+        read_calibration_result(fifo)
+    big = tmp_path / "big.json"
+    with open(big, "wb") as file:
+        file.truncate(MAX_RESULT_BYTES + 1)
+    with pytest.raises(KinerrError, match=f"more than the {MAX_RESULT_BYTES} kinerr reads"):
+        read_calibration_result(big)
 
 
 def test_pose_results_carry_the_target_rotation(saved):

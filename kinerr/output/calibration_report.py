@@ -37,6 +37,7 @@ import numpy as np
 from kinerr.analysis.calibration import LOSSES, CalibrationRun, measurement_model, predict
 from kinerr.errors import KinerrError
 from kinerr.limits import require_finite
+from kinerr.robot import read_bounded_text
 
 #: The residual sets, in the order of the report's tables.
 SETS = ("fit_before", "fit_after", "holdout_before", "holdout_after")
@@ -67,6 +68,9 @@ _STATUSES = ("identified", "fixed")
 _UNITS = ("deg", "mm")
 #: How closely the saved RMS and largest residuals must match the saved lists (relative).
 _CONSISTENCY = 1e-9
+
+#: The largest calibration result file read (bytes): a result holds a few numbers per error.
+MAX_RESULT_BYTES = 16 * 1024 * 1024
 
 
 def residual_distances(run: CalibrationRun, model) -> dict:
@@ -308,15 +312,11 @@ def calibration_result_from_dict(data, source: str = "<calibration result>") -> 
 
 
 def read_calibration_result(path: str | Path) -> dict:
-    """Read and check a saved calibration result file (:func:`calibration_result_from_dict`)."""
-    try:
-        text = Path(path).read_text("utf-8-sig")
-    except FileNotFoundError:
-        raise KinerrError(f"calibration result {str(path)!r} not found") from None
-    except IsADirectoryError:
-        raise KinerrError(f"calibration result {str(path)!r} is a folder; give the path of a .json file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise KinerrError(f"cannot read calibration result {str(path)!r}: {exc}") from None
+    """Read and check a saved calibration result file (:func:`calibration_result_from_dict`):
+    a regular file of at most :data:`MAX_RESULT_BYTES`."""
+    if Path(path).is_dir():
+        raise KinerrError(f"calibration result {str(path)!r} is a folder; give the path of a .json file")
+    text = read_bounded_text(path, "calibration result", MAX_RESULT_BYTES, encoding="utf-8-sig")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

@@ -18,12 +18,22 @@ with SciPy's ``savemat`` so that a user can go on in MATLAB (or Octave):
 :func:`read_mat` turns such a file back into the structure of a JSON workspace
 (without judging it); :func:`kinerr.output.workspace.load_workspace` then checks
 both formats with the same code, and names the MATLAB variable of a bad field.
+
+SciPy's reader is compiled code that can crash the process on some damaged
+files (a segmentation fault, not an exception; e.g. zeros written over a
+variable's header). Where the system can ``fork`` (Linux, macOS), the file is
+therefore read in a child process that hands back plain Python data, and a
+crash becomes a one-line error; elsewhere it is read in the process itself.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import io
+import os
+import pickle
 import re
+import signal
 import struct
 import zlib
 from pathlib import Path
@@ -182,10 +192,58 @@ def read_mat(path: str | Path, content: bytes, max_bytes: int) -> tuple[dict, di
 
     name = repr(str(path))
     _check_expanded_size(content, name, max_bytes)
+    return _isolated(_read_checked, name, loadmat, content, name)
+
+
+def _read_checked(loadmat, content: bytes, name: str) -> tuple[dict, dict]:
     try:
         return _workspace(loadmat, content, name)
     except RecursionError:  # cells in cells in cells ...
         raise KinerrError(f"{name} is not a valid kinerr workspace: nested too deeply") from None
+
+
+def _isolated(function, name: str, *args):
+    """``function(*args)`` run in a forked child, its result (plain Python data)
+    or its :class:`KinerrError` handed back through a pipe; a child that dies
+    (a crash in compiled code) is a KinerrError naming the file. Without
+    ``os.fork`` (Windows), ``function(*args)`` in this process."""
+    if not hasattr(os, "fork"):
+        return function(*args)
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: never returns into the caller's code
+        status = 1
+        try:
+            os.close(read_end)
+            faulthandler.disable()  # a crash is reported by the parent, in one line
+            quiet = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(quiet, 1)
+            os.dup2(quiet, 2)
+            try:
+                outcome = ("result", function(*args))
+            except KinerrError as exc:
+                outcome = ("error", str(exc))
+            except MemoryError:
+                outcome = ("error", f"{name} is not a MATLAB data file kinerr can read: out of memory reading it")
+            with os.fdopen(write_end, "wb") as pipe:
+                pickle.dump(outcome, pipe, protocol=pickle.HIGHEST_PROTOCOL)
+            status = 0
+        finally:
+            os._exit(status)
+    os.close(write_end)
+    with os.fdopen(read_end, "rb") as pipe:
+        data = pipe.read()
+    _, status = os.waitpid(pid, 0)
+    if not data or os.waitstatus_to_exitcode(status) != 0:
+        code = os.waitstatus_to_exitcode(status)
+        how = f"exit status {code}"
+        if code < 0:
+            how = f"signal {signal.Signals(-code).name}" if -code in signal.valid_signals() else f"signal {-code}"
+        raise KinerrError(f"{name} is not a MATLAB data file kinerr can read: SciPy's reader crashed on it ({how})")
+    kind, value = pickle.loads(data)  # our own child's data, not the file's
+    if kind == "error":
+        raise KinerrError(value)
+    return value
 
 
 def _workspace(loadmat, content: bytes, name: str) -> tuple[dict, dict]:
