@@ -53,8 +53,9 @@ def pinocchio_chain(path, base: str, joint_names: list[str], g: float = G):
     return model, ids
 
 
-def pinocchio_torques(model, ids, revolute, q, qd, qdd) -> dict:
-    """``tau``, ``M`` and ``gravity`` (SI) at kinerr's interface q, qd, qdd (deg or mm), in chain order."""
+def pinocchio_torques(model, ids, revolute, q, qd, qdd, friction=False) -> dict:
+    """``tau``, ``M`` and ``gravity`` (SI) at kinerr's interface q, qd, qdd (deg or mm), in chain order;
+    with ``friction``, ``tau`` adds the URDF's ``<dynamics>``: ``damping qd + friction sign(qd)``."""
     import pinocchio as pin
 
     scale = np.where(revolute, math.pi / 180, 1e-3)
@@ -69,7 +70,10 @@ def pinocchio_torques(model, ids, revolute, q, qd, qdd) -> dict:
         vv[joint.idx_v], av[joint.idx_v] = rate, acceleration
     data = model.createData()
     order = [model.joints[jid].idx_v for jid in ids]
-    tau = np.array(pin.rnea(model, data, qv, vv, av))[order]
+    tau = np.array(pin.rnea(model, data, qv, vv, av))
+    if friction:
+        tau = tau + np.asarray(model.damping) * vv + np.asarray(model.friction) * np.sign(vv)
+    tau = tau[order]
     M = np.array(pin.crba(model, data, qv))
     M = (np.triu(M) + np.triu(M, 1).T)[np.ix_(order, order)]
     gravity = np.array(pin.computeGeneralizedGravity(model, data, qv))[order]
@@ -98,7 +102,9 @@ def joint_names(text: str) -> list[str]:
     return [row["name"] for row in data["joints"]]
 
 
-def compare_with_urdf(robot, path, base, names, seed, with_errors=False, count=4, backend=None, edit=None) -> float:
+def compare_with_urdf(
+    robot, path, base, names, seed, with_errors=False, count=4, backend=None, edit=None, friction=False
+) -> float:
     """Largest relative difference, over random states, of kinerr's torques (nominal,
     or real) and Pinocchio's on ``path`` with joints ``names`` (the rest locked;
     ``edit(model)`` may change Pinocchio's model first)."""
@@ -114,7 +120,7 @@ def compare_with_urdf(robot, path, base, names, seed, with_errors=False, count=4
         dq = None if with_errors else [0.0] * robot.n
         inputs = with_overrides(robot, base_inputs, q=list(q), qd=list(qd), qdd=list(qdd), dq=dq)
         ours = kinerr_torques(evaluator, inputs, with_errors)
-        worst = max(worst, largest_difference(ours, pinocchio_torques(model, ids, revolute, q, qd, qdd)))
+        worst = max(worst, largest_difference(ours, pinocchio_torques(model, ids, revolute, q, qd, qdd, friction)))
     return worst
 
 
@@ -128,7 +134,7 @@ def test_imported_urdf_against_pinocchio_on_the_same_file(key):
     robot = robot_from_toml_text(text, f"{key}.toml")
     assert robot.has_inertial_data
     # the NumPy route: SymEngine's cse clashes with parameters named x<k> (see below)
-    worst = compare_with_urdf(robot, path, base, joint_names(text), seed=21, backend="numpy")
+    worst = compare_with_urdf(robot, path, base, joint_names(text), seed=21, backend="numpy", friction=True)
     assert worst < RTOL, f"{key}: {worst:.3e}"
     if key == "panda":  # the fingers (prismatic, beside the tip) are held at 0, with a note each
         assert len(notes) == 2
@@ -146,7 +152,10 @@ def test_imported_urdf_with_the_cse_backends(key, backend):
     path, base, tip = CHAINS[key]
     text = robot_text_from_urdf(path, base, tip)
     robot = robot_from_toml_text(text, f"{key}.toml")
-    assert compare_with_urdf(robot, path, base, joint_names(text), seed=100, count=20, backend=backend) < RTOL
+    assert (
+        compare_with_urdf(robot, path, base, joint_names(text), seed=100, count=20, backend=backend, friction=True)
+        < RTOL
+    )
 
 
 # ---------------------------------------------------------------- built-in robots

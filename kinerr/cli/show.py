@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from kinerr.output import analysis_from_dict, analysis_table, load_workspace
+from kinerr.output import analysis_from_dict, analysis_table, dynamics_text, load_dynamics, load_workspace
 from kinerr.symbolic import QUANTITIES
 
 
@@ -15,7 +15,7 @@ def register(sub) -> None:
         "is checked first: a field of the wrong type or shape, or a number that is "
         "not finite, is an error that names the field.",
     )
-    parser.add_argument("file", help="a workspace written by --save (.json or .mat)")
+    parser.add_argument("file", help="a workspace written by --save (.json or .mat; of analyze or dynamics)")
     parser.add_argument("--equations", action="store_true", help="print every symbolic expression in full (as saved)")
     parser.set_defaults(func=run)
 
@@ -34,6 +34,11 @@ def _expression_text(text: str) -> str:
 
 
 def run(args) -> int:
+    dynamics = load_dynamics(args.file)  # a saved `kinerr dynamics` result, every field checked; None if not one
+    if dynamics is not None:
+        label = f"kinerr dynamics workspace {_printable(args.file)}: robot {_printable(dynamics['robot'])}"
+        print(dynamics_text(dynamics, label))
+        return 0
     # Checked: every field used below has its type, shape and finite value; every
     # expression is read and checked, then dropped (only its text is kept):
     # SymPy conversion and printing, and keeping the parsed trees (7 GB), made a

@@ -10,7 +10,8 @@ Matplotlib is imported only where a plot is made (:mod:`kinerr.output.plots`).
 
 from .analysis_tables import sensitivity_table, tolerance_table, trajectory_table
 from .codegen import LANGUAGES, function_name, generate, generate_c_header, operation_count, program
-from .dynamics_table import dynamics_table
+from .dynamics_table import dynamics_table, dynamics_text
+from .dynamics_workspace import check_dynamics_path, dynamics_dict, dynamics_json, load_dynamics, save_dynamics
 from .files import check_destination, check_destinations, write_atomically, write_files_atomically
 from .matfile import matlab_text
 from .report import make_report, report_html
@@ -32,14 +33,19 @@ __all__ = [
     "analysis_table",
     "check_destination",
     "check_destinations",
+    "check_dynamics_path",
     "check_workspace_path",
     "derivation_text",
+    "dynamics_dict",
+    "dynamics_json",
     "dynamics_table",
+    "dynamics_text",
     "fixed_locations",
     "frame0_strings",
     "function_name",
     "generate",
     "generate_c_header",
+    "load_dynamics",
     "load_workspace",
     "make_report",
     "matlab_text",
@@ -47,6 +53,7 @@ __all__ = [
     "program",
     "report_html",
     "robots_table",
+    "save_dynamics",
     "save_workspace",
     "sensitivity_table",
     "tolerance_table",

@@ -19,8 +19,10 @@ Mass properties: link ``i``'s ``<inertial>`` is kinerr's body of link ``i``
 moves with its link), origin ``xyz`` its centre of mass (mm to m), ``rpy`` 0,
 the inertia about the centre of mass in the axes of ``{i}``; the payload is
 the ``tool`` link's. Expressions are taken at the parameters of the inputs.
-The drive terms (``Ia``, ``fv``, ``fc``) are not written: URDF has no rotor
-inertia, and its ``<dynamics>`` is read by few tools.
+Friction: a joint whose drive has ``fv`` or ``fc`` not zero gets
+``<dynamics damping="fv" friction="fc"/>`` (N m s/rad and N m, or N s/m and
+N for a prismatic joint: the units of both), as ``import-urdf`` reads it back.
+The rotor inertia ``Ia`` is not written: URDF has none.
 """
 
 from __future__ import annotations
@@ -78,6 +80,26 @@ def body_numbers(robot: Robot, inputs: Inputs) -> list[tuple[float, np.ndarray, 
     return out
 
 
+def drive_numbers(robot: Robot, inputs: Inputs) -> list[tuple[float, float]]:
+    """``(fv, fc)`` of joints 1..n, numeric at the parameters of ``inputs``
+    (N m s/rad and N m, or N s/m and N for a prismatic joint)."""
+    symbols = make_symbols(robot.n, robot.parameter_names, robot.error_names)
+    values = _parameter_values(robot, symbols, inputs)
+
+    def number(cell):
+        return float(cell.subs(values)) if isinstance(cell, se.Basic) else float(cell)
+
+    return [(number(joint.drive.fv), number(joint.drive.fc)) for joint in robot.joints]
+
+
+def _urdf_dynamics(yourdfpy, drive: tuple[float, float]):
+    """A URDF ``<dynamics damping friction>``, or None when both are zero."""
+    fv, fc = drive
+    if not (fv or fc):
+        return None
+    return yourdfpy.Dynamics(damping=fv, friction=fc)
+
+
 def fixed_locations(robot: Robot, inputs: Inputs, real: bool) -> list[np.ndarray]:
     """``Fixed_1 .. Fixed_n`` and the tool's, numeric (mm), nominal or with
     every error of ``inputs`` (joint errors folded in when ``real``)."""
@@ -105,10 +127,16 @@ def fixed_locations(robot: Robot, inputs: Inputs, real: bool) -> list[np.ndarray
     return out
 
 
-def _check_finite(robot: Robot, locations: list[np.ndarray], real: bool, bodies=()) -> None:
-    """Refuse joint origins, limits or mass properties that are not finite: a URDF
-    file never holds ``inf`` or ``nan``. The message names the joint (or link) and the field."""
+def _check_finite(robot: Robot, locations: list[np.ndarray], real: bool, bodies=(), drives=()) -> None:
+    """Refuse joint origins, limits, mass properties or friction that are not finite:
+    a URDF file never holds ``inf`` or ``nan``. The message names the joint (or link) and the field."""
     chain = "real" if real else "nominal"
+    for i, drive in enumerate(drives, start=1):
+        if not all(math.isfinite(v) for v in drive):
+            raise KinerrError(
+                f"cannot export the {chain} chain of {robot.name} as URDF: joint {i} (URDF joint 'joint{i}'): "
+                f"the friction fv, fc is not finite ({drive[0]:g}, {drive[1]:g}); check --param"
+            )
     for i, body in enumerate(bodies, start=1):
         if body is None:
             continue
@@ -158,7 +186,8 @@ def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = Fal
     with np.errstate(all="ignore"):  # a value that is not finite is named below, not warned about
         locations = fixed_locations(robot, inputs, real)
         bodies = body_numbers(robot, inputs)
-    _check_finite(robot, locations, real, bodies)
+        drives = drive_numbers(robot, inputs)
+    _check_finite(robot, locations, real, bodies, drives)
     inertials = [None, *(_urdf_inertial(yourdfpy, body) for body in bodies)]
     names = [f"link{i}" for i in range(robot.n + 1)] + ["tool"]
     links = [yourdfpy.Link(name=name, inertial=inertial) for name, inertial in zip(names, inertials)]
@@ -187,6 +216,7 @@ def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = Fal
                 origin=origin,
                 axis=np.array([float(c) for c in joint.axis]),
                 limit=limit,
+                dynamics=_urdf_dynamics(yourdfpy, drives[i - 1]),
             )
         )
     model = yourdfpy.URDF(
@@ -198,4 +228,4 @@ def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = Fal
     return text.decode("utf-8") if isinstance(text, bytes) else text
 
 
-__all__ = ["body_numbers", "fixed_locations", "urdf_from_robot"]
+__all__ = ["body_numbers", "drive_numbers", "fixed_locations", "urdf_from_robot"]

@@ -34,8 +34,15 @@ into frame ``{i}`` exactly, ``c = R xyz + p``, ``I = R I_urdf R^T`` with
 parallel-axis theorem (:func:`merge_bodies`); the result is written as the
 row's ``[joints.inertial]`` (mass kg, com mm, inertia kg m^2 about the com). A
 link without ``<inertial>``, or with zero mass and inertia, is massless, and a
-massless chain gets no inertial tables. A mass that is negative or not finite,
-or an inertia that is not positive definite, is refused, naming the link.
+massless chain gets no inertial tables (but for friction, below). A mass that is
+negative or not finite, or an inertia that is not positive definite, is refused,
+naming the link.
+
+Friction (:func:`_drive`): a moving joint's ``<dynamics damping friction>``
+is its drive's viscous ``fv`` (damping, N m s/rad or N s/m) and Coulomb ``fc``
+(friction, N m or N), written in the link's ``[joints.inertial]`` (a table of
+``fv``, ``fc`` only for a massless link) when not zero; a value that is not a
+finite number, or is negative, is refused, naming the URDF and the joint.
 
 Export, which needs the symbolic model, is in :mod:`kinerr.output.urdf`.
 """
@@ -301,8 +308,11 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             examples["qd"].append(30.0 if jtype == "revolute" else 100.0)
             examples["qdd"].append(10.0 if jtype == "revolute" else 50.0)
         table += [f'origin = ["x{i}", "y{i}", "z{i}"]', f"rpy = [{', '.join(rpy)}]"]
+        drive = _drive(joint, path) if joint is not None else (0.0, 0.0)
         if joint is not None and bodies[i - 1] is not None:
-            table += _inertial_table(bodies[i - 1])
+            table += _inertial_table(bodies[i - 1]) + _drive_lines(drive)
+        elif any(drive):
+            table += ["[joints.inertial]          # a massless link: its drive only", *_drive_lines(drive)]
         tables += table
     lines += tables
     lines += [
@@ -311,6 +321,45 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         *(f"{k} = [{', '.join(repr(v) for v in vals)}]" for k, vals in examples.items()),
     ]
     return "\n".join(lines) + "\n", tuple(notes)
+
+
+def _drive(joint, path) -> tuple[float, float]:
+    """``(fv, fc)`` of a joint's ``<dynamics damping friction>`` (0 when absent):
+    viscous friction N m s/rad (N s/m for a prismatic joint) and Coulomb friction
+    N m (N), the units of URDF and of kinerr's drives alike; each a finite number,
+    not negative, within :data:`kinerr.limits.MAX_MAGNITUDE`."""
+    dynamics = joint.dynamics
+    if dynamics is None:
+        return 0.0, 0.0
+    out = []
+    for attribute, value in (("damping", dynamics.damping), ("friction", dynamics.friction)):
+        where = f"{path}: joint {joint.name!r}: <dynamics {attribute}>"
+        if value is None:
+            out.append(0.0)
+            continue
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise KinerrError(f"{where}: {str(value)[:60]!r} is not a number") from None
+        if not math.isfinite(number):
+            raise KinerrError(f"{where}: {str(value)[:60]!r} is not a finite number")
+        if number < 0:
+            raise KinerrError(f"{where}: {number:g} is negative")
+        if number > MAX_MAGNITUDE:
+            raise KinerrError(f"{where}: {number:g} is out of range (<= {MAX_MAGNITUDE:g})")
+        out.append(number + 0.0)
+    return out[0], out[1]
+
+
+def _drive_lines(drive: tuple[float, float]) -> list[str]:
+    """The ``fv``, ``fc`` lines of an ``inertial`` table (none for zero)."""
+    fv, fc = drive
+    lines = []
+    if fv:
+        lines.append(f"fv = {fv!r}                 # <dynamics damping>: N m s/rad (N s/m)")
+    if fc:
+        lines.append(f"fc = {fc!r}                 # <dynamics friction>: N m (N)")
+    return lines
 
 
 def _link_body(link, path):
