@@ -70,3 +70,60 @@ class CReference:
         assert args.shape[1] == self.n_args
         assert out.shape == (args.shape[0], self.n_outputs)
         self.library.batch(args.shape[0], args.ctypes.data, out.ctypes.data)
+
+
+# ---------------------------------------------------------------- dynamics
+
+
+def dynamics_c_source(prog) -> tuple[str, str]:
+    """kinerr's generated C for the joint torques (``kinerr codegen --dynamics
+    --lang c``) of a :class:`kinerr.output.codegen.DynamicsProgram`, and a loop
+    over rows laid out as the generated function's arguments: q, qd, qdd,
+    params, errors, g (interface units: deg, deg/s, deg/s^2, mm, m/s^2); 3n
+    outputs a row (tau_nominal, tau_real, tau_delta). Returns (source, header)."""
+    n, p, m = len(prog.inputs["q"]), len(prog.inputs["params"]), len(prog.inputs["errors"])
+    width = 3 * n + p + m + 1
+    offsets = {"q": 0, "qd": n, "qdd": 2 * n, "params": 3 * n, "errors": 3 * n + p}
+    arguments = ", ".join(f"row + {offsets[group]}" for group in ("q", "qd", "qdd", "params", "errors"))
+    loop = [
+        "void batch(long n, const double *restrict x, double *restrict out) {",
+        "    for (long i = 0; i < n; ++i) {",
+        f"        const double *row = x + i * {width};",
+        f"        double *o = out + i * {3 * n};",
+        f"        {prog.name}({arguments}, row[{width - 1}], o, o + {n}, o + {2 * n});",
+        "    }",
+        "}",
+        "",
+    ]
+    source = codegen.render_dynamics(prog, "c", header_name="model.h")
+    return source + "\n" + "\n".join(loop), codegen.generate_dynamics_c_header(prog)
+
+
+class DynamicsCReference:
+    """The generated torques compiled (``cc -O2`` by default); ``__call__(rows, out)``
+    evaluates every row of :func:`dynamics_c_source`'s layout into ``out`` (N, 3n)."""
+
+    def __init__(self, prog, compiler: str = "cc", flags: tuple = ("-O2",)):
+        n, p, m = len(prog.inputs["q"]), len(prog.inputs["params"]), len(prog.inputs["errors"])
+        self.n_args, self.n_outputs = 3 * n + p + m + 1, 3 * n
+        self.folder = tempfile.TemporaryDirectory(prefix="kinerr-cref-dyn-")
+        folder = Path(self.folder.name)
+        text, header = dynamics_c_source(prog)
+        (folder / "model.h").write_text(header)
+        (folder / "model.c").write_text(text)
+        library = folder / "model.so"
+        subprocess.run(
+            [compiler, "-std=c99", *flags, "-shared", "-fPIC", "-o", str(library), str(folder / "model.c"), "-lm"],
+            check=True,
+            capture_output=True,
+        )
+        self.library = ctypes.CDLL(str(library))
+        self.library.batch.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
+        self.library.batch.restype = None
+
+    def __call__(self, rows: np.ndarray, out: np.ndarray) -> None:
+        assert rows.flags.c_contiguous
+        assert out.flags.c_contiguous
+        assert rows.shape[1] == self.n_args
+        assert out.shape == (rows.shape[0], self.n_outputs)
+        self.library.batch(rows.shape[0], rows.ctypes.data, out.ctypes.data)

@@ -1143,7 +1143,7 @@ _BAD_VALUES = {
 
 
 def _vector_option(option: str) -> bool:
-    return option in ("--q", "--qd", "--qdd", "--dq", "--base-frame", "--target")
+    return option in ("--q", "--qd", "--qdd", "--dq", "--base-frame", "--target", "--payload", "--wrench")
 
 
 @st.composite
@@ -1153,7 +1153,7 @@ def _bad_value(draw, option: str, name: str, value: str) -> str:
     if option in ("--param", "--tol", "--sigma"):
         return draw(bad_assignment(names if option == "--param" else _tolerance_names(name)))
     if _vector_option(option):
-        length = {"--base-frame": 6, "--target": 3}.get(option, facts["n"])
+        length = {"--base-frame": 6, "--target": 3, "--payload": 4, "--wrench": 6}.get(option, facts["n"])
         return draw(
             st.one_of(
                 vector_text(length).filter(lambda v: v != value),
@@ -1200,10 +1200,10 @@ def _options(draw, name: str, command: str) -> list[list[str]]:
     def sometimes(k: int = 2) -> bool:
         return draw(st.integers(0, k - 1)) == 0
 
-    if command in ("analyze", "sensitivity", "tolerance", "compensate"):
+    if command in ("analyze", "sensitivity", "tolerance", "compensate", "dynamics"):
         if command == "compensate" or sometimes():
             groups.append(["--q", draw(q_text(name))])
-    if command in ("analyze", "sensitivity", "tolerance"):
+    if command in ("analyze", "sensitivity", "tolerance", "dynamics"):
         for option, scale in (("--qd", 300.0), ("--qdd", 1000.0)):
             if sometimes(3):
                 groups.append([option, ",".join(draw(_small_texts(scale)) for _ in range(n))])
@@ -1218,8 +1218,20 @@ def _options(draw, name: str, command: str) -> list[list[str]]:
             groups.append(["--g", draw(st.sampled_from(["9806.65", "0", "-9806.65", "1e3", "1e12"]))])
     if command in ("analyze", "sensitivity", "tolerance", "trajectory", "compensate") and not sometimes(4):
         groups.append(["--format", "json"])
-    if command == "analyze" and sometimes(4):
+    if command in ("analyze", "dynamics") and sometimes(4):
         groups.append(["--save", draw(st.sampled_from(["W.json", "W.mat"]))])
+    if command == "dynamics":
+        if sometimes(3):
+            groups.append(["--g", draw(st.sampled_from(["9.80665", "0", "-9.81", "1e3", "1e9"]))])
+        if sometimes(3):
+            payloads = ["2,0,0,50", "0.5,10,-5,100", "1e-3,0,0,0", "40,1e3,0,0"]
+            groups.append(["--payload", draw(st.sampled_from(payloads))])
+        if sometimes(3):
+            groups.append(["--wrench", draw(st.sampled_from(["0,0,-50,0,0,0", "10,0,0,0,1,0", "0,0,0,0,0,0"]))])
+        if sometimes(3):
+            groups.append(["--terms"])
+        if sometimes():
+            groups.append(["--format", "json"])
     if command in ("sensitivity", "trajectory") and sometimes(3):
         groups.append(["--top", draw(st.sampled_from(["1", "3", "100"]))])
     if command == "tolerance":
@@ -1285,7 +1297,7 @@ def _options(draw, name: str, command: str) -> list[list[str]]:
 
 
 #: The commands of :func:`option_cases` (trajectory, the slow one, has its own test).
-OPTION_COMMANDS = ("analyze", "sensitivity", "tolerance", "compensate", "simulate-measurements")
+OPTION_COMMANDS = ("analyze", "sensitivity", "tolerance", "compensate", "simulate-measurements", "dynamics")
 
 #: Options each command takes (a perturbation may add one that the draw left out).
 _COMMAND_OPTIONS = {
@@ -1304,6 +1316,7 @@ _COMMAND_OPTIONS = {
         "-o",
     ),
     "compensate": ("--q", "--dq", "--param"),
+    "dynamics": ("--q", "--qd", "--qdd", "--dq", "--param", "--g", "--payload", "--wrench", "--save"),
     "simulate-measurements": (
         "--poses",
         "--seed",
@@ -1326,6 +1339,8 @@ def option_cases(draw, commands: tuple[str, ...] = OPTION_COMMANDS) -> CliCase:
     name = draw(st.sampled_from(list(BUILTINS)))
     n = builtin_facts(name)["n"]
     command = draw(st.sampled_from(commands))
+    if command == "dynamics" and draw(st.integers(0, 3)) > 0:
+        name = "puma-560"  # the built-in robot with inertial data (the others: one line, exit 2)
     groups = draw(_options(name, command))
     note = "plausible"
     if draw(st.booleans()):

@@ -51,7 +51,7 @@ from cli_strategies import (
 from hypothesis import HealthCheck, Phase, event, given, settings
 
 #: Examples per test in the CI profile (the thorough profile runs ten times as many).
-CI_EXAMPLES = {"robot files": 100, "options": 100, "trajectory options": 20, "csv files": 60, "workspaces": 40}
+CI_EXAMPLES = {"robot files": 100, "options": 120, "trajectory options": 20, "csv files": 60, "workspaces": 40}
 
 settings.register_profile(
     "kinerr-cli-ci",

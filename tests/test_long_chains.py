@@ -27,7 +27,7 @@ from kinerr.cli import main
 from kinerr.display import compact as compact_module
 from kinerr.display import trigpoly
 from kinerr.numeric import Evaluator, example_inputs
-from kinerr.numeric.evaluate import MAX_LLVM_TREE_SIZE, numpy_function
+from kinerr.numeric.evaluate import MAX_LLVM_DAG_SIZE, numpy_function
 from kinerr.robot import robot_from_toml_text
 from kinerr.symbolic import QUANTITIES, derive_model
 from kinerr.symbolic.cse import common_subexpressions, dag_size, substitute_together, tree_size
@@ -276,10 +276,14 @@ def test_analyze_of_two_hundred_joints_equals_the_plain_recursion(tmp_path, caps
 
 
 def test_large_models_take_the_numpy_route_small_ones_llvm():
-    small = Evaluator(derive_model(chain(10)))
-    large_model = derive_model(chain(40))
+    """The choice counts distinct subexpressions, not the size written out as
+    trees: a 30-joint chain (a tree of about 1e11 nodes) is compiled by LLVM."""
+    small_model = derive_model(chain(30))
+    small = Evaluator(small_model)
+    large_model = derive_model(chain(60))
     large = Evaluator(large_model)
-    assert tree_size(large_model.flat_outputs()) > MAX_LLVM_TREE_SIZE
+    assert dag_size(large_model.flat_outputs()) > MAX_LLVM_DAG_SIZE >= dag_size(small_model.flat_outputs())
+    assert tree_size(small_model.flat_outputs()) > 10**10
     assert large.backend == "numpy"
     if getattr(se, "have_llvm", False):
         assert small.backend == "llvm"

@@ -1,4 +1,5 @@
-"""``kinerr codegen``: the full model as a Python, C or MATLAB function."""
+"""``kinerr codegen``: the full model, or with ``--dynamics`` the joint torques,
+as a Python, C or MATLAB function."""
 
 from __future__ import annotations
 
@@ -10,16 +11,20 @@ from kinerr.output import (
     LANGUAGES,
     check_destination,
     check_destinations,
+    dynamics_program,
     function_name,
     generate,
     generate_c_header,
+    generate_dynamics_c_header,
     program,
+    render_dynamics,
     write_atomically,
     write_files_atomically,
 )
-from kinerr.symbolic import derive_model
+from kinerr.symbolic import derive_dynamics, derive_model
 
 from ._common import add_robot_argument, robot_from_args
+from .dynamics import NO_INERTIAL_DATA
 
 
 def register(sub) -> None:
@@ -29,12 +34,20 @@ def register(sub) -> None:
         description="One function computing position, rotation, v, omega, v_dot and "
         "omega_dot in frame {0} from q, qd, qdd, params and errors (rad, mm), with the "
         "common subexpressions of all outputs shared. For C, -o FILE.c also writes "
-        "FILE.h beside it; for MATLAB the function is named after FILE.",
+        "FILE.h beside it; for MATLAB the function is named after FILE. With --dynamics: "
+        "the joint torques instead, tau_nominal, tau_real and tau_delta = nominal - real "
+        "(N m, N for prismatic joints), from q, qd, qdd, params, errors in deg, deg/s, "
+        "deg/s^2, mm and g in m/s^2 (default 9.80665, along -z of {0}).",
     )
     add_robot_argument(parser)
     parser.add_argument("--lang", choices=LANGUAGES, required=True)
     parser.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of printing")
     parser.add_argument("--gravity", action="store_true", help="seed vd_0 = [0, 0, g] (adds the argument g)")
+    parser.add_argument(
+        "--dynamics",
+        action="store_true",
+        help="generate the joint torques (Newton-Euler, nominal and real; needs inertial data; always with gravity)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -59,6 +72,8 @@ def run(args) -> int:
             source_path, header_path = _c_paths(args.output)
         else:
             check_destination(args.output)
+    if args.dynamics:
+        return _dynamics(args, source_path if args.output and args.lang == "c" else None)
     model = derive_model(robot_from_args(args), gravity=args.gravity)
     if args.lang != "c":
         # MATLAB finds a function by its file's name: name it after the file
@@ -76,5 +91,30 @@ def run(args) -> int:
         sys.stdout.write(f"/* ---- {name}.h ---- */\n{header}\n/* ---- {name}.c ---- */\n{source}")
         return 0
     source = generate(model, "c", header_name=header_path.name)
+    write_files_atomically({header_path: header, source_path: source})  # both or neither
+    return 0
+
+
+def _dynamics(args, source_path: Path | None) -> int:
+    """``--dynamics``: everything generated before anything is written or printed."""
+    robot = robot_from_args(args)
+    if not robot.has_inertial_data:
+        raise KinerrError(NO_INERTIAL_DATA.format(robot=args.robot))
+    name = Path(args.output).stem if args.output and args.lang == "matlab" else None
+    prog = dynamics_program(derive_dynamics(robot), name=name)
+    if args.lang != "c":
+        text = render_dynamics(prog, args.lang)
+        if args.output is not None:
+            write_atomically(args.output, text)
+        else:
+            sys.stdout.write(text)
+        return 0
+    header = generate_dynamics_c_header(prog)
+    if source_path is None:
+        source = render_dynamics(prog, "c")
+        sys.stdout.write(f"/* ---- {prog.name}.h ---- */\n{header}\n/* ---- {prog.name}.c ---- */\n{source}")
+        return 0
+    header_path = source_path.with_suffix(".h")
+    source = render_dynamics(prog, "c", header_name=header_path.name)
     write_files_atomically({header_path: header, source_path: source})  # both or neither
     return 0

@@ -24,7 +24,7 @@ import symengine as se
 
 from kinerr.errors import KinerrError
 from kinerr.symbolic import QUANTITIES, KinematicModel
-from kinerr.symbolic.cse import tree_size
+from kinerr.symbolic.cse import dag_size
 
 from .inputs import STANDARD_GRAVITY, Inputs
 from .lambdify import lambdify
@@ -220,11 +220,12 @@ def numpy_function(args, outputs):
     return call
 
 
-#: Models larger than this (nodes of the outputs written out as trees,
-#: :func:`kinerr.symbolic.cse.tree_size`) are evaluated by the NumPy route by
-#: default (see :class:`Evaluator`). The largest built-in model, the Franka
-#: Panda with the "full" error model and gravity, has 4.5e7.
-MAX_LLVM_TREE_SIZE = 10**8
+#: Models with more distinct subexpressions than this (nodes of the expression
+#: graph, :func:`kinerr.symbolic.cse.dag_size`) are evaluated by the NumPy
+#: route by default (see :class:`Evaluator`): a chain of about 50 joints. The
+#: built-in robots have about 700 to 1,100 (the Franka Panda's torques 1,113;
+#: written out as trees they have 1.4e9 nodes, which is not what compilation costs).
+MAX_LLVM_DAG_SIZE = 4000
 
 
 class Evaluator:
@@ -241,13 +242,14 @@ class Evaluator:
     fallback) or ``"lambda"`` (SymEngine's interpreter); all three share the
     common subexpressions of all outputs.
 
-    By default a model whose outputs, written out as trees, have more than
-    :data:`MAX_LLVM_TREE_SIZE` nodes (a chain of about 20 joints or more; no
-    built-in robot in any error model) takes the NumPy route: its size is
-    measured on the expression graph before anything is compiled. SymEngine's
-    ``cse`` (which ``Lambdify`` runs) can take time exponential in the depth of
-    such a model (:mod:`kinerr.symbolic.cse`), and LLVM's compilation time
-    grows faster than the model; the NumPy route is linear in its size.
+    By default a model whose outputs have more than :data:`MAX_LLVM_DAG_SIZE`
+    distinct subexpressions (a chain of about 50 joints or more; no built-in
+    robot in any error model) takes the NumPy route: its size is counted on the
+    expression graph before anything is compiled. SymEngine's ``cse`` (which
+    ``Lambdify`` runs) can take time exponential in the depth of such a model
+    (:mod:`kinerr.symbolic.cse`), and LLVM's compilation time grows faster than
+    the model (measured on the chain of ``benchmarks/long_chains.py``: 0.4 s at
+    20 joints, 1.7 s at 60, 6.2 s at 149); the NumPy route is linear in its size.
     """
 
     def __init__(self, model: KinematicModel, backend: str | None = None):
@@ -262,7 +264,7 @@ class Evaluator:
         outputs = model.flat_outputs()
         self.n_outputs = len(outputs)
         if backend is None:
-            large = tree_size(outputs, cap=MAX_LLVM_TREE_SIZE + 1) > MAX_LLVM_TREE_SIZE
+            large = dag_size(outputs, cap=MAX_LLVM_DAG_SIZE + 1) > MAX_LLVM_DAG_SIZE
             backend = "llvm" if getattr(se, "have_llvm", False) and not large else "numpy"
         if backend not in ("llvm", "numpy", "lambda"):
             raise KinerrError(f"unknown evaluation backend {backend!r} (use llvm, numpy or lambda)")

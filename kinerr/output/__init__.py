@@ -9,7 +9,19 @@ Matplotlib is imported only where a plot is made (:mod:`kinerr.output.plots`).
 """
 
 from .analysis_tables import sensitivity_table, tolerance_table, trajectory_table
-from .codegen import LANGUAGES, function_name, generate, generate_c_header, operation_count, program
+from .codegen import (
+    DYNAMICS_OUTPUTS,
+    LANGUAGES,
+    dynamics_program,
+    function_name,
+    generate,
+    generate_c_header,
+    generate_dynamics,
+    generate_dynamics_c_header,
+    operation_count,
+    program,
+    render_dynamics,
+)
 from .dynamics_table import dynamics_table, dynamics_text
 from .dynamics_workspace import check_dynamics_path, dynamics_dict, dynamics_json, load_dynamics, save_dynamics
 from .files import check_destination, check_destinations, write_atomically, write_files_atomically
@@ -27,6 +39,7 @@ from .workspace import (
 )
 
 __all__ = [
+    "DYNAMICS_OUTPUTS",
     "LANGUAGES",
     "Workspace",
     "analysis_from_dict",
@@ -38,6 +51,7 @@ __all__ = [
     "derivation_text",
     "dynamics_dict",
     "dynamics_json",
+    "dynamics_program",
     "dynamics_table",
     "dynamics_text",
     "fixed_locations",
@@ -45,12 +59,15 @@ __all__ = [
     "function_name",
     "generate",
     "generate_c_header",
+    "generate_dynamics",
+    "generate_dynamics_c_header",
     "load_dynamics",
     "load_workspace",
     "make_report",
     "matlab_text",
     "operation_count",
     "program",
+    "render_dynamics",
     "report_html",
     "robots_table",
     "save_dynamics",
