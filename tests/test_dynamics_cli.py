@@ -25,7 +25,7 @@ from oracles import inputs_dict, random_robot_data, relative_difference, rodrigu
 from scipy.io import loadmat, savemat
 
 from kinerr.cli import main
-from kinerr.numeric import DynamicsEvaluator, example_inputs, torque_terms, with_overrides
+from kinerr.numeric import DynamicsEvaluator, example_inputs, mass_matrix_at, torque_terms, with_overrides
 from kinerr.robot import JointType, load_robot, robot_from_dict, robot_from_toml_text, robot_text_from_urdf
 from kinerr.symbolic import derive_dynamics
 
@@ -331,13 +331,31 @@ def test_zero_wrench_changes_nothing_and_zero_errors_give_zero_delta(capsys):
     assert np.all(np.asarray(d["delta"]["tau"]) == 0.0)
 
 
+def test_terms_with_a_wrench_keep_the_wrench_in_gravity_only():
+    """With a tool wrench, the inertial part is still M(q) qdd (+ Ia qdd) and the
+    Coriolis part still vanishes at qd = 0; the wrench's torques are in the
+    gravity part, the torques at rest; the parts sum to tau; M(q) ignores the wrench."""
+    robot = load_robot("puma-560")
+    plain = DynamicsEvaluator(derive_dynamics(robot))
+    loaded = DynamicsEvaluator(derive_dynamics(robot, tool_force=[5, -3, 40], tool_moment=[1, 0.5, -2]))
+    inputs = example_inputs(robot)
+    a, b = torque_terms(plain, inputs), torque_terms(loaded, inputs)
+    parts = ("inertial", "coriolis", "gravity", "friction")
+    assert relative_difference(sum(b[k] for k in parts), b["tau"]) < 1e-12
+    for k in ("inertial", "coriolis", "friction"):
+        assert relative_difference(b[k], a[k]) < 1e-12, k
+    wrench_alone = b["tau"] - a["tau"]
+    assert np.abs(wrench_alone).max() > 1.0  # the wrench matters
+    assert relative_difference(b["gravity"], a["gravity"] + wrench_alone) < 1e-12
+    np.testing.assert_allclose(mass_matrix_at(loaded, inputs), mass_matrix_at(plain, inputs), rtol=1e-12, atol=1e-12)
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
         (["--wrench", "1,2,3"], "--wrench: expected FX,FY,FZ,MX,MY,MZ (6 values: N, N m), got 3"),
         (["--wrench", "1,2,3,x,5,6"], "--wrench"),
         (["--wrench", "1,2,3,nan,5,6"], "--wrench"),
-        (["--wrench", "1,2,3,4,5,6", "--terms"], "--terms with a non-zero --wrench is not supported yet"),
     ],
 )
 def test_bad_wrench_is_one_line(capsys, tmp_path, argv, message):

@@ -80,9 +80,6 @@ def run(args) -> int:
         check_dynamics_path(args.save)  # before any work
     payload = _payload(args.payload)
     wrench = _wrench(args.wrench)
-    if args.terms and wrench is not None and any(wrench):
-        # kinerr.numeric.torque_terms counts the tool wrench in the inertial and Coriolis parts too
-        raise KinerrError("--terms with a non-zero --wrench is not supported yet: give one or the other")
     robot = robot_from_args(args)
     if not robot.has_inertial_data:
         raise KinerrError(NO_INERTIAL_DATA.format(robot=args.robot))

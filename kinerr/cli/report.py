@@ -30,7 +30,8 @@ def register(sub) -> None:
         help="one self-contained HTML report (equations, tables, plots)",
         description="Write one HTML file, viewable without network: the robot, its "
         "equations (MathML), the example's nominal/real/delta, the sensitivity ranking, "
-        "the tolerance statistics and a trajectory's plots. Default trajectory: a quintic "
+        "the tolerance statistics and a trajectory's plots; for a robot with inertial data, the joint "
+        "torques (nominal, real, delta) at the example and along the trajectory. Default trajectory: a quintic "
         "motion from the zero pose to the example configuration and back. With --calibration, "
         "also a calibration's identified errors, residuals and their plots.",
     )
@@ -99,6 +100,10 @@ def run(args) -> int:
         "tolerance": report.tolerance.to_dict() if report.tolerance else None,
         "trajectory": report.trajectory.summary() if report.trajectory else None,
     }
+    if report.dynamics is not None:
+        summary["dynamics"] = report.dynamics.to_dict()
+        if report.torques is not None:
+            summary["dynamics"]["trajectory"] = report.torques.summary()
     if calibration is not None:
         summary["calibration"] = {"file": str(args.calibration), "rms_mm": calibration["rms_mm"]}
     require_finite(summary, "the report's result")

@@ -6,10 +6,11 @@ import contextlib
 from pathlib import Path
 
 from kinerr.analysis import contributions_csv, evaluate_trajectory, results_csv
+from kinerr.analysis.trajectory import torques_csv, trajectory_torques
 from kinerr.errors import KinerrError
 from kinerr.limits import require_finite
 from kinerr.output import check_destinations, trajectory_table, write_files_atomically
-from kinerr.symbolic import derive_model
+from kinerr.symbolic import derive_dynamics, derive_model
 
 from ._analysis_args import (
     add_configuration_arguments,
@@ -19,9 +20,12 @@ from ._analysis_args import (
     trajectory_from_args,
 )
 from ._common import add_robot_argument, print_json, robot_from_args
+from .dynamics import NO_INERTIAL_DATA
 
 #: Files written to the output folder.
 FILES = ("trajectory.csv", "contributions.csv", "delta_norms.png", "contributions.png")
+#: Files written besides, with --dynamics.
+DYNAMICS_FILES = ("torques.csv", "torques.png")
 
 
 def register(sub) -> None:
@@ -37,27 +41,33 @@ def register(sub) -> None:
     add_configuration_arguments(parser, joint_values=False)
     parser.add_argument("-o", "--out-dir", default=".", help="folder for the CSV files and plots (default .)")
     parser.add_argument("--top", default="3", help="error sources per plot panel (default 3)")
+    parser.add_argument(
+        "--dynamics",
+        action="store_true",
+        help="also the joint torques nominal, real and delta (Newton-Euler, the robot's inertial data), "
+        "gravity --g (mm/s^2, default 9806.65): " + ", ".join(DYNAMICS_FILES),
+    )
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.set_defaults(func=run)
 
 
-def check_out_dir(path: str) -> list[str]:
-    """The output files in the folder ``path``, checked before any work: the folder
+def check_out_dir(path: str, names: tuple = FILES) -> list[str]:
+    """The output files ``names`` in the folder ``path``, checked before any work: the folder
     name is not empty and is not a file; if the folder exists, each file can be written."""
     if path == "":
         raise KinerrError("--out-dir: the folder name is empty (use . for the current folder)")
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise KinerrError(f"--out-dir: {path!r} exists and is not a folder")
-    paths = [str(folder / name) for name in FILES]
+    paths = [str(folder / name) for name in names]
     if folder.is_dir():
         check_destinations(paths)  # checked again when writing
     return paths
 
 
-def prepare_out_dir(path: str) -> tuple[Path, list[Path]]:
+def prepare_out_dir(path: str, names: tuple = FILES) -> tuple[Path, list[Path]]:
     """The output folder, created if needed; and the folders created here, deepest first."""
-    check_out_dir(path)
+    check_out_dir(path, names)
     folder = Path(path)
     created = [p for p in (folder, *folder.parents) if not p.exists()]
     try:
@@ -68,21 +78,33 @@ def prepare_out_dir(path: str) -> tuple[Path, list[Path]]:
 
 
 def run(args) -> int:
-    from kinerr.output.plots import contributions_png, delta_norms_png  # matplotlib: imported only when plotting
+    # matplotlib: imported only when plotting
+    from kinerr.output.plots import contributions_png, delta_norms_png, torques_png
 
     robot = robot_from_args(args)
+    if args.dynamics and not robot.has_inertial_data:
+        raise KinerrError("--dynamics: " + NO_INERTIAL_DATA.format(robot=args.robot))
     inputs = inputs_from_args(robot, args)
     top = integer(args.top, "--top")
     if top < 1:
         raise KinerrError(f"--top: expected a positive number, got {top}")
-    paths = check_out_dir(args.out_dir)  # before any work
+    names = FILES + DYNAMICS_FILES if args.dynamics else FILES
+    paths = check_out_dir(args.out_dir, names)  # before any work
     trajectory = trajectory_from_args(robot, args)
-    result = evaluate_trajectory(derive_model(robot, gravity=args.gravity), trajectory, inputs)
+    model = derive_model(robot, gravity=args.gravity)
+    result = evaluate_trajectory(model, trajectory, inputs)
     # Everything is computed (and checked) before anything is written: the files,
     # and what is printed once they are written.
     summary = result.summary(top)
     require_finite(summary, "the trajectory's result")
     contents = [results_csv(result), contributions_csv(result), delta_norms_png(result), contributions_png(result, top)]
+    torques = None
+    if args.dynamics:
+        torques = trajectory_torques(derive_dynamics(robot, model if model.gravity else None), trajectory, inputs)
+        require_finite(
+            {"tau_nominal": torques.nominal, "tau_real": torques.real, "delta_tau": torques.delta}, "the joint torques"
+        )
+        contents += [torques_csv(torques), torques_png(torques)]
     if args.format == "json":
         printed = {
             "robot": robot.name,
@@ -94,10 +116,12 @@ def run(args) -> int:
             "quantities": summary,
             "files": paths,
         }
+        if torques is not None:
+            printed["dynamics"] = torques.to_dict()
         require_finite(printed, "the trajectory's result")
     else:
         printed = trajectory_table(result, paths, top)
-    _, created = prepare_out_dir(args.out_dir)
+    _, created = prepare_out_dir(args.out_dir, names)
     try:
         write_files_atomically(dict(zip(paths, contents)))  # all or none
     except BaseException:

@@ -18,10 +18,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import symengine as se
+import sympy
+
 from kinerr.errors import KinerrError
-from kinerr.symbolic import QUANTITIES, KinematicModel, rotation_part, translation_part
+from kinerr.symbolic import QUANTITIES, DynamicModel, KinematicModel, rotation_part, translation_part
+from kinerr.symbolic.cse import substitute_together
 
 from .compact import CompactForm, align_environment, compact_form
+from .printing import latex_of, printed_size_note, text_of
 
 #: (description, unit, LaTeX symbol, short name) of each quantity.
 QUANTITY_INFO = {
@@ -105,6 +110,8 @@ class Derivation:
     forms: dict
 
     def heading(self, quantity: str) -> str:
+        if quantity == TORQUES:
+            return "joint torques [N m; N for a prismatic joint]"
         description, unit, _, _ = QUANTITY_INFO[quantity]
         expressed, which = frame_labels(self.n, self.frame)
         if quantity in ("position", "rotation"):
@@ -114,6 +121,8 @@ class Derivation:
         return f"{description} {where}" + (f" [{unit}]" if unit != "1" else "")
 
     def frame_description(self) -> str:
+        if self.quantities == (TORQUES,):
+            return "joint torques (Newton-Euler, with gravity)"
         _, which = frame_labels(self.n, self.frame)
         return (
             f"tool frame {{{which}}} in frame {{0}}"
@@ -121,20 +130,34 @@ class Derivation:
             else f"frame {{{which}}} in itself (its location in {{0}})"
         )
 
+    def full_note(self) -> str | None:
+        """None if the full expressions are within the printing budget
+        (:data:`kinerr.display.printing.MAX_PRINTED_TREE_SIZE`), else one line
+        saying that they are printed with their common subexpressions named."""
+        reason = printed_size_note(e for q in self.quantities for e in self.matrices[q])
+        if reason is None:
+            return None
+        return f"the full expressions are too large to print ({reason}); printed with common subexpressions named"
+
     def to_text(self, full: bool = False) -> str:
         """For a terminal: each quantity's compact form (or, with ``full``,
-        the full expressions), with ``s = sin``, ``c = cos``."""
+        the full expressions), with ``s = sin``, ``c = cos``. Full expressions
+        beyond the printing budget (:meth:`full_note`) are printed as the
+        compact form, which names their common subexpressions there."""
         lines = [
             f"{self.title}: {self.frame_description()}",
             "angles in rad inside the expressions; s(x) = sin(x), c(x) = cos(x)",
             "",
         ]
+        full = full and self.full_note() is None
         for q in self.quantities:
             lines.append(self.heading(q) + ":")
             if full:
                 M = self.matrices[q]
                 for (label, _), e in zip(self.forms[q].components(q), M):
                     lines.append(f"  {label} = {e}")
+            elif q == TORQUES:
+                lines.extend("  " + line for line in _torque_text(self.forms[q]))
             else:
                 lines.extend("  " + line for line in self.forms[q].to_text(q).splitlines())
             lines.append("")
@@ -144,7 +167,7 @@ class Derivation:
         """The equations: one ``align*`` environment per quantity, preceded by a comment."""
         parts = []
         for q in self.quantities:
-            rows = self.forms[q].latex_rows(latex_name(q, self.n, self.frame))
+            rows = self._latex_rows(q)
             if not intertext:
                 rows = _mathjax_rows(rows)
             parts.append(f"% {self.heading(q)}\n" + align_environment(rows))
@@ -157,9 +180,9 @@ class Derivation:
             return "% kinerr: " + _latex_comment(self.title) + "; needs \\usepackage{amsmath}\n" + self.latex_body()
         sections = []
         for q in self.quantities:
-            rows = self.forms[q].latex_rows(latex_name(q, self.n, self.frame))
+            rows = self._latex_rows(q)
             sections.append(
-                f"\\subsection*{{{_latex_text(self.heading(q))}: ${latex_name(q, self.n, self.frame)}$}}\n"
+                f"\\subsection*{{{_latex_text(self.heading(q))}: ${self._latex_symbol(q)}$}}\n"
                 + align_environment(rows)
             )
         return (
@@ -182,7 +205,10 @@ class Derivation:
         ]
         for q in self.quantities:
             parts.append(f"## {self.heading(q)}")
-            parts.append(self.forms[q].to_markdown(latex_name(q, self.n, self.frame)))
+            if q == TORQUES:
+                parts.append(_torque_markdown(self.forms[q]))
+            else:
+                parts.append(self.forms[q].to_markdown(latex_name(q, self.n, self.frame)))
         return "\n\n".join(parts) + "\n"
 
     @property
@@ -217,8 +243,48 @@ class Derivation:
         rows = []
         for q in self.quantities:
             rows.append(rf"&\text{{{_latex_text(self.heading(q))}}}")
-            rows.extend(_mathjax_rows(self.forms[q].latex_rows(latex_name(q, self.n, self.frame))))
+            rows.extend(_mathjax_rows(self._latex_rows(q)))
         return align_environment(rows)
+
+    def _latex_symbol(self, quantity: str) -> str:
+        return r"\tau" if quantity == TORQUES else latex_name(quantity, self.n, self.frame)
+
+    def _latex_rows(self, quantity: str) -> list[str]:
+        if quantity == TORQUES:
+            return _torque_latex_rows(self.forms[quantity])
+        return self.forms[quantity].latex_rows(latex_name(quantity, self.n, self.frame))
+
+
+#: The joint torques' name as a quantity of a :class:`Derivation` (:func:`torque_derivation`).
+TORQUES = "tau"
+
+
+def _torque_labels(form: CompactForm) -> list[str]:
+    return [f"tau_{k}" for k in range(1, form.expr.rows + 1)]
+
+
+def _torque_text(form: CompactForm) -> list[str]:
+    lines = [f"{label} = {text_of(e)}" for label, e in zip(_torque_labels(form), form.expr)]
+    if form.where:
+        lines.append("where:")
+        lines.extend(f"  {sigma} = {text_of(d)}" for sigma, d in form.where)
+    return lines
+
+
+def _torque_latex_rows(form: CompactForm) -> list[str]:
+    rows = [f"\\tau_{{{k}}} &= {latex_of(e, wrap=True)}" for k, e in enumerate(form.expr, start=1)]
+    if form.where:
+        rows.append(r"\intertext{where:}")
+        rows.extend(f"{latex_of(sympy.Symbol(s))} &= {latex_of(d, wrap=True)}" for s, d in form.where)
+    return rows
+
+
+def _torque_markdown(form: CompactForm) -> str:
+    parts = [f"$$\n\\tau_{{{k}}} = {latex_of(e)}\n$$" for k, e in enumerate(form.expr, start=1)]
+    if form.where:
+        parts.append("where:")
+        parts.extend(f"$$\n{latex_of(sympy.Symbol(s))} = {latex_of(d)}\n$$" for s, d in form.where)
+    return "\n\n".join(parts)
 
 
 def _mathjax_rows(rows: list[str]) -> list[str]:
@@ -261,6 +327,25 @@ def derivation(model: KinematicModel, frame: int = 0, quantities=QUANTITIES) -> 
     )
 
 
+def torque_derivation(model: DynamicModel, g=None) -> Derivation:
+    """The joint torques ``tau_1..tau_n`` (N m; N for a prismatic joint) in
+    their compact form, as a :class:`Derivation` of the one quantity
+    :data:`TORQUES` (beyond the σ-form's budget, common subexpressions only);
+    ``g`` (mm/s^2, a SymEngine number) is put in for the symbol ``g``."""
+    tau = list(model.tau)
+    if g is not None:
+        tau = substitute_together(tau, {model.symbols.g: g})
+    tau = se.Matrix(len(tau), 1, tau)
+    return Derivation(
+        title=f"{model.robot.title} ({model.robot.name})",
+        n=model.robot.n,
+        frame=0,
+        quantities=(TORQUES,),
+        matrices={TORQUES: tau},
+        forms={TORQUES: compact_form(tau)},
+    )
+
+
 def model_latex(model: KinematicModel) -> str:
     """Jupyter's display of a model: its base-frame results in the compact σ-form."""
     return derivation(model)._repr_latex_()
@@ -272,10 +357,12 @@ KinematicModel._repr_latex_ = model_latex
 
 __all__ = [
     "QUANTITY_INFO",
+    "TORQUES",
     "CompactForm",
     "Derivation",
     "derivation",
     "frame_matrices",
     "model_latex",
     "parse_quantities",
+    "torque_derivation",
 ]

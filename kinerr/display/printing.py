@@ -33,7 +33,20 @@ from sympy.printing.latex import LatexPrinter
 from sympy.printing.precedence import PRECEDENCE, precedence
 from sympy.printing.str import StrPrinter
 
+from kinerr.errors import KinerrError
 from kinerr.robot import to_sympy
+from kinerr.symbolic.cse import tree_size
+
+#: Full expressions of more than this many nodes written out as trees
+#: (:func:`kinerr.symbolic.cse.tree_size`, measured on the graph in linear
+#: time) are not printed whole: printing walks them as trees, and a long
+#: chain's are exponential in the number of joints (a 30-joint chain's did not
+#: finish). Printed, a node takes about 3.5 characters (the largest of a
+#: built-in robot, the Franka Panda's six base-frame quantities with the "full"
+#: error model and gravity: 44,899,705 nodes, 160 MB), so a workspace file
+#: beyond it would come near the 256 MB that
+#: :func:`kinerr.output.workspace.load_workspace` reads back.
+MAX_PRINTED_TREE_SIZE = 7 * 10**7
 
 _JOINT = re.compile(r"^(q_dot_|q_ddot_)(\d+)$")
 _INDEXED = re.compile(r"^([A-Za-z]+)(\d+)$")
@@ -93,8 +106,12 @@ class _TextPrinter(StrPrinter):
 
 
 class _LatexPrinter(LatexPrinter):
+    def __init__(self, settings=None, names=None):
+        super().__init__(settings)
+        self._names = names or {}
+
     def _print_Symbol(self, expr, style="plain"):
-        return latex_symbol(expr.name)
+        return self._names.get(expr.name) or latex_symbol(expr.name)
 
     def _print_sin(self, expr, exp=None):
         return self._trig("s", expr, exp)
@@ -132,14 +149,16 @@ def text_of(expr) -> str:
     return _TextPrinter({"order": "lex"})._print(to_sympy(expr))
 
 
-def latex_of(expr, wrap: bool = False, width: int = 230) -> str:
+def latex_of(expr, wrap: bool = False, width: int = 230, names: dict | None = None) -> str:
     """LaTeX of a SymPy expression (or matrix).
 
     With ``wrap``, a long top-level sum is broken into lines of about
     ``width`` characters for an ``align*`` row (``\\\\ &\\quad``).
+    ``names`` maps a symbol's name to its LaTeX, before the rules above
+    (the variables of :mod:`kinerr.display.recursive`).
     """
     expr = to_sympy(expr)
-    printer = _LatexPrinter({"order": "lex"})
+    printer = _LatexPrinter({"order": "lex"}, names=names)
     if not wrap or not isinstance(expr, sympy.Add):
         return printer.doprint(expr)
     lines, current = [], ""
@@ -164,3 +183,23 @@ def matlab_of(expr) -> str:
     if isinstance(expr, sympy.MatrixBase):
         return "[" + "; ".join(", ".join(printer.doprint(e) for e in row) for row in expr.tolist()) + "]"
     return printer.doprint(to_sympy(expr))
+
+
+def printed_size_note(expressions) -> str | None:
+    """None if ``expressions`` (SymEngine) are within :data:`MAX_PRINTED_TREE_SIZE`
+    written out as trees, else why they are not printed whole."""
+    size = tree_size(list(expressions), cap=MAX_PRINTED_TREE_SIZE + 1)
+    if size > MAX_PRINTED_TREE_SIZE:
+        return f"more than {MAX_PRINTED_TREE_SIZE:,} nodes written out as trees"
+    return None
+
+
+def require_printable(expressions, what: str) -> None:
+    """Refuse (:class:`kinerr.errors.KinerrError`, before any work) to print or
+    save ``what`` whole beyond :data:`MAX_PRINTED_TREE_SIZE`."""
+    reason = printed_size_note(expressions)
+    if reason is not None:
+        raise KinerrError(
+            f"{what} are too large to write out whole ({reason}); "
+            "kinerr derive --form recursive prints them exactly as the recursion"
+        )

@@ -17,6 +17,10 @@ The torque splits into (:func:`torque_terms`)
 ``tau = M(q) qdd + c(q, qd) + g(q) + friction``: ``inertial`` (``M(q) qdd``,
 rotor inertias included), ``coriolis`` (Coriolis and centrifugal), ``gravity``
 (with the tool wrench of the model, if any) and ``friction`` (``fv qd + fc sign(qd)``).
+
+Many configurations at once: :func:`batch_torques` (``tau`` nominal, real and
+delta as ``(N, n)`` arrays, chunk by chunk, the same numbers as
+:func:`analyze_dynamics` row by row).
 """
 
 from __future__ import annotations
@@ -26,10 +30,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kinerr.errors import KinerrError
 from kinerr.symbolic import DynamicModel
 
+from .batch import DEFAULT_CHUNK, _validate
 from .evaluate import Evaluator
-from .inputs import Inputs
+from .inputs import STANDARD_GRAVITY, Inputs
 
 #: Millimetres per metre, for gravity shown in m/s^2 and prismatic rates in m/s.
 MM_PER_M = 1000.0
@@ -74,6 +80,12 @@ class DynamicsEvaluator:
         n = self.n
         return raw[:, :n], raw[:, n : 2 * n], raw[:, 2 * n : 3 * n], raw[:, 3 * n : 4 * n]
 
+    def error_values(self, inputs: Inputs) -> np.ndarray:
+        """The errors of ``inputs`` in the order of the evaluator's errors
+        (``dq`` first, then the geometric ones), interface units (deg or mm), shape (m,)."""
+        named = dict(inputs.errors)
+        return np.array(list(inputs.dq) + [named[e.name] for e in self.evaluator.errors[self.n :]], dtype=float)
+
     def with_zeros(self, row: np.ndarray, qd: bool, qdd: bool, g: bool) -> np.ndarray:
         """``row`` with ``qd``, ``qdd`` or ``g`` set to zero where False."""
         out = row.copy()
@@ -101,21 +113,31 @@ def joint_torques(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: boo
 def torque_terms(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: bool = True) -> dict:
     """``tau`` and its parts :data:`TORQUE_TERMS` (each (n,), N m or N); they sum to ``tau``.
 
-    ``inertial = tau_NE(q, 0, qdd, g=0) + Ia qdd``, ``coriolis = tau_NE(q, qd, 0, g=0)``,
-    ``gravity = tau_NE(q, 0, 0, g)``, ``friction = fv qd + fc sign(qd)``, and
+    With ``W = tau_NE(q, 0, 0, g=0)`` (the tool wrench of the model alone, zero without one):
+    ``inertial = tau_NE(q, 0, qdd, g=0) - W + Ia qdd``, ``coriolis = tau_NE(q, qd, 0, g=0) - W``,
+    ``gravity = tau_NE(q, 0, 0, g)`` (with the wrench), ``friction = fv qd + fc sign(qd)``, and
     ``tau = tau_NE(q, qd, qdd, g) + Ia qdd + friction`` (one evaluation each).
     """
     row = evaluator.rows(inputs, with_errors)
     v = evaluator.with_zeros
-    rows = np.stack([row, v(row, False, True, False), v(row, True, False, False), v(row, False, False, True)])
+    rows = np.stack(
+        [
+            row,
+            v(row, False, True, False),
+            v(row, True, False, False),
+            v(row, False, False, True),
+            v(row, False, False, False),
+        ]
+    )
     rigid, Ia, fv, fc = evaluator.evaluate(rows)
     qd_si = np.asarray(inputs.qd, float) * evaluator.si_scale
     qdd_si = np.asarray(inputs.qdd, float) * evaluator.si_scale
     rotor, friction = _drive(Ia[0], fv[0], fc[0], qd_si, qdd_si)
+    wrench = rigid[4]
     return {
         "tau": rigid[0] + rotor + friction,
-        "inertial": rigid[1] + rotor,
-        "coriolis": rigid[2],
+        "inertial": rigid[1] - wrench + rotor,
+        "coriolis": rigid[2] - wrench,
         "gravity": rigid[3],
         "friction": friction,
     }
@@ -123,13 +145,14 @@ def torque_terms(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: bool
 
 def mass_matrix_at(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: bool = True) -> np.ndarray:
     """``M(q)`` (n, n) at ``inputs.q`` in SI (kg m^2, kg m, kg): column ``k`` is
-    ``tau_NE(q, 0, e_k, g=0)`` for a unit SI acceleration of joint ``k``, plus ``Ia_k``."""
+    ``tau_NE(q, 0, e_k, g=0) - W`` for a unit SI acceleration of joint ``k`` (``W``
+    the tool wrench's torques, :func:`torque_terms`), plus ``Ia_k``."""
     row = evaluator.with_zeros(evaluator.rows(inputs, with_errors), False, False, False)
     n = evaluator.n
-    rows = np.repeat(row[None, :], n, axis=0)
+    rows = np.repeat(row[None, :], n + 1, axis=0)
     rows[np.arange(n), 2 * n + np.arange(n)] = evaluator.internal_unit
-    rigid, Ia, _, _ = evaluator.evaluate(rows)
-    return rigid.T + np.diag(Ia[0])
+    rigid, Ia, _, _ = evaluator.evaluate(rows)  # the last row: the tool wrench alone (zero without one)
+    return (rigid[:n] - rigid[n]).T + np.diag(Ia[0])
 
 
 def gravity_torques(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: bool = True) -> np.ndarray:
@@ -193,3 +216,101 @@ def analyze_dynamics(
     return DynamicsAnalysis(
         robot=model.robot.name, inputs=inputs, nominal=nominal, real=real, delta=delta, payload=payload
     )
+
+
+@dataclass(frozen=True)
+class TorqueBatch:
+    """Joint torques of :func:`batch_torques`, each of shape (N, n), N m (revolute)
+    or N (prismatic): ``nominal`` (errors 0), ``real`` (errors as given) and
+    ``delta = nominal - real``."""
+
+    nominal: np.ndarray
+    real: np.ndarray
+    delta: np.ndarray
+
+    @property
+    def n_rows(self) -> int:
+        return self.real.shape[0]
+
+    @property
+    def invalid(self) -> np.ndarray:
+        """True on rows whose torques are not finite (NaN or inf in that row's input)."""
+        bad = np.zeros(self.n_rows, dtype=bool)
+        for block in (self.nominal, self.real, self.delta):
+            bad |= ~np.isfinite(block).all(axis=1)
+        return bad
+
+
+def batch_torques(
+    model: DynamicModel | DynamicsEvaluator,
+    q,
+    qd=None,
+    qdd=None,
+    errors=None,
+    parameters=None,
+    *,
+    g: float = STANDARD_GRAVITY,
+    chunk_size: int = DEFAULT_CHUNK,
+) -> TorqueBatch:
+    """``tau`` nominal, real and delta for a batch of configurations, one vectorised call.
+
+    .. math:: \\tau = \\tau_{NE}(q, \\dot q, \\ddot q, g) + I_a \\ddot q + f_v \\dot q
+              + f_c \\operatorname{sign}(\\dot q), \\qquad \\delta\\tau = \\tau_{nominal} - \\tau_{real}
+
+    (SPEC.md section 7; ``qd``, ``qdd`` in rad/s, rad/s^2 or m/s, m/s^2 in the
+    drive terms), per row the same numbers as :func:`analyze_dynamics`.
+
+    Parameters
+    ----------
+    model : DynamicModel or DynamicsEvaluator
+        The model, or its compiled evaluator (to reuse between calls).
+    q, qd, qdd : array-like, shape (N, n) or (n,)
+        Joint coordinates (deg or mm), velocities (deg/s or mm/s), accelerations
+        (deg/s^2 or mm/s^2); a single row is shared by all rows. ``qd``, ``qdd`` default 0.
+    errors : array-like, shape (N, m) or (m,), optional
+        Every error of the model (``dq`` first, :meth:`DynamicsEvaluator.error_values`),
+        deg or mm; default zero. Shared, or one set per row.
+    parameters : array-like, shape (N, p) or (p,), optional
+        Nominal parameters (mm; deg for angle parameters); default the robot's.
+    g : float
+        Gravity along ``-z`` of ``{0}``, mm/s^2 (as :attr:`Inputs.g`).
+    chunk_size : int
+        Rows evaluated at once (the work space is ``chunk_size`` rows).
+
+    Returns
+    -------
+    TorqueBatch
+
+    Non-finite input is not rejected: it gives NaN in its own row only
+    (:attr:`TorqueBatch.invalid`). Cost: two evaluations of the compiled model
+    per row (real, then nominal), linear in N.
+
+    >>> from kinerr.robot import load_robot
+    >>> from kinerr.symbolic import derive_dynamics
+    >>> result = batch_torques(derive_dynamics(load_robot("puma-560")), np.zeros((5, 6)))
+    >>> result.real.shape, bool(np.all(result.delta == 0))
+    ((5, 6), True)
+    """
+    evaluator = model if isinstance(model, DynamicsEvaluator) else DynamicsEvaluator(model)
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise KinerrError("chunk_size must be a whole number of at least 1")
+    compiled = evaluator.evaluator
+    batch = _validate(compiled, q, qd, qdd, errors, parameters, g)
+    rows, n = batch.n_rows, evaluator.n
+    nominal, real = np.empty((rows, n)), np.empty((rows, n))
+    work = np.empty((min(chunk_size, max(rows, 1)), len(compiled.args)))
+    qd_block, qdd_block = batch.blocks[1], batch.blocks[2]
+    for a in range(0, rows, chunk_size):
+        b = min(a + chunk_size, rows)
+        args = work[: b - a]
+        batch.fill_arguments(compiled, a, b, args)
+        # the drive terms in SI, from the interface values as in torque_terms
+        qd_si = (qd_block if qd_block.shape[0] == 1 else qd_block[a:b]) * evaluator.si_scale
+        qdd_si = (qdd_block if qdd_block.shape[0] == 1 else qdd_block[a:b]) * evaluator.si_scale
+        for target, with_errors in ((real, True), (nominal, False)):
+            if not with_errors:
+                args[:, compiled.error_columns] = 0.0
+            rigid, Ia, fv, fc = evaluator.evaluate(args)
+            rotor, friction = _drive(Ia, fv, fc, qd_si, qdd_si)
+            target[a:b] = rigid + rotor + friction
+    return TorqueBatch(nominal=nominal, real=real, delta=nominal - real)

@@ -226,6 +226,9 @@ def numpy_function(args, outputs):
 #: built-in robots have about 700 to 1,100 (the Franka Panda's torques 1,113;
 #: written out as trees they have 1.4e9 nodes, which is not what compilation costs).
 MAX_LLVM_DAG_SIZE = 4000
+#: Outputs larger than this written out as trees (:func:`kinerr.symbolic.cse.tree_size`)
+#: are, by :mod:`kinerr.analysis.sensitivity`, differentiated on the NumPy route.
+MAX_LLVM_TREE_SIZE = 10**8
 
 
 class Evaluator:

@@ -4,6 +4,11 @@ Each function takes a result object and returns the PNG file's bytes; nothing
 is computed here beyond picking what to draw. Figures are built with
 ``matplotlib.figure.Figure`` and the Agg canvas directly, so no GUI backend
 is ever selected and no global figure list is touched.
+
+Legends have a fixed place (:data:`LEGEND_LOCATION`, or outside the axes):
+matplotlib's ``loc="best"`` tests every candidate place against every point
+drawn, which made plotting a million-sample trajectory take minutes; a fixed
+place keeps the plots linear in the samples.
 """
 
 from __future__ import annotations
@@ -17,9 +22,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from kinerr.analysis import ToleranceAnalysis, TrajectoryResult
-from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS
+from kinerr.analysis.trajectory import TrajectoryTorques
+from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS, MM_PER_M
 
 _DPI = 110
+#: Where a legend inside the axes goes (never ``"best"``: its cost grows with the points drawn).
+LEGEND_LOCATION = "upper right"
 _SHORT = {
     "position": "position",
     "orientation": "orientation",
@@ -86,9 +94,37 @@ def contributions_png(result: TrajectoryResult, count: int = 3) -> bytes:
         ax.set_title(LABELS[name])
         ax.set_ylabel(DELTA_UNITS[name])
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        ax.legend(fontsize="small", loc=LEGEND_LOCATION)
     for ax in axes[3:]:
         ax.set_xlabel("t (s)")
+    return _png(figure)
+
+
+@_plain_text
+def torques_png(result: TrajectoryTorques) -> bytes:
+    """Per joint (one row of panels each), against time: ``tau`` of the nominal
+    robot (solid) and the real one (dashed) on the left, ``delta tau = nominal -
+    real`` on the right; N m for revolute joints, N for prismatic ones."""
+    n = result.real.shape[1]
+    figure = Figure(figsize=(12, 1.7 * n + 1.2), layout="constrained")
+    axes = figure.subplots(n, 2, sharex=True, squeeze=False)
+    figure.suptitle(f"{result.title}: joint torques along the trajectory, gravity {result.g / MM_PER_M:g} m/s^2")
+    t = result.trajectory.t
+    for i, unit in enumerate(result.units()):
+        left, right = axes[i]
+        left.plot(t, result.nominal[:, i], color="tab:blue", linewidth=1.2, label="nominal")
+        left.plot(t, result.real[:, i], color="tab:orange", linestyle="--", linewidth=1, label="real")
+        left.set_ylabel(f"tau{i + 1} ({unit})")
+        right.plot(t, result.delta[:, i], color="tab:red", linewidth=1, label="delta = nominal - real")
+        right.set_ylabel(f"delta tau{i + 1} ({unit})")
+        for ax in (left, right):
+            ax.grid(True, alpha=0.3)
+    axes[0][0].set_title("tau: nominal and real")
+    axes[0][1].set_title("delta tau = nominal - real")
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    handles = [*axes[0][0].get_lines(), *axes[0][1].get_lines()]
+    figure.legend(handles=handles, loc="outside lower center", ncols=3, fontsize="small")
     return _png(figure)
 
 
@@ -184,5 +220,5 @@ def calibration_histogram_png(residuals: dict, title: str) -> bytes:
     ax.set_ylabel("poses")
     ax.set_title(title)
     ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", loc=LEGEND_LOCATION)
     return _png(figure)

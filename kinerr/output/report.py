@@ -2,8 +2,10 @@
 
 :func:`make_report` computes everything a report shows (the example's
 nominal, real and delta; the first-order sensitivity ranking; the Monte Carlo
-tolerance statistics; a trajectory with its plots; optionally a calibration
-result, :mod:`kinerr.output.calibration_report`); :func:`report_html` turns
+tolerance statistics; a trajectory with its plots; for a robot with inertial
+data, the joint torques nominal, real and delta at the example and along the
+trajectory; optionally a calibration result,
+:mod:`kinerr.output.calibration_report`); :func:`report_html` turns
 it into one HTML file that needs no network to view: the equations are
 MathML (SymPy's presentation printer, rendered natively by browsers), the
 plots are PNG images embedded as ``data:`` URIs, the style sheet is inline,
@@ -38,21 +40,26 @@ from kinerr.analysis import (
     sensitivity_analysis,
 )
 from kinerr.analysis.calibration.workflow import OUTLIER_FACTOR
+from kinerr.analysis.trajectory import TrajectoryTorques, trajectory_torques
 from kinerr.display import compact_form
 from kinerr.errors import KinerrError
 from kinerr.numeric import (
     DELTA_QUANTITIES,
     DELTA_UNITS,
     LABELS,
+    MM_PER_M,
     UNITS,
     Analysis,
+    DynamicsAnalysis,
+    DynamicsEvaluator,
     Evaluator,
     Inputs,
     analyze,
+    analyze_dynamics,
     error_symbols,
 )
 from kinerr.robot import JointType, to_sympy
-from kinerr.symbolic import QUANTITIES, KinematicModel
+from kinerr.symbolic import QUANTITIES, KinematicModel, derive_dynamics
 
 #: Rows of the sensitivity ranking shown per quantity.
 RANKING_ROWS = 10
@@ -86,6 +93,8 @@ class Report:
     trajectory: TrajectoryResult | None
     plots: dict  # name -> PNG bytes
     calibration: dict | None = None  # a checked saved calibration result, or None
+    dynamics: DynamicsAnalysis | None = None  # the torques at the example (robots with inertial data)
+    torques: TrajectoryTorques | None = None  # the torques along the trajectory (idem)
 
 
 _SYMBOL_LABELS = {
@@ -137,7 +146,10 @@ def make_report(
     tolerance section; ``trajectory`` None: no trajectory section; ``calibration``
     a saved calibration result, checked by
     :func:`~kinerr.output.calibration_report.calibration_result_from_dict`, or
-    None: no calibration section)."""
+    None: no calibration section). A robot with inertial data gets a dynamics
+    section (:func:`kinerr.numeric.analyze_dynamics` at ``inputs``, gravity
+    ``inputs.g``; :func:`kinerr.analysis.trajectory.trajectory_torques` along
+    ``trajectory``); one without, none."""
     from . import plots  # matplotlib, imported only for reports and trajectories
 
     if calibration is not None:
@@ -169,6 +181,14 @@ def make_report(
         trajectory_result = evaluate_trajectory(model, trajectory, inputs, evaluator, sensitivity_evaluator)
         figures["delta_norms"] = plots.delta_norms_png(trajectory_result)
         figures["contributions"] = plots.contributions_png(trajectory_result)
+    dynamics = torques = None
+    if model.robot.has_inertial_data:
+        dynamic_model = derive_dynamics(model.robot, model if model.gravity else None)
+        dynamics_evaluator = DynamicsEvaluator(dynamic_model)
+        dynamics = analyze_dynamics(dynamic_model, inputs, dynamics_evaluator)
+        if trajectory is not None:
+            torques = trajectory_torques(dynamic_model, trajectory, inputs, dynamics_evaluator)
+            figures["torques"] = plots.torques_png(torques)
     if calibration is not None:
         residuals, rows = calibration["residuals"], calibration["rows"]
         figures["calibration_residuals"] = plots.calibration_residuals_png(
@@ -188,6 +208,8 @@ def make_report(
         trajectory=trajectory_result,
         plots=figures,
         calibration=calibration,
+        dynamics=dynamics,
+        torques=torques,
     )
 
 
@@ -479,6 +501,52 @@ def _trajectory_section(report: Report) -> str:
     )
 
 
+def _dynamics_section(report: Report) -> str:
+    d = report.dynamics
+    if d is None:
+        return ""
+    units = ["N m" if r else "N" for r in report.model.robot.joint_is_revolute()]
+    rows = [
+        [str(i + 1), unit, f"{d.nominal['tau'][i]:.6f}", f"{d.real['tau'][i]:.6f}", _number(d.delta["tau"][i])]
+        for i, unit in enumerate(units)
+    ]  # delta to 6 significant digits: it is often far below the torques' last fixed digit
+    parts = [
+        '<section id="dynamics"><h2>Dynamics: joint torques</h2>',
+        f"<p>Newton-Euler inverse dynamics (rotor inertia and friction included) at the example "
+        f"configuration and errors, gravity {d.inputs.g / MM_PER_M:g} m/s² along −z of {{0}}. "
+        "The mass properties move with their link.</p>",
+        _table(["joint", "unit", "tau nominal", "tau real", "delta tau"], rows, 2),
+        '<p class="note">delta tau = tau<sub>nominal</sub> − tau<sub>real</sub>; N m for revolute joints, '
+        "N for prismatic ones.</p>",
+    ]
+    r = report.torques
+    if r is not None:
+        summary = r.summary()
+        rows = [
+            [
+                joint,
+                s["unit"],
+                _number(s["max_abs_tau_nominal"]),
+                _number(s["t_at_max_tau"], 4),
+                _number(s["max_abs_delta_tau"]),
+                _number(s["t_at_max_delta_tau"], 4),
+                _number(s["rms_delta_tau"]),
+            ]
+            for joint, s in summary.items()
+        ]
+        parts += [
+            "<h3>Along the trajectory</h3>",
+            _table(
+                ["joint", "unit", "max |tau nominal|", "at t (s)", "max |delta tau|", "at t (s)", "rms delta tau"],
+                rows,
+                2,
+            ),
+            _image("torques", report.plots["torques"], "joint torques and delta tau along the trajectory"),
+        ]
+    parts.append("</section>")
+    return "".join(parts)
+
+
 def _optional(value, digits: int = 6) -> str:
     return "–" if value is None else _number(value, digits)
 
@@ -580,6 +648,7 @@ def report_html(report: Report) -> str:
         _sensitivity_section(report),
         _tolerance_section(report),
         _trajectory_section(report),
+        _dynamics_section(report),
         _calibration_section(report),
     ]
     contents = [
@@ -591,6 +660,8 @@ def report_html(report: Report) -> str:
     ]
     if report.trajectory is not None:
         contents.append(("trajectory", "Trajectory"))
+    if report.dynamics is not None:
+        contents.append(("dynamics", "Dynamics"))
     if report.calibration is not None:
         contents.append(("calibration", "Calibration"))
     nav = " · ".join(f'<a href="#{k}">{_e(v)}</a>' for k, v in contents)

@@ -34,6 +34,7 @@ import numpy as np
 import symengine as se
 import sympy
 
+from kinerr.display import require_printable
 from kinerr.errors import KinerrError
 from kinerr.limits import require_finite
 from kinerr.numeric import Analysis, Inputs
@@ -59,7 +60,12 @@ STANDARD_GRAVITY = 9806.65
 
 
 def frame0_strings(model: KinematicModel) -> dict:
-    """Each base-frame quantity as expression strings: a list of 3, or 3x3 for rotation."""
+    """Each base-frame quantity as expression strings: a list of 3, or 3x3 for rotation.
+
+    Refused (:class:`kinerr.errors.KinerrError`) when they would be more than
+    :data:`kinerr.display.MAX_PRINTED_TREE_SIZE` nodes written out (a long
+    chain's: printing them would not finish), before anything is printed."""
+    require_printable(model.flat_outputs(), f"the closed expressions of {model.robot.name}")
     out = {}
     for name in QUANTITIES:
         rows = [[str(e) for e in row] for row in model.frame0[name].tolist()]

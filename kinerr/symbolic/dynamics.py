@@ -156,7 +156,7 @@ def drive_torque(drive: Drive, joint_type: JointType, qd, qdd, coulomb: bool = T
     return tau
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class DynamicModel:
     """Symbolic inverse dynamic model of one robot, nominal and real (SymEngine).
 
@@ -180,6 +180,9 @@ class DynamicModel:
     moments: tuple
     tau_rigid: tuple
     tau: tuple
+
+    def __repr__(self) -> str:  # the expressions can be gigabytes written out
+        return f"DynamicModel(robot={self.robot.name!r}, n={self.robot.n})"
 
     @property
     def robot(self) -> Robot:

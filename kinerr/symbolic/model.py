@@ -32,7 +32,7 @@ from .symbols import ModelSymbols, make_symbols
 QUANTITIES = ("position", "rotation", "v", "omega", "v_dot", "omega_dot")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class KinematicModel:
     """Symbolic geometric and kinematic model of one robot (SymEngine).
 
@@ -61,6 +61,9 @@ class KinematicModel:
     T_base: tuple
     states: tuple
     frame0: dict
+
+    def __repr__(self) -> str:  # the expressions can be gigabytes written out
+        return f"KinematicModel(robot={self.robot.name!r}, n={self.robot.n})"
 
     def inverse(self, i: int) -> se.Matrix:
         """``T(i,i-1) = T(i-1,i)^-1`` for i = 1..n+1."""
