@@ -145,3 +145,37 @@ def test_report_without_trajectory_and_with_other_gravity():
     # the gravity is used: joint 2 holds about 32 N m less without it (41.97 N m at 9.80665 m/s^2)
     with_gravity = analyze_dynamics(derive_dynamics(robot), example_inputs(robot))
     assert with_gravity.real["tau"][1] - report.dynamics.real["tau"][1] > 20.0
+
+
+def test_report_shows_the_recursive_forms_and_their_operation_counts(tmp_path, capsys):
+    """The report's recursive form section: the kinematic recursion and, for a
+    robot with inertial data, the torques', with the counts `derive --form
+    recursive` gives (the same function), and the recursion's text."""
+    from kinerr.display import recursive_form
+
+    robot = load_robot("puma-560")
+    text, summary = run_report(tmp_path, capsys, "puma-560")
+    assert '<a href="#recursive">Recursive form</a>' in text
+    assert text.index('id="equations"') < text.index('id="recursive"') < text.index('id="example"')
+    s = section(text, "recursive")
+    header, *rows = s.tables[0]
+    assert header[:4] == ["model", "assignments", "multiplications", "additions"]
+    expected = [recursive_form(derive_model(robot)), recursive_form(derive_dynamics(robot))]
+    assert len(rows) == 2
+    for row, form in zip(rows, expected):
+        assert row[1:] == [
+            f"{len(form.assignments):,}",
+            f"{form.operations.multiplications:,}",
+            f"{form.operations.additions:,}",
+            f"{form.closed_operations.multiplications:,}",
+            f"{form.closed_operations.additions:,}",
+        ]
+        # the recursion needs far fewer operations than the closed form written out
+        assert form.operations.multiplications * 10 < form.closed_operations.multiplications
+    assert [r["assignments"] for r in summary["recursive_form"]] == [len(f.assignments) for f in expected]
+    assert summary["recursive_form"][1]["quantities"] == ["tau"]
+    assert "tau_2 = " in text
+    assert "w1z" in text
+    fanuc, _ = run_report(tmp_path, capsys, "fanuc-lr-mate-200id")
+    (only,) = section(fanuc, "recursive").tables[0][1:]
+    assert only[0].startswith("end effector")

@@ -349,3 +349,10 @@ def test_long_expressions_are_not_printed_whole(capsys, tmp_path, monkeypatch):
     assert out == ""
     assert err.count("\n") == 1
     assert not path.exists()
+    for name in ("ws.json", "ws.mat"):  # analyze --save too, in both formats, before anything is printed
+        path = tmp_path / name
+        status, out, err = run(capsys, "analyze", "fanuc-lr-mate-100ib", "--save", str(path))
+        assert (status, out) == (2, "")
+        assert "are too large to write out whole" in err
+        assert err.count("\n") == 1
+        assert not path.exists()

@@ -100,6 +100,15 @@ def run(args) -> int:
         "tolerance": report.tolerance.to_dict() if report.tolerance else None,
         "trajectory": report.trajectory.summary() if report.trajectory else None,
     }
+    summary["recursive_form"] = [
+        {
+            "quantities": list(form.quantities),
+            "assignments": len(form.assignments),
+            "operations": form.operations.to_dict(),
+            "closed_written_out": form.closed_operations.to_dict(),
+        }
+        for form in report.recursive
+    ]
     if report.dynamics is not None:
         summary["dynamics"] = report.dynamics.to_dict()
         if report.torques is not None:

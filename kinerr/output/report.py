@@ -41,7 +41,7 @@ from kinerr.analysis import (
 )
 from kinerr.analysis.calibration.workflow import OUTLIER_FACTOR
 from kinerr.analysis.trajectory import TrajectoryTorques, trajectory_torques
-from kinerr.display import compact_form
+from kinerr.display import RecursiveForm, compact_form, recursive_form
 from kinerr.errors import KinerrError
 from kinerr.numeric import (
     DELTA_QUANTITIES,
@@ -95,6 +95,7 @@ class Report:
     calibration: dict | None = None  # a checked saved calibration result, or None
     dynamics: DynamicsAnalysis | None = None  # the torques at the example (robots with inertial data)
     torques: TrajectoryTorques | None = None  # the torques along the trajectory (idem)
+    recursive: tuple = ()  # RecursiveForm of the kinematic model, then of the torques (robots with inertial data)
 
 
 _SYMBOL_LABELS = {
@@ -182,8 +183,10 @@ def make_report(
         figures["delta_norms"] = plots.delta_norms_png(trajectory_result)
         figures["contributions"] = plots.contributions_png(trajectory_result)
     dynamics = torques = None
+    recursive = [recursive_form(model)]
     if model.robot.has_inertial_data:
         dynamic_model = derive_dynamics(model.robot, model if model.gravity else None)
+        recursive.append(recursive_form(dynamic_model))
         dynamics_evaluator = DynamicsEvaluator(dynamic_model)
         dynamics = analyze_dynamics(dynamic_model, inputs, dynamics_evaluator)
         if trajectory is not None:
@@ -210,6 +213,7 @@ def make_report(
         calibration=calibration,
         dynamics=dynamics,
         torques=torques,
+        recursive=tuple(recursive),
     )
 
 
@@ -358,6 +362,51 @@ def _equations_section(report: Report) -> str:
             parts.append(f"<h3>{title}</h3>{body}")
         else:
             parts.append(f"<details><summary>{title}</summary>{body}</details>")
+    parts.append("</section>")
+    return "".join(parts)
+
+
+def _recursive_section(report: Report) -> str:
+    """The models as their recursion (``kinerr derive --form recursive``), with
+    the operations each needs beside those of the closed form written out."""
+    forms: tuple[RecursiveForm, ...] = report.recursive
+    if not forms:
+        return ""
+
+    def what(form: RecursiveForm) -> str:
+        return "joint torques" if form.quantities == ("tau",) else "end effector in {0} (all six quantities)"
+
+    rows = [
+        [
+            what(f),
+            f"{len(f.assignments):,}",
+            f"{f.operations.multiplications:,}",
+            f"{f.operations.additions:,}",
+            f"{f.closed_operations.multiplications:,}",
+            f"{f.closed_operations.additions:,}",
+        ]
+        for f in forms
+    ]
+    parts = [
+        '<section id="recursive"><h2>Recursive form</h2>',
+        "<p>The same models as their recursion, link by link: named intermediate variables, every product "
+        "by 0 or 1 and every vanishing term removed (the customized symbolic model of SYMORO), as "
+        "<code>kinerr derive --form recursive</code> prints it. Angles in rad, lengths in mm; "
+        "s(x) = sin(x), c(x) = cos(x).</p>",
+        _table(
+            [
+                "model",
+                "assignments",
+                "multiplications",
+                "additions",
+                "closed form written out: multiplications",
+                "additions",
+            ],
+            rows,
+        ),
+    ]
+    for form in forms:
+        parts.append(f"<details><summary>{_e(what(form))}</summary><pre>{_e(form.to_text())}</pre></details>")
     parts.append("</section>")
     return "".join(parts)
 
@@ -644,6 +693,7 @@ def report_html(report: Report) -> str:
     sections = [
         _robot_section(report),
         _equations_section(report),
+        _recursive_section(report),
         _example_section(report),
         _sensitivity_section(report),
         _tolerance_section(report),
@@ -654,6 +704,7 @@ def report_html(report: Report) -> str:
     contents = [
         ("robot", "Robot"),
         ("equations", "Equations"),
+        *([("recursive", "Recursive form")] if report.recursive else []),
         ("example", "Example"),
         ("sensitivity", "Sensitivity"),
         ("tolerance", "Tolerance analysis"),

@@ -107,6 +107,7 @@ def save_workspace(path: str | Path, model: KinematicModel, analysis: Analysis |
         require_finite(data, "the workspace")
         write_atomically(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
     elif suffix == ".mat":
+        require_printable(model.flat_outputs(), f"the closed expressions of {model.robot.name}")
         write_atomically(path, mat_bytes(model, analysis))
 
 
