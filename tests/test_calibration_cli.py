@@ -332,6 +332,10 @@ def test_compensate_bad_input(tmp_path, capsys):
     bad.write_text("t,q1,q2,q3,q4,q5,q6\n0,10,20,-30,40,50,nan\n")
     fails(capsys, "compensate", "puma-560", "--csv", bad, "-o", tmp_path / "c.csv", message="not a finite number")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+    # a sample outside the limits is named by its line in the file (a blank line before it counts)
+    bad.write_text("t,q1,q2,q3,q4,q5,q6\n0,10,20,-30,40,50,60\n\n1,10,20,-30,40,50,600\n")
+    message = "t.csv, line 4: q6 = 600 is outside the joint's limits"
+    fails(capsys, "compensate", "puma-560", "--csv", bad, message=message)
 
 
 def test_calibrate_saves_the_result_for_the_report(simulated, tmp_path, capsys):

@@ -316,10 +316,13 @@ def trajectory_from_csv_text(text: str, n: int, source: str = "<csv>") -> JointT
     return _trajectory(*_samples(_table_of_text(text, n, source), n, source), source)
 
 
-def read_joint_samples(path: str | Path, n: int) -> tuple[np.ndarray, np.ndarray]:
+def read_joint_samples(path: str | Path, n: int, lines: bool = False) -> tuple:
     """Read ``t`` and ``q`` of a trajectory CSV file (:func:`joint_samples_from_csv_text`),
-    streamed (:func:`kinerr.analysis.csvdata.read_numeric_table`)."""
-    return _joint_samples(*_samples(_table_of_file(path, n), n, str(path)))
+    streamed (:func:`kinerr.analysis.csvdata.read_numeric_table`); with ``lines``,
+    also the file's line number of each sample (an integer array), for messages."""
+    table = _table_of_file(path, n)
+    t, q = _joint_samples(*_samples(table, n, str(path)))
+    return (t, q, table[2]) if lines else (t, q)
 
 
 def read_trajectory_csv(path: str | Path, n: int) -> JointTrajectory:

@@ -54,13 +54,13 @@ def run(args) -> int:
         robot, example_inputs(robot), dq=vector(args.dq, "--dq"), values=assignments(args.param, "--param")
     )
     if args.csv is not None:
-        t, q = read_joint_samples(args.csv, robot.n)
+        t, q, lines = read_joint_samples(args.csv, robot.n, lines=True)
         limits = robot.joint_limits
         outside = np.argwhere((q < limits[:, 0]) | (q > limits[:, 1]))
         if outside.size:
             k, i = (int(v) for v in outside[0])
             raise KinerrError(
-                f"{args.csv}: sample {k + 1}: q{i + 1} = {q[k, i]:g} is outside the joint's limits "
+                f"{args.csv}, line {lines[k]}: q{i + 1} = {q[k, i]:g} is outside the joint's limits "
                 f"[{limits[i, 0]:g}, {limits[i, 1]:g}]"
             )
     else:
