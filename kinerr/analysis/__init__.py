@@ -2,7 +2,8 @@
 
 Calibration (the measurement model, identifiability, identification),
 error sensitivity (the symbolic first-order model, ranked contributions),
-tolerance analysis (Monte Carlo and the first-order worst case) and
+tolerance analysis (Monte Carlo and the first-order worst case), both also
+for the joint torques (:mod:`kinerr.analysis.torque_errors`), and
 trajectories (profiles, splines, nominal, real and delta along a path).
 
 Imports: every layer below: :mod:`kinerr.errors`, :mod:`kinerr.robot`,
@@ -34,6 +35,8 @@ from .sensitivity import (
     FirstOrderModel,
     SensitivityAnalysis,
     SensitivityEvaluator,
+    compile_derivatives,
+    derivatives_at_zero,
     error_values,
     first_order_model,
     sensitivity_analysis,
@@ -46,11 +49,24 @@ from .tolerance import (
     Tolerance,
     ToleranceAnalysis,
     Tolerances,
+    check_sampling,
     model_tolerances,
     monte_carlo,
     sample_errors,
     tolerance_from_entry,
     worst_case_bounds,
+)
+from .torque_errors import (
+    MAX_TORQUE_NUMBERS,
+    TorqueFirstOrder,
+    TorqueSensitivity,
+    TorqueSensitivityEvaluator,
+    TorqueToleranceAnalysis,
+    torque_deltas,
+    torque_first_order,
+    torque_monte_carlo,
+    torque_sensitivity,
+    torque_unit,
 )
 from .trajectory import (
     JointTrajectory,
@@ -75,6 +91,7 @@ __all__ = [
     "FRAME_UNKNOWNS",
     "LOSSES",
     "MAX_SAMPLES",
+    "MAX_TORQUE_NUMBERS",
     "NORMAL_BOUND_SIGMAS",
     "Calibration",
     "Dependency",
@@ -91,10 +108,17 @@ __all__ = [
     "Tolerance",
     "ToleranceAnalysis",
     "Tolerances",
+    "TorqueFirstOrder",
+    "TorqueSensitivity",
+    "TorqueSensitivityEvaluator",
+    "TorqueToleranceAnalysis",
     "TrajectoryResult",
+    "check_sampling",
+    "compile_derivatives",
     "contributions_csv",
     "contributions_csv_blocks",
     "corrected_base_frame",
+    "derivatives_at_zero",
     "error_values",
     "evaluate_trajectory",
     "first_order_model",
@@ -119,6 +143,11 @@ __all__ = [
     "simulate",
     "spline_derivatives",
     "tolerance_from_entry",
+    "torque_deltas",
+    "torque_first_order",
+    "torque_monte_carlo",
+    "torque_sensitivity",
+    "torque_unit",
     "trajectory_from_csv_text",
     "unknown_names",
     "unknown_units",

@@ -18,9 +18,13 @@ and for the orientation, with the rotation vector ``theta`` of
 
     [S_{\\theta,j}]_\\times = R(0) \\Big(\\frac{\\partial R}{\\partial e_j}\\Big|_{e = 0}\\Big)^T .
 
-The derivatives are symbolic (SymEngine ``diff`` of the model's expressions,
-then ``e = 0``); they are functions of ``q, qd, qdd`` and the nominal
-parameters only. ``S_j e_j`` is the *contribution* of error ``j``.
+The derivatives are symbolic and exact, taken at ``e = 0``
+(:func:`derivatives_at_zero`: the chain rule applied once per node of the
+model's expression graph, forward from the errors, so that the derivatives
+share their subexpressions as the model does and the work grows with the
+size of the graph times the number of errors, not with the size of the
+expressions written out as trees); they are functions of ``q, qd, qdd`` and
+the nominal parameters only. ``S_j e_j`` is the *contribution* of error ``j``.
 
 Units: ``S_j`` is in the delta's unit (mm, deg, mm/s, deg/s, mm/s^2,
 deg/s^2) per the error's interface unit (deg for a revolute joint error, mm
@@ -34,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import symengine as se
 
+from kinerr.errors import KinerrError
 from kinerr.numeric import (
     DELTA_QUANTITIES,
     DELTA_UNITS,
@@ -46,9 +51,88 @@ from kinerr.numeric import (
     outputs_from_rows,
     vee,
 )
+from kinerr.numeric.evaluate import MAX_LLVM_DAG_SIZE, numpy_function
 from kinerr.symbolic import QUANTITIES, KinematicModel
+from kinerr.symbolic.cse import dag_size
 
 _ANGULAR = ("omega", "omega_dot")
+
+
+def _sum(terms: list):
+    return terms[0] if len(terms) == 1 else se.Add(*terms)
+
+
+def _partials(x, values: list) -> list:
+    """``d f / d a_i`` of a function node ``x = f(a_1 .. a_k)`` at ``a = values``."""
+    dummies = [se.Dummy(f"kinerr_a{i}") for i in range(len(values))]
+    f = x.func(*dummies)
+    at = dict(zip(dummies, values))
+    out = []
+    for z in dummies:
+        d = se.diff(f, z).subs(at)
+        if isinstance(d, (se.Derivative, se.Subs)):
+            raise KinerrError(f"cannot differentiate {type(x).__name__} in the model")
+        out.append(d)
+    return out
+
+
+def derivatives_at_zero(expressions, symbols) -> list[list]:
+    """``J[k][j] = d expressions[k] / d symbols[j]`` at ``symbols = 0``, exactly.
+
+    Forward-mode differentiation on the expression graph: each distinct node
+    ``x`` is visited once (a dictionary keyed by the node, as in
+    :mod:`kinerr.symbolic.cse`), giving its value at zero ``x_0`` and its
+    derivatives ``dx/ds_j`` at zero for the symbols it depends on, from those
+    of its arguments by the chain rule:
+
+    .. math::
+
+        d(\\textstyle\\sum a_i) = \\sum da_i, \\qquad
+        d(\\textstyle\\prod a_i) = \\sum_i da_i \\prod_{k \\ne i} a_{k,0}, \\qquad
+        d f(a) = \\sum_i \\partial_i f(a_0)\\, da_i
+
+    (a power ``b^p`` is a function of ``b`` and ``p``). Nodes that depend on no
+    symbol are not rebuilt; the results share their subexpressions.
+
+    >>> x, y, e = se.symbols("x y e")
+    >>> derivatives_at_zero([se.sin(x + e) * (y + e) ** 2, x * y], [e])
+    [[2*y*sin(x) + y**2*cos(x)], [0]]
+    """
+    index = {s: j for j, s in enumerate(symbols)}
+    one, zero = se.Integer(1), se.Integer(0)
+    value, grad = {}, {}  # node -> node at zero; node -> {j: derivative at zero}, {} if constant in the symbols
+    stack = [(e, False) for e in expressions]
+    while stack:
+        x, done = stack.pop()
+        if x in value:
+            continue
+        args = x.args
+        if not args:
+            j = index.get(x)
+            value[x], grad[x] = (x, {}) if j is None else (zero, {j: one})
+            continue
+        if not done:
+            stack.append((x, True))
+            stack.extend((a, False) for a in args if a not in value)
+            continue
+        grads = [grad[a] for a in args]
+        if not any(grads):
+            value[x], grad[x] = x, {}
+            continue
+        values = [value[a] for a in args]
+        value[x] = x.func(*values)
+        terms: dict[int, list] = {}
+        if isinstance(x, se.Add):
+            factors = [one] * len(args)
+        elif isinstance(x, se.Mul):
+            factors = [se.Mul(*(v for k, v in enumerate(values) if k != i)) if g else None for i, g in enumerate(grads)]
+        else:
+            factors = _partials(x, values)
+        for g, factor in zip(grads, factors):
+            for j, d in g.items():
+                terms.setdefault(j, []).append(d if factor == one else factor * d)
+        grad[x] = {j: _sum(t) for j, t in terms.items()}
+    return [[grad[e].get(j, zero) for j in range(len(symbols))] for e in expressions]
 
 
 @dataclass(frozen=True)
@@ -81,23 +165,36 @@ def first_order_model(model: KinematicModel) -> FirstOrderModel:
     ((3, 10), (9, 10))
     """
     errors = error_symbols(model)
-    zero = {e.symbol: se.Integer(0) for e in errors}
-    jacobian = {}
-    for name in QUANTITIES:
-        components = list(model.frame0[name])
-        jacobian[name] = se.Matrix(
-            len(components), len(errors), [se.diff(f, e.symbol).subs(zero) for f in components for e in errors]
-        )
+    components = {name: list(model.frame0[name]) for name in QUANTITIES}
+    rows = iter(derivatives_at_zero([f for c in components.values() for f in c], [e.symbol for e in errors]))
+    jacobian = {
+        name: se.Matrix(len(c), len(errors), [d for _ in c for d in next(rows)]) for name, c in components.items()
+    }
     return FirstOrderModel(model=model, errors=errors, jacobian=jacobian)
+
+
+def compile_derivatives(evaluator: Evaluator, outputs: list):
+    """``outputs`` (derivatives in the symbols of ``evaluator.args``) compiled
+    over the evaluator's argument rows, by the rule of :class:`kinerr.numeric.Evaluator`:
+    its route, except that derivatives with more than
+    :data:`kinerr.numeric.evaluate.MAX_LLVM_DAG_SIZE` distinct subexpressions
+    take the NumPy route, linear in their size (SymEngine's ``cse`` and LLVM
+    grow faster: 7 s of CPU for the 18,600 nodes of a 20-joint chain's derivatives)."""
+    large = dag_size(outputs, cap=MAX_LLVM_DAG_SIZE + 1) > MAX_LLVM_DAG_SIZE
+    if large or evaluator.backend == "numpy":
+        return numpy_function(evaluator.args, outputs)
+    return lambdify(evaluator.args, outputs, backend=evaluator.backend)
 
 
 class SensitivityEvaluator:
     """Numbers from a :class:`FirstOrderModel`, for batches of configurations.
 
-    The derivatives are compiled once (SymEngine ``Lambdify``, common
-    subexpressions shared) over the same argument rows as ``evaluator``, so
-    the rows built by ``Evaluator.arguments`` serve both; the error columns
-    of those rows are ignored (the derivatives are taken at ``e = 0``).
+    The derivatives are compiled once over the same argument rows as
+    ``evaluator`` (:func:`compile_derivatives`: SymEngine's LLVM ``Lambdify``,
+    or the NumPy route of :func:`kinerr.numeric.evaluate.numpy_function` for
+    large models; common subexpressions shared), so the rows built by
+    ``Evaluator.arguments`` serve both; the error columns of those rows are
+    ignored (the derivatives are taken at ``e = 0``).
     """
 
     def __init__(self, first_order: FirstOrderModel, evaluator: Evaluator):
@@ -107,8 +204,7 @@ class SensitivityEvaluator:
         outputs = []
         for name in QUANTITIES:
             outputs.extend(first_order.jacobian[name])  # row by row
-        backend = "llvm" if evaluator.backend == "llvm" else "lambda"
-        self._function = lambdify(evaluator.args, outputs, backend=backend)
+        self._function = compile_derivatives(evaluator, outputs)
         self._to_internal = np.array([e.to_internal for e in self.errors])
 
     def sensitivities(self, arguments: np.ndarray) -> dict:
@@ -264,6 +360,8 @@ __all__ = [
     "FirstOrderModel",
     "SensitivityAnalysis",
     "SensitivityEvaluator",
+    "compile_derivatives",
+    "derivatives_at_zero",
     "error_values",
     "first_order_model",
     "sensitivity_analysis",

@@ -287,6 +287,20 @@ def worst_case_bounds(sensitivity: dict, half_widths: np.ndarray) -> dict:
     return {name: float(np.linalg.norm(np.abs(S) @ half_widths)) for name, S in sensitivity.items()}
 
 
+def check_sampling(robot: str, tolerances: Tolerances, samples: int, seed: int) -> int:
+    """Check a Monte Carlo run's ``samples`` (1 to :data:`MAX_SAMPLES`), ``seed``
+    and that some tolerance is above zero; returns the seed."""
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_SAMPLES:
+        raise KinerrError(f"the number of samples must be an integer from 1 to {MAX_SAMPLES}, got {samples!r}")
+    seed = check_seed(seed, "seed")
+    if not tolerances.any:
+        raise KinerrError(
+            f"{robot}: every tolerance is zero, nothing to sample (add a [tolerances] "
+            "table to the robot file, or give --tol ERROR=T or --sigma ERROR=S)"
+        )
+    return seed
+
+
 def monte_carlo(
     model: KinematicModel,
     inputs: Inputs,
@@ -304,14 +318,7 @@ def monte_carlo(
     batches of :data:`CHUNK`). ``progress``, if given, is called with the
     number of samples done after each batch.
     """
-    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_SAMPLES:
-        raise KinerrError(f"the number of samples must be an integer from 1 to {MAX_SAMPLES}, got {samples!r}")
-    seed = check_seed(seed, "seed")
-    if not tolerances.any:
-        raise KinerrError(
-            f"{model.robot.name}: every tolerance is zero, nothing to sample (add a [tolerances] "
-            "table to the robot file, or give --tol ERROR=T or --sigma ERROR=S)"
-        )
+    seed = check_sampling(model.robot.name, tolerances, samples, seed)
     evaluator = evaluator or Evaluator(model)
     sensitivity_evaluator = sensitivity_evaluator or SensitivityEvaluator(first_order_model(model), evaluator)
     nominal_row = evaluator.argument_vector(inputs, with_errors=False)

@@ -24,7 +24,7 @@ from kinerr.output import (
 from kinerr.symbolic import derive_dynamics, derive_model
 
 from ._common import add_robot_argument, robot_from_args
-from .dynamics import NO_INERTIAL_DATA
+from ._dynamics_args import NO_INERTIAL_DATA
 
 
 def register(sub) -> None:

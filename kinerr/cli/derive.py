@@ -22,7 +22,7 @@ from kinerr.robot import exact_number
 from kinerr.symbolic import derive_dynamics, derive_model
 
 from ._common import add_robot_argument, number, print_json, robot_from_args
-from .dynamics import NO_INERTIAL_DATA
+from ._dynamics_args import NO_INERTIAL_DATA
 
 #: Millimetres per metre, exact: ``--g`` (m/s^2) times this is the model's ``g`` (mm/s^2).
 MM_PER_M = 1000

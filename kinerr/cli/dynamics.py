@@ -3,23 +3,21 @@
 from __future__ import annotations
 
 import sys
-from dataclasses import replace
 
-import symengine as se
-
-from kinerr.errors import KinerrError
-from kinerr.limits import check_positive, require_finite
+from kinerr.limits import require_finite
 from kinerr.numeric import MM_PER_M, STANDARD_GRAVITY, analyze_dynamics
 from kinerr.output import check_dynamics_path, dynamics_dict, dynamics_json, dynamics_text, save_dynamics
-from kinerr.robot import Inertial, exact_number
+from kinerr.robot import exact_number
 from kinerr.symbolic import derive_dynamics
 
-from ._analysis_args import add_configuration_arguments, inputs_from_args
-from ._common import add_robot_argument, number, robot_from_args, vector
-
-NO_INERTIAL_DATA = (
-    "{robot} has no inertial data (add [joints.inertial] tables with mass, com and inertia, "
-    "or [dh.inertial] / [modified_dh.inertial] after DH rows; see kinerr.robot.inertial)"
+from ._analysis_args import add_configuration_arguments
+from ._common import add_robot_argument, robot_from_args
+from ._dynamics_args import (
+    inputs_with_gravity_in_si,
+    payload_from_text,
+    require_inertial_data,
+    with_payload,
+    wrench_from_text,
 )
 
 
@@ -56,40 +54,15 @@ def register(sub) -> None:
     parser.set_defaults(func=run)
 
 
-def _payload(text: str | None) -> tuple | None:
-    values = vector(text, "--payload")
-    if values is None:
-        return None
-    if len(values) != 4:
-        raise KinerrError(f"--payload: expected MASS,CX,CY,CZ (4 values), got {len(values)}")
-    check_positive(values[0], "--payload mass (kg)")
-    return tuple(values)
-
-
-def _wrench(text: str | None) -> tuple | None:
-    values = vector(text, "--wrench")
-    if values is None:
-        return None
-    if len(values) != 6:
-        raise KinerrError(f"--wrench: expected FX,FY,FZ,MX,MY,MZ (6 values: N, N m), got {len(values)}")
-    return tuple(values)
-
-
 def run(args) -> int:
     if args.save is not None:
         check_dynamics_path(args.save)  # before any work
-    payload = _payload(args.payload)
-    wrench = _wrench(args.wrench)
+    payload = payload_from_text(args.payload)
+    wrench = wrench_from_text(args.wrench)
     robot = robot_from_args(args)
-    if not robot.has_inertial_data:
-        raise KinerrError(NO_INERTIAL_DATA.format(robot=args.robot))
-    if payload is not None:
-        mass, *com = (exact_number(v) for v in payload)
-        robot = replace(robot, payload=Inertial(mass=mass, com=tuple(com), inertia=(se.Integer(0),) * 6))
-    args.g = None  # --g is this command's own, in m/s^2
-    inputs = inputs_from_args(robot, args)
-    if args.g_si is not None:
-        inputs = replace(inputs, g=number(args.g_si, "--g") * MM_PER_M)
+    require_inertial_data(robot, args.robot)
+    robot = with_payload(robot, payload)
+    inputs = inputs_with_gravity_in_si(robot, args, args.g_si)  # --g is this command's own, in m/s^2
     exact = [exact_number(v) for v in wrench or (0,) * 6]  # N, N m in {n+1}
     model = derive_dynamics(robot, tool_force=exact[:3], tool_moment=exact[3:])
     result = analyze_dynamics(model, inputs, terms=args.terms, payload=payload)

@@ -20,7 +20,7 @@ from ._analysis_args import (
     trajectory_from_args,
 )
 from ._common import add_robot_argument, print_json, robot_from_args
-from .dynamics import NO_INERTIAL_DATA
+from ._dynamics_args import NO_INERTIAL_DATA
 
 #: Files written to the output folder.
 FILES = ("trajectory.csv", "contributions.csv", "delta_norms.png", "contributions.png")

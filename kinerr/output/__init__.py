@@ -8,7 +8,13 @@ Imports: every layer below (:mod:`kinerr.errors` up to :mod:`kinerr.analysis`).
 Matplotlib is imported only where a plot is made (:mod:`kinerr.output.plots`).
 """
 
-from .analysis_tables import sensitivity_table, tolerance_table, trajectory_table
+from .analysis_tables import (
+    sensitivity_table,
+    tolerance_table,
+    torque_sensitivity_table,
+    torque_tolerance_table,
+    trajectory_table,
+)
 from .codegen import (
     DYNAMICS_OUTPUTS,
     LANGUAGES,
@@ -74,6 +80,8 @@ __all__ = [
     "save_workspace",
     "sensitivity_table",
     "tolerance_table",
+    "torque_sensitivity_table",
+    "torque_tolerance_table",
     "trajectory_table",
     "urdf_from_robot",
     "write_atomically",

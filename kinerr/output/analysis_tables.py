@@ -5,8 +5,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinerr.analysis import NORMAL_BOUND_SIGMAS, SensitivityAnalysis, ToleranceAnalysis, TrajectoryResult
-from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS
+from kinerr.analysis import (
+    NORMAL_BOUND_SIGMAS,
+    SensitivityAnalysis,
+    ToleranceAnalysis,
+    TorqueSensitivity,
+    TorqueToleranceAnalysis,
+    TrajectoryResult,
+)
+from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS, MM_PER_M
+from kinerr.robot import Robot
 
 
 def _values(values) -> str:
@@ -92,6 +100,94 @@ def tolerance_table(analysis: ToleranceAnalysis, title: str) -> str:
         )
     )
     lines.append("delta = nominal - real; orientation: rotation angle of R_nominal^T R_real")
+    return "\n".join(lines)
+
+
+def _torque_heading(robot: Robot, inputs, payload, what: str) -> list[str]:
+    lines = [
+        f"{robot.title} ({robot.name}): {what}, gravity {inputs.g / MM_PER_M:g} m/s^2 along -z of {{0}}",
+        *_configuration(inputs),
+    ]
+    if payload is not None:
+        mass, *com = payload
+        lines.append(f"  payload: {mass:g} kg at {_values(com)} mm in {{{robot.n + 1}}}")
+    return lines
+
+
+def torque_sensitivity_table(analysis: TorqueSensitivity, robot: Robot, top: int | None = None) -> str:
+    """For each joint torque, the errors ranked by ``|S_ij e_j|`` (then by
+    ``|S_ij|``), then the linear prediction, the exact delta and their difference."""
+    lines = [
+        *_torque_heading(robot, analysis.inputs, analysis.payload, "first-order error model of the joint torques"),
+        "  errors: " + ", ".join(f"{e.name} = {v:g} {e.unit}" for e, v in zip(analysis.errors, analysis.values)),
+        "  delta tau = tau_nominal - tau_real ~ sum_j S_ij e_j,  S_ij = d(delta tau_i)/d(e_j) at e = 0",
+        "",
+    ]
+    contributions = analysis.contributions
+    for i, unit in enumerate(analysis.units):
+        header = (
+            f"{'rank':>4}  {'error':<8}{'value':>10}  {'unit':<5}{'S_ij (' + unit + ' per unit)':>22}"
+            f"{'S_ij e_j (' + unit + ')':>20}"
+        )
+        lines += [
+            f"tau{i + 1} ({unit}): nominal {analysis.nominal[i]:.6f}, contributions S_ij e_j, largest first",
+            header,
+            "-" * len(header),
+        ]
+        ranking = analysis.ranking(i)
+        for rank, j in enumerate(ranking[:top] if top else ranking, start=1):
+            e = analysis.errors[j]
+            lines.append(
+                f"{rank:>4}  {e.name:<8}{analysis.values[j]:>10g}  {e.unit:<5}"
+                f"{analysis.sensitivity[i, j]:>22.6g}{contributions[i, j]:>20.6g}"
+            )
+        lines.append("-" * len(header))
+        for label, value in (
+            ("linear prediction", analysis.linear[i]),
+            ("exact delta", analysis.exact[i]),
+            ("exact - linear", analysis.difference[i]),
+        ):
+            lines.append(f"      {label:<23}{'':>22}{value:>20.6g}")
+        lines.append("")
+    lines.append("S_ij per unit of the error: N m (N for a prismatic joint) per deg or mm")
+    return "\n".join(lines)
+
+
+def torque_tolerance_table(analysis: TorqueToleranceAnalysis, robot: Robot) -> str:
+    """Tolerances, then per joint statistics of ``|delta tau_i|`` beside the first-order worst case."""
+    lines = [
+        *_torque_heading(robot, analysis.inputs, analysis.payload, "Monte Carlo tolerance analysis, joint torques"),
+        f"  {analysis.samples} samples, seed {analysis.seed}",
+        "  tolerances: "
+        + ", ".join(
+            f"{e.name} {t.describe(e.unit)}"
+            for e, t in zip(analysis.tolerances.errors, analysis.tolerances.entries)
+            if t.value > 0
+        ),
+        "",
+    ]
+    header = (
+        f"{'|delta tau|':<12}{'unit':<5}{'nominal':>12}{'mean':>12}{'std':>12}{'p95':>12}{'p99':>12}{'max':>12}"
+        f"{'worst case':>13}{'wc/max':>8}"
+    )
+    lines += [header, "-" * len(header)]
+    for i, (unit, s) in enumerate(zip(analysis.units, analysis.statistics)):
+        bound = float(analysis.worst_case[i])
+        ratio = f"{bound / s.max:>8.3f}" if s.max > 0 else f"{'-':>8}"
+        lines.append(
+            f"{'tau' + str(i + 1):<12}{unit:<5}{analysis.nominal[i]:>12.6g}{s.mean:>12.6g}{s.std:>12.6g}"
+            f"{s.p95:>12.6g}{s.p99:>12.6g}{s.max:>12.6g}{bound:>13.6g}{ratio}"
+        )
+    lines.append("-" * len(header))
+    lines.append(
+        "worst case: sum_j |S_ij| h_j, first-order model, h_j = the bound t_j"
+        + (
+            ""
+            if analysis.tolerances.strict
+            else f" or {NORMAL_BOUND_SIGMAS:g} sigma_j (normal tolerances: not a strict bound)"
+        )
+    )
+    lines.append("delta tau = tau_nominal - tau_real; N m for revolute joints, N for prismatic ones")
     return "\n".join(lines)
 
 
