@@ -1234,6 +1234,10 @@ def _options(draw, name: str, command: str) -> list[list[str]]:
             groups.append(["--format", "json"])
     if command in ("sensitivity", "trajectory") and sometimes(3):
         groups.append(["--top", draw(st.sampled_from(["1", "3", "100"]))])
+    if command in ("sensitivity", "tolerance") and sometimes(4 if name == "puma-560" else 12):
+        groups.append(["--dynamics"])  # the joint torques (refused for a robot without inertial data)
+        if sometimes(3):
+            groups.append(["--payload", draw(st.sampled_from(["2,0,0,50", "0.5,10,-5,100"]))])
     if command == "tolerance":
         groups.append(["--samples", draw(st.sampled_from(["1", "2", "10", "200"]))])
         if sometimes():
