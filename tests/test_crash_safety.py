@@ -68,6 +68,23 @@ def test_several_files_are_written_and_replace_old_ones(tmp_path):
     assert _temporaries(tmp_path) == []
 
 
+def test_content_given_as_pieces_is_written_piece_by_piece_or_not_at_all(tmp_path):
+    """An iterable of text and bytes pieces is written one at a time; a piece that
+    fails (here the generator raises) leaves every file as it was, no temporary."""
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    write_files_atomically({a: iter(["t,q1\n", b"0,1\n", "1,2\n"]), b: "old\n"})
+    assert (a.read_text(), b.read_text()) == ("t,q1\n0,1\n1,2\n", "old\n")
+
+    def broken():
+        yield "t,q1\n"
+        raise KinerrError("a piece could not be made")
+
+    with pytest.raises(KinerrError, match="could not be made"):
+        write_files_atomically({b: "new\n", a: broken()})
+    assert (a.read_text(), b.read_text()) == ("t,q1\n0,1\n1,2\n", "old\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.csv", "b.csv"]
+
+
 def test_a_destination_that_is_a_folder_writes_nothing(tmp_path):
     (tmp_path / "a.txt").write_text("old a")
     (tmp_path / "b.txt").mkdir()

@@ -5,8 +5,8 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
-from kinerr.analysis import contributions_csv, evaluate_trajectory, results_csv
-from kinerr.analysis.trajectory import torques_csv, trajectory_torques
+from kinerr.analysis import contributions_csv_blocks, evaluate_trajectory, results_csv_blocks
+from kinerr.analysis.trajectory import torques_csv_blocks, trajectory_torques
 from kinerr.errors import KinerrError
 from kinerr.limits import require_finite
 from kinerr.output import check_destinations, trajectory_table, write_files_atomically
@@ -97,14 +97,20 @@ def run(args) -> int:
     # and what is printed once they are written.
     summary = result.summary(top)
     require_finite(summary, "the trajectory's result")
-    contents = [results_csv(result), contributions_csv(result), delta_norms_png(result), contributions_png(result, top)]
+    # the CSV files as pieces, written a block of rows at a time (never one text)
+    contents = [
+        results_csv_blocks(result),
+        contributions_csv_blocks(result),
+        delta_norms_png(result),
+        contributions_png(result, top),
+    ]
     torques = None
     if args.dynamics:
         torques = trajectory_torques(derive_dynamics(robot, model if model.gravity else None), trajectory, inputs)
         require_finite(
             {"tau_nominal": torques.nominal, "tau_real": torques.real, "delta_tau": torques.delta}, "the joint torques"
         )
-        contents += [torques_csv(torques), torques_png(torques)]
+        contents += [torques_csv_blocks(torques), torques_png(torques)]
     if args.format == "json":
         printed = {
             "robot": robot.name,

@@ -48,7 +48,7 @@ import os
 import re
 import stat
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 
 from kinerr.errors import KinerrError
@@ -143,15 +143,24 @@ def _new_mode(path: Path) -> int:
     return stat.S_IMODE(st.st_mode) if stat.S_ISREG(st.st_mode) else 0o666 & ~_umask()
 
 
-def _write_temporary(path: Path, content: str | bytes) -> str:
-    """Write ``content`` to a new temporary beside ``path``, flushed to disk; its name."""
-    data = content if isinstance(content, bytes) else content.encode("utf-8")
+def _pieces(content: str | bytes | Iterable[str | bytes]) -> Iterator[bytes]:
+    """``content`` (text as UTF-8, bytes, or an iterable of either) as bytes, piece by piece."""
+    if isinstance(content, (str, bytes)):
+        content = (content,)
+    for piece in content:
+        yield piece if isinstance(piece, bytes) else piece.encode("utf-8")
+
+
+def _write_temporary(path: Path, content: str | bytes | Iterable[str | bytes]) -> str:
+    """Write ``content`` to a new temporary beside ``path``, flushed to disk; its name.
+    An iterable of pieces is written one piece at a time (never joined)."""
     fd, tmp = tempfile.mkstemp(
         prefix=f"{_temporary_stem(path.name)}.kinerr-{os.getpid()}-", suffix=".tmp", dir=_folder(path)
     )
     try:
         with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
+            for data in _pieces(content):
+                handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
         os.chmod(tmp, _new_mode(path))
@@ -228,8 +237,9 @@ def _os_error(path, exc: OSError) -> KinerrError:
     return KinerrError(f"cannot write {_shown(path)}: {exc.strerror or exc}")
 
 
-def write_files_atomically(files: Mapping[str | Path, str | bytes]) -> None:
-    """Write every ``path: content`` of ``files`` (text as UTF-8, or bytes), all or none.
+def write_files_atomically(files: Mapping[str | Path, str | bytes | Iterable[str | bytes]]) -> None:
+    """Write every ``path: content`` of ``files`` (text as UTF-8, bytes, or an
+    iterable of pieces of either, written one at a time), all or none.
 
     See the module's docstring for the guarantee. Raises :class:`KinerrError`
     (the file and the reason) when a destination cannot be written; nothing
