@@ -35,7 +35,7 @@ from .analysis import (
     waypoint_trajectory,
 )
 from .display import compact_form, derivation
-from .errors import KinerrError
+from .errors import KinerrError, KinerrNote
 from .numeric import (
     Analysis,
     BatchEvaluator,
@@ -71,6 +71,7 @@ __all__ = [
     "Inputs",
     "KinematicModel",
     "KinerrError",
+    "KinerrNote",
     "Profile",
     "Robot",
     "__version__",

@@ -346,3 +346,34 @@ def test_substitution_together_keeps_what_the_entries_share():
     deep = doubling(40)
     together = substitute_together([deep * x, deep * y], {b: c + 1})
     assert dag_size(together) < dag_size([deep]) + 20
+
+
+def test_a_symengine_without_llvm_is_said_once(monkeypatch, capsys):
+    """Without LLVM the NumPy route is taken and said once: a KinerrNote in
+    Python, one `kinerr: note:` line on the command line, the result unchanged."""
+    import warnings
+
+    from kinerr.cli import main
+    from kinerr.errors import KinerrNote
+    from kinerr.numeric import evaluate as evaluate_module
+
+    assert main(["analyze", "--format", "json"]) == 0
+    expected = json.loads(capsys.readouterr().out)
+    monkeypatch.setattr(se, "have_llvm", False)
+    monkeypatch.setattr(evaluate_module, "_NOTES_GIVEN", set())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        first = Evaluator(derive_model(chain(3)))
+        Evaluator(derive_model(chain(4)))
+    assert first.backend == "numpy"
+    notes = [w for w in caught if issubclass(w.category, KinerrNote)]
+    assert len(notes) == 1
+    assert "no LLVM backend" in str(notes[0].message)
+    monkeypatch.setattr(evaluate_module, "_NOTES_GIVEN", set())
+    assert main(["analyze", "--format", "json"]) == 0
+    out, err = capsys.readouterr()
+    assert err.count("kinerr: note: this SymEngine has no LLVM backend") == 1
+    assert err.count("\n") == 1
+    result = json.loads(out)
+    for name in QUANTITIES:
+        assert relative_difference(result["real"][name], expected["real"][name]) < 1e-12, name

@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 
 from kinerr._version import __version__
-from kinerr.errors import KinerrError
+from kinerr.errors import KinerrError, KinerrNote
 
 from . import (
     analyze,
@@ -102,6 +102,12 @@ def one_line(text: str) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
+def _print_note(message, category, *_args, **_kwargs) -> None:
+    """A :class:`KinerrNote` as one line ``kinerr: note: ...`` (other warnings are ignored)."""
+    if issubclass(category, KinerrNote):
+        print(f"kinerr: note: {one_line(str(message))}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
@@ -110,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         # finite (kinerr.limits.require_finite), and a failure is one line.
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
+            warnings.simplefilter("always", KinerrNote)  # given once each by kinerr itself
+            warnings.showwarning = _print_note
             return args.func(args)
     except KinerrError as exc:
         print(f"kinerr: error: {one_line(str(exc))}", file=sys.stderr)

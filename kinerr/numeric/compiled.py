@@ -73,7 +73,7 @@ from pathlib import Path
 import numpy as np
 import symengine as se
 
-from kinerr.errors import KinerrError
+from kinerr.errors import KinerrError, KinerrNote
 from kinerr.robot import to_symengine
 from kinerr.symbolic import KinematicModel
 from kinerr.symbolic.cse import common_subexpressions, dag_size
@@ -163,8 +163,8 @@ def _warn_once(reason: str, stacklevel: int) -> None:
             return
         _state["warned"] = True
     warnings.warn(
-        f"kinerr: the compiled column kernel is not used ({reason}); evaluating with the Evaluator instead",
-        RuntimeWarning,
+        f"the compiled column kernel is not used ({reason}); evaluating with the Evaluator instead",
+        KinerrNote,
         stacklevel=stacklevel + 1,
     )
 

@@ -16,13 +16,14 @@ are radians.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
 import symengine as se
 
-from kinerr.errors import KinerrError
+from kinerr.errors import KinerrError, KinerrNote
 from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.symbolic.cse import dag_size
 
@@ -231,6 +232,24 @@ MAX_LLVM_DAG_SIZE = 4000
 MAX_LLVM_TREE_SIZE = 10**8
 
 
+#: The notes already given in this process (each is given once).
+_NOTES_GIVEN: set = set()
+
+#: Said once when SymEngine has no LLVM backend (a build from source, not a PyPI wheel).
+NO_LLVM_NOTE = (
+    "this SymEngine has no LLVM backend (symengine.have_llvm is False), so models are evaluated "
+    "by the NumPy route, about 3-4x slower; SymEngine's PyPI wheels (symengine>=0.14.1) have it"
+)
+
+
+def note_once(message: str, stacklevel: int = 2) -> None:
+    """Warn :class:`kinerr.errors.KinerrNote` ``message``, once per process."""
+    if message in _NOTES_GIVEN:
+        return
+    _NOTES_GIVEN.add(message)
+    warnings.warn(message, KinerrNote, stacklevel=stacklevel + 1)
+
+
 class Evaluator:
     """The model compiled to one function of all its symbols.
 
@@ -268,7 +287,10 @@ class Evaluator:
         self.n_outputs = len(outputs)
         if backend is None:
             large = dag_size(outputs, cap=MAX_LLVM_DAG_SIZE + 1) > MAX_LLVM_DAG_SIZE
-            backend = "llvm" if getattr(se, "have_llvm", False) and not large else "numpy"
+            have_llvm = getattr(se, "have_llvm", False)
+            if not have_llvm:
+                note_once(NO_LLVM_NOTE)
+            backend = "llvm" if have_llvm and not large else "numpy"
         if backend not in ("llvm", "numpy", "lambda"):
             raise KinerrError(f"unknown evaluation backend {backend!r} (use llvm, numpy or lambda)")
         self.backend = backend
