@@ -64,6 +64,12 @@ def sensitivity_table(analysis: SensitivityAnalysis, title: str, top: int | None
     return "\n".join(lines)
 
 
+def _worst_case_note(formula: str, tolerances) -> str:
+    """The footnote of a tolerance table: what its worst case is."""
+    normal = "" if tolerances.strict else f" or {NORMAL_BOUND_SIGMAS:g} sigma_j (normal tolerances: not a strict bound)"
+    return f"worst case: {formula}, first-order model, h_j = the bound t_j{normal}"
+
+
 def tolerance_table(analysis: ToleranceAnalysis, title: str) -> str:
     """Tolerances, then statistics of ``|delta|`` beside the first-order worst case."""
     lines = [
@@ -91,14 +97,7 @@ def tolerance_table(analysis: ToleranceAnalysis, title: str) -> str:
             f"{s.p99:>12.6g}{s.max:>12.6g}{bound:>13.6g}{ratio}"
         )
     lines.append("-" * len(header))
-    lines.append(
-        "worst case: || sum_j |S_j| h_j ||, first-order model, h_j = the bound t_j"
-        + (
-            ""
-            if analysis.tolerances.strict
-            else f" or {NORMAL_BOUND_SIGMAS:g} sigma_j (normal tolerances: not a strict bound)"
-        )
-    )
+    lines.append(_worst_case_note("|| sum_j |S_j| h_j ||", analysis.tolerances))
     lines.append("delta = nominal - real; orientation: rotation angle of R_nominal^T R_real")
     return "\n".join(lines)
 
@@ -179,14 +178,7 @@ def torque_tolerance_table(analysis: TorqueToleranceAnalysis, robot: Robot) -> s
             f"{s.p95:>12.6g}{s.p99:>12.6g}{s.max:>12.6g}{bound:>13.6g}{ratio}"
         )
     lines.append("-" * len(header))
-    lines.append(
-        "worst case: sum_j |S_ij| h_j, first-order model, h_j = the bound t_j"
-        + (
-            ""
-            if analysis.tolerances.strict
-            else f" or {NORMAL_BOUND_SIGMAS:g} sigma_j (normal tolerances: not a strict bound)"
-        )
-    )
+    lines.append(_worst_case_note("sum_j |S_ij| h_j", analysis.tolerances))
     lines.append("delta tau = tau_nominal - tau_real; N m for revolute joints, N for prismatic ones")
     return "\n".join(lines)
 
