@@ -242,9 +242,9 @@ class SensitivityEvaluator:
 
 
 def error_values(evaluator: Evaluator, inputs: Inputs) -> np.ndarray:
-    """The errors of ``inputs`` in the order of ``evaluator.errors``, interface units, shape (m,)."""
-    row = evaluator.argument_vector(inputs, with_errors=True)
-    return row[evaluator.error_columns] / np.array([e.to_internal for e in evaluator.errors])
+    """The errors of ``inputs`` in the order of ``evaluator.errors``, interface units, shape (m,)
+    (:meth:`kinerr.numeric.Evaluator.error_values`)."""
+    return evaluator.error_values(inputs)
 
 
 @dataclass(frozen=True)

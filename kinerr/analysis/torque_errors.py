@@ -40,7 +40,7 @@ import numpy as np
 import symengine as se
 
 from kinerr.errors import KinerrError
-from kinerr.numeric import MM_PER_M, DynamicsEvaluator, Inputs, analyze_dynamics, error_symbols
+from kinerr.numeric import DynamicsEvaluator, Inputs, analyze_dynamics, dynamics_inputs_dict, error_symbols
 from kinerr.symbolic import DynamicModel
 
 from .sensitivity import compile_derivatives, derivatives_at_zero, error_values
@@ -123,13 +123,6 @@ class TorqueSensitivityEvaluator:
         n, m = self.evaluator.n, len(self.errors)
         flat = np.atleast_2d(np.asarray(self._function(rows), dtype=float))
         return 0.0 - flat.reshape(-1, n, m) * self._to_internal  # 0.0 - x: no -0.0 for a zero derivative
-
-
-def _inputs_dict(inputs: Inputs, payload) -> dict:
-    out = dict(inputs.to_dict(), g=inputs.g / MM_PER_M)
-    if payload is not None:
-        out["payload"] = list(payload)
-    return out
 
 
 @dataclass(frozen=True)
@@ -220,7 +213,7 @@ class TorqueSensitivity:
             "robot": self.robot,
             "quantity": "tau",
             "units": {"tau": "N m (revolute) or N (prismatic)", "errors": "mm or deg", "g": "m/s^2"},
-            "inputs": _inputs_dict(self.inputs, self.payload),
+            "inputs": dynamics_inputs_dict(self.inputs, self.payload),
             "errors": [{"name": e.name, "unit": e.unit, "value": float(v)} for e, v in zip(self.errors, self.values)],
             "torques": torques,
         }
@@ -307,7 +300,7 @@ class TorqueToleranceAnalysis:
                     worst_case_over_max=(bound / stats.max) if stats.max > 0 else None,
                 )
             )
-        inputs = _inputs_dict(self.inputs, self.payload)
+        inputs = dynamics_inputs_dict(self.inputs, self.payload)
         for key in ("dq", "errors"):
             inputs.pop(key)  # the errors are sampled, not taken from the inputs
         return {

@@ -24,7 +24,7 @@ from kinerr.output import (
 from kinerr.symbolic import derive_dynamics, derive_model
 
 from ._common import add_robot_argument, robot_from_args
-from ._dynamics_args import NO_INERTIAL_DATA
+from ._dynamics_args import require_inertial_data
 
 
 def register(sub) -> None:
@@ -98,8 +98,7 @@ def run(args) -> int:
 def _dynamics(args, source_path: Path | None) -> int:
     """``--dynamics``: everything generated before anything is written or printed."""
     robot = robot_from_args(args)
-    if not robot.has_inertial_data:
-        raise KinerrError(NO_INERTIAL_DATA.format(robot=args.robot))
+    require_inertial_data(robot, args.robot)
     name = Path(args.output).stem if args.output and args.lang == "matlab" else None
     prog = dynamics_program(derive_dynamics(robot), name=name)
     if args.lang != "c":

@@ -22,7 +22,7 @@ from kinerr.robot import exact_number
 from kinerr.symbolic import derive_dynamics, derive_model
 
 from ._common import add_robot_argument, number, print_json, robot_from_args
-from ._dynamics_args import NO_INERTIAL_DATA
+from ._dynamics_args import require_inertial_data
 
 #: Millimetres per metre, exact: ``--g`` (m/s^2) times this is the model's ``g`` (mm/s^2).
 MM_PER_M = 1000
@@ -176,8 +176,7 @@ def run(args) -> int:
 
 def _run_dynamics(args) -> int:
     robot = robot_from_args(args)
-    if not robot.has_inertial_data:
-        raise KinerrError(NO_INERTIAL_DATA.format(robot=args.robot))
+    require_inertial_data(robot, args.robot)
     g = None if args.g_si is None else exact_number(number(args.g_si, "--g")) * MM_PER_M  # mm/s^2
     model = derive_dynamics(robot)
     if args.form == "closed":

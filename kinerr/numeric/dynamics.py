@@ -83,8 +83,7 @@ class DynamicsEvaluator:
     def error_values(self, inputs: Inputs) -> np.ndarray:
         """The errors of ``inputs`` in the order of the evaluator's errors
         (``dq`` first, then the geometric ones), interface units (deg or mm), shape (m,)."""
-        named = dict(inputs.errors)
-        return np.array(list(inputs.dq) + [named[e.name] for e in self.evaluator.errors[self.n :]], dtype=float)
+        return self.evaluator.error_values(inputs)
 
     def with_zeros(self, row: np.ndarray, qd: bool, qdd: bool, g: bool) -> np.ndarray:
         """``row`` with ``qd``, ``qdd`` or ``g`` set to zero where False."""
@@ -160,6 +159,15 @@ def gravity_torques(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: b
     return torque_terms(evaluator, inputs, with_errors)["gravity"]
 
 
+def dynamics_inputs_dict(inputs: Inputs, payload: tuple | None = None) -> dict:
+    """``inputs`` as JSON-ready numbers with gravity in m/s^2, and the
+    ``payload`` ``(mass, cx, cy, cz)`` (kg, mm) when one was given."""
+    out = dict(inputs.to_dict(), g=inputs.g / MM_PER_M)
+    if payload is not None:
+        out["payload"] = list(payload)
+    return out
+
+
 @dataclass(frozen=True)
 class DynamicsAnalysis:
     """Nominal, real and delta joint torques at one configuration.
@@ -180,9 +188,7 @@ class DynamicsAnalysis:
     def to_dict(self) -> dict:
         """``{"robot", "units", "inputs", "nominal", "real", "delta"}``, JSON-ready
         (gravity in ``inputs`` in m/s^2)."""
-        inputs = dict(self.inputs.to_dict(), g=self.inputs.g / MM_PER_M)
-        if self.payload is not None:
-            inputs["payload"] = list(self.payload)
+        inputs = dynamics_inputs_dict(self.inputs, self.payload)
 
         def plain(d):
             return {k: np.asarray(v, float).tolist() for k, v in d.items()}

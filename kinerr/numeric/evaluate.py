@@ -227,9 +227,6 @@ def numpy_function(args, outputs):
 #: built-in robots have about 700 to 1,100 (the Franka Panda's torques 1,113;
 #: written out as trees they have 1.4e9 nodes, which is not what compilation costs).
 MAX_LLVM_DAG_SIZE = 4000
-#: Outputs larger than this written out as trees (:func:`kinerr.symbolic.cse.tree_size`)
-#: are, by :mod:`kinerr.analysis.sensitivity`, differentiated on the NumPy route.
-MAX_LLVM_TREE_SIZE = 10**8
 
 
 #: The notes already given in this process (each is given once).
@@ -330,13 +327,15 @@ class Evaluator:
         rows = max(b.shape[0] for b in blocks)
         return np.hstack([np.broadcast_to(b, (rows, b.shape[1])) for b in blocks]).astype(float, copy=False)
 
+    def error_values(self, inputs: Inputs) -> np.ndarray:
+        """The errors of ``inputs`` in the order of :attr:`errors` (``dq`` first,
+        then the geometric ones), interface units (deg or mm), shape (m,)."""
+        named = dict(inputs.errors)
+        return np.array(list(inputs.dq) + [named[e.name] for e in self.errors[self.model.robot.n :]], dtype=float)
+
     def argument_vector(self, inputs: Inputs, with_errors: bool) -> np.ndarray:
         """The argument vector for ``inputs``, with its errors or with zeros."""
-        if with_errors:
-            named = dict(inputs.errors)
-            errors = list(inputs.dq) + [named[e.name] for e in self.errors[self.model.robot.n :]]
-        else:
-            errors = np.zeros(len(self.errors))
+        errors = self.error_values(inputs) if with_errors else np.zeros(len(self.errors))
         return self.arguments(inputs.q, inputs.qd, inputs.qdd, errors, [v for _, v in inputs.parameters], inputs.g)[0]
 
     def raw(self, arguments: np.ndarray) -> np.ndarray:
