@@ -263,21 +263,25 @@ class RecursiveForm:
             lines.append("")
         return "\n".join(lines).rstrip() + "\n"
 
-    def latex_body(self) -> str:
-        """The program as ``align*`` environments: one per section, then one per quantity."""
-        parts = []
-        for section, assignments in self.sections():
-            rows = [
-                f"{latex_variable(a.name)} &= {latex_of(a.expr, wrap=True, names=self.latex_names())}"
-                for a in assignments
-            ]
-            parts.append(f"% {section}\n" + align_environment(rows))
+    def latex_blocks(self, wrap: bool = True) -> list[tuple[str, list[str]]]:
+        """``[(title, rows), ...]``: one block per section, then one per quantity,
+        each row ``lhs &= rhs`` in LaTeX (``wrap``: long right-hand sides broken)."""
+        names = self.latex_names()  # once: every row is printed with the same names
+        blocks = [
+            (section, [f"{latex_variable(a.name)} &= {latex_of(a.expr, wrap=wrap, names=names)}" for a in assignments])
+            for section, assignments in self.sections()
+        ]
         for q in self.quantities:
             rows = [
-                f"{self._latex_output(q, label)} &= {latex_of(e, wrap=True, names=self.latex_names())}"
+                f"{self._latex_output(q, label)} &= {latex_of(e, wrap=wrap, names=names)}"
                 for label, e in self.outputs[q]
             ]
-            parts.append(f"% {self.heading(q)}\n" + align_environment(rows))
+            blocks.append((self.heading(q), rows))
+        return blocks
+
+    def latex_body(self) -> str:
+        """The program as ``align*`` environments: one per section, then one per quantity."""
+        parts = [f"% {title}\n" + align_environment(rows) for title, rows in self.latex_blocks()]
         return "\n\n".join(parts) + "\n"
 
     def to_latex(self, fragment: bool = False) -> str:
@@ -285,19 +289,9 @@ class RecursiveForm:
         ops = _latex_text(self.operations_text())
         if fragment:
             return f"% kinerr: {self.title}, recursive form; {self.operations_text()}\n" + self.latex_body()
-        body = []
-        for section, assignments in self.sections():
-            rows = [
-                f"{latex_variable(a.name)} &= {latex_of(a.expr, wrap=True, names=self.latex_names())}"
-                for a in assignments
-            ]
-            body.append(f"\\subsection*{{{_latex_text(section)}}}\n" + align_environment(rows))
-        for q in self.quantities:
-            rows = [
-                f"{self._latex_output(q, label)} &= {latex_of(e, wrap=True, names=self.latex_names())}"
-                for label, e in self.outputs[q]
-            ]
-            body.append(f"\\subsection*{{{_latex_text(self.heading(q))}}}\n" + align_environment(rows))
+        body = [
+            f"\\subsection*{{{_latex_text(title)}}}\n" + align_environment(rows) for title, rows in self.latex_blocks()
+        ]
         header = self.header_lines()
         return (
             "\\documentclass[10pt]{article}\n\\usepackage{amsmath}\n\\allowdisplaybreaks\n"
@@ -319,17 +313,8 @@ class RecursiveForm:
         ]
         parts.extend(self.header_lines()[2:])
         parts.append("Operations: " + self.operations_text() + ".")
-        for section, assignments in self.sections():
-            rows = [f"{latex_variable(a.name)} &= {latex_of(a.expr, names=self.latex_names())}" for a in assignments]
-            parts.append(f"## {section}\n\n$$\n\\begin{{aligned}}\n" + " \\\\\n".join(rows) + "\n\\end{aligned}\n$$")
-        for q in self.quantities:
-            rows = [
-                f"{self._latex_output(q, label)} &= {latex_of(e, names=self.latex_names())}"
-                for label, e in self.outputs[q]
-            ]
-            parts.append(
-                f"## {self.heading(q)}\n\n$$\n\\begin{{aligned}}\n" + " \\\\\n".join(rows) + "\n\\end{aligned}\n$$"
-            )
+        for title, rows in self.latex_blocks(wrap=False):
+            parts.append(f"## {title}\n\n$$\n\\begin{{aligned}}\n" + " \\\\\n".join(rows) + "\n\\end{aligned}\n$$")
         return "\n\n".join(parts) + "\n"
 
     def to_dict(self) -> dict:
