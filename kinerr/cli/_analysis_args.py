@@ -6,15 +6,8 @@ from __future__ import annotations
 import sys
 from dataclasses import replace
 
-from kinerr.analysis import (
-    MAX_SAMPLES,
-    JointTrajectory,
-    Profile,
-    read_trajectory_csv,
-    waypoint_trajectory,
-    waypoints_from_text,
-)
-from kinerr.limits import check_time
+from kinerr.analysis import JointTrajectory, Profile, read_trajectory_csv, waypoint_trajectory, waypoints_from_text
+from kinerr.limits import MAX_MAGNITUDE, check_time
 from kinerr.numeric import Inputs, example_inputs, with_overrides
 from kinerr.robot import Robot
 
@@ -83,8 +76,9 @@ def integer(text: str, label: str) -> int:
 
 def samples_and_seed(args) -> tuple[int, int]:
     """``--samples`` (a whole number; its range, 1 to :data:`kinerr.analysis.MAX_SAMPLES`,
-    is checked by :func:`kinerr.analysis.monte_carlo`) and ``--seed``."""
-    return whole_number(args.samples, "--samples", -MAX_SAMPLES, 10 * MAX_SAMPLES), seed(args.seed)
+    is checked, and said, by :func:`kinerr.analysis.check_sampling`) and ``--seed``."""
+    bound = int(MAX_MAGNITUDE)  # any number the option may hold: the range is the library's to say
+    return whole_number(args.samples, "--samples", -bound, bound), seed(args.seed)
 
 
 def tolerance_overrides(args) -> tuple[dict, dict]:
