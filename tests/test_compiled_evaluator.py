@@ -233,7 +233,7 @@ def test_the_cache_is_reused_and_follows_the_model(cache_dir):
     assert changed(np.array([[0.5, 2.0]]))[0, 1] == pytest.approx(0.25 - np.cos(2.0) / 4, rel=1e-15)
     # a damaged file in the cache (of a model this process has not loaded) is compiled again
     outputs = [se.cos(x) * y]
-    target = compiled._plan([x, y], outputs, compiled.FLAGS)["target"]
+    target = compiled._plan([x, y], outputs, compiled.FLAGS, {})["target"]
     target.write_bytes(b"not a library")
     repaired = compile_columns([x, y], outputs)
     assert compiled.compilations() == count + 2

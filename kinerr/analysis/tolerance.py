@@ -12,9 +12,10 @@ and may be overridden on the command line::
     dl1 = { bound = 0.1 }     # +-0.1 mm, the same as dl1 = 0.1
     dl2 = { sigma = 0.03 }    # normal, sigma 0.03 mm
 
-The Monte Carlo analysis draws ``N`` error vectors (seeded NumPy generator,
-reproducible), evaluates the exact model for all of them in batches, and
-gives statistics of ``|delta|`` (:mod:`kinerr.numeric.deltas`: delta = nominal -
+The Monte Carlo analysis draws ``N`` error vectors (seeded NumPy generators,
+one per batch of :data:`CHUNK` samples, so the numbers depend on the seed only,
+not on the thread count), evaluates the exact model for all of them in
+batches, and gives statistics of ``|delta|`` (:mod:`kinerr.numeric.deltas`: delta = nominal -
 real, frame ``{0}``) for position (mm), orientation (deg), v (mm/s), w
 (deg/s), vd (mm/s^2) and wd (deg/s^2).
 
@@ -35,10 +36,13 @@ from __future__ import annotations
 
 import enum
 import math
+import weakref
 from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+import symengine as se
 
 from kinerr.errors import KinerrError
 from kinerr.limits import check_seed
@@ -48,6 +52,7 @@ from kinerr.numeric import (
     ErrorSymbol,
     Evaluator,
     Inputs,
+    compiled,
     deltas,
     error_symbols,
     norms,
@@ -216,6 +221,83 @@ def sample_errors(tolerances: Tolerances, size: int, rng: np.random.Generator) -
     return out
 
 
+def chunk_generator(seed: int, chunk: int) -> np.random.Generator:
+    """The generator of the Monte Carlo's batch number ``chunk`` (samples
+    ``chunk * CHUNK`` onwards): its own stream of ``SeedSequence(seed)``, so
+    that batches can be drawn in any order, on any thread."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(chunk,)))
+
+
+def sample_columns(tolerances: Tolerances, size: int, rng: np.random.Generator) -> list:
+    """The Monte Carlo's errors as columns (interface units): for each error a
+    float64 array of ``size`` samples, uniform in ``[-t, t]`` for a bound
+    (``rng.uniform(-t, t)``) or normal ``sigma z`` (``rng.normal(0, sigma)``),
+    drawn column after column in the order of the errors; ``0.0`` for an
+    error without a tolerance (not drawn)."""
+    columns = []
+    for t in tolerances.entries:
+        if t.value == 0:
+            columns.append(0.0)
+        elif t.distribution is Distribution.UNIFORM:
+            columns.append(rng.uniform(-t.value, t.value, size))
+        else:
+            columns.append(rng.normal(0.0, t.value, size))
+    return columns
+
+
+def norms_kernel_outputs(n_outputs: int = 24) -> tuple[list, list]:
+    """The nominal outputs as symbols (kernel arguments, internal units) and
+    the six ``|delta|`` of :data:`DELTA_QUANTITIES` in interface units, as
+    expressions in them and the kernel's real outputs
+    (:func:`kinerr.numeric.compiled.real_output`): what the Monte Carlo kernel
+    computes for each sample, as :func:`kinerr.numeric.deltas` and ``norms``
+    do with NumPy. The orientation is the angle of ``R_nominal R_real^T``."""
+    nominal = [se.Symbol(f"kinerr_nominal{j}") for j in range(n_outputs)]
+    real = [compiled.real_output(j) for j in range(n_outputs)]
+    degrees = se.RealDouble(180.0 / math.pi)
+    half = se.RealDouble(0.5)
+
+    def norm(first: int, factor=None):
+        value = se.sqrt(sum((nominal[first + i] - real[first + i]) ** 2 for i in range(3)))
+        return value if factor is None else factor * value
+
+    N, R = nominal[3:12], real[3:12]
+
+    def a(i, k):  # (R_nominal R_real^T)_ik
+        return N[3 * i] * R[3 * k] + N[3 * i + 1] * R[3 * k + 1] + N[3 * i + 2] * R[3 * k + 2]
+
+    s = [half * (a(2, 1) - a(1, 2)), half * (a(0, 2) - a(2, 0)), half * (a(1, 0) - a(0, 1))]
+    trace = a(0, 0) + a(1, 1) + a(2, 2)
+    angle = degrees * se.atan2(se.sqrt(s[0] ** 2 + s[1] ** 2 + s[2] ** 2), half * (trace - 1))
+    return nominal, [norm(0), angle, norm(12), norm(15, degrees), norm(18), norm(21, degrees)]
+
+
+class MonteCarloKernel:
+    """The model and the six ``|delta|`` of one sample in one compiled pass
+    (:mod:`kinerr.numeric.compiled`): arguments those of the
+    :class:`~kinerr.numeric.Evaluator` (interface units, converted in the
+    kernel) followed by the nominal outputs (internal units, one value for
+    every row); output columns the 24 real outputs (not kept) and the six norms."""
+
+    def __init__(self, evaluator: Evaluator):
+        self.evaluator = evaluator
+        nominal, norm_outputs = norms_kernel_outputs(evaluator.n_outputs)
+        scales = np.concatenate([*evaluator.block_scales, [1.0] * int(evaluator.model.gravity), np.ones(len(nominal))])
+        self.kernel = compiled.compile_columns(
+            evaluator.args + nominal, evaluator.model.flat_outputs(), scales=scales, extra=norm_outputs
+        )
+
+    def norms(self, inputs: Inputs, nominal_row: np.ndarray, errors: list, out: list, size: int) -> None:
+        """The six ``|delta|`` of ``size`` samples into the arrays ``out``
+        (one per quantity of :data:`DELTA_QUANTITIES`), one thread."""
+        columns = [*inputs.q, *inputs.qd, *inputs.qdd, *errors, *(v for _, v in inputs.parameters)]
+        if self.evaluator.model.gravity:
+            columns.append(inputs.g)
+        columns += list(nominal_row)
+        outputs = [None] * self.evaluator.n_outputs + list(out)
+        self.kernel.columns(size, columns, outputs, threads=1)
+
+
 @dataclass(frozen=True)
 class Statistics:
     """Statistics of ``|delta|`` over the samples, in the quantity's unit."""
@@ -227,11 +309,12 @@ class Statistics:
     max: float
 
     @classmethod
-    def of(cls, values: np.ndarray) -> Statistics:
-        p95, p99 = np.percentile(values, [95.0, 99.0])
-        return cls(
-            mean=float(values.mean()), std=float(values.std()), p95=float(p95), p99=float(p99), max=float(values.max())
-        )
+    def of(cls, values: np.ndarray, overwrite: bool = False) -> Statistics:
+        """The statistics of ``values``; with ``overwrite`` the percentiles
+        reorder ``values`` in place (no copy of a large array)."""
+        mean, std, largest = float(values.mean()), float(values.std()), float(values.max())
+        p95, p99 = np.percentile(values, [95.0, 99.0], overwrite_input=overwrite)
+        return cls(mean=mean, std=std, p95=float(p95), p99=float(p99), max=largest)
 
     def to_dict(self) -> dict:
         return {"mean": self.mean, "std": self.std, "p95": self.p95, "p99": self.p99, "max": self.max}
@@ -301,6 +384,22 @@ def check_sampling(robot: str, tolerances: Tolerances, samples: int, seed: int) 
     return seed
 
 
+def _statistics_in_place(values: np.ndarray) -> Statistics:
+    return Statistics.of(values, overwrite=True)
+
+
+#: The Monte Carlo kernel of each evaluator (built once: its source is the
+#: model's whole program).
+_KERNELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _monte_carlo_kernel(evaluator: Evaluator) -> MonteCarloKernel | None:
+    if evaluator not in _KERNELS:
+        _KERNELS[evaluator] = MonteCarloKernel(evaluator)
+    fast = _KERNELS[evaluator]
+    return fast if fast.kernel is not None else None
+
+
 def monte_carlo(
     model: KinematicModel,
     inputs: Inputs,
@@ -310,31 +409,62 @@ def monte_carlo(
     evaluator: Evaluator | None = None,
     sensitivity_evaluator: SensitivityEvaluator | None = None,
     progress: Callable[[int], None] | None = None,
+    threads: int | None = None,
+    kernel: bool = True,
 ) -> ToleranceAnalysis:
     """Monte Carlo tolerance analysis at the configuration of ``inputs``.
 
     The errors of ``inputs`` are not used: each sample draws every error from
-    ``tolerances`` (:func:`sample_errors`, ``np.random.default_rng(seed)``,
-    batches of :data:`CHUNK`). ``progress``, if given, is called with the
-    number of samples done after each batch.
+    ``tolerances`` (:func:`sample_columns`, batch ``c`` of :data:`CHUNK`
+    samples from :func:`chunk_generator` ``(seed, c)``). ``progress``, if
+    given, is called with the number of samples done after each batch.
+
+    With ``kernel`` (the default, where a C compiler is found:
+    :class:`MonteCarloKernel`) each batch is evaluated and reduced to its six
+    ``|delta|`` in one compiled pass, batches drawn and evaluated on
+    ``threads`` threads (default ``$KINERR_THREADS``, else every core); the
+    numbers do not depend on the thread count. Otherwise (or where the kernel
+    cannot be had, said once) the Evaluator and NumPy compute the same
+    numbers from the same samples, to rounding.
     """
     seed = check_sampling(model.robot.name, tolerances, samples, seed)
     evaluator = evaluator or Evaluator(model)
     sensitivity_evaluator = sensitivity_evaluator or SensitivityEvaluator(first_order_model(model), evaluator)
     nominal_row = evaluator.argument_vector(inputs, with_errors=False)
-    nominal = outputs_from_rows(evaluator.raw(nominal_row[None, :]))
+    nominal_raw = evaluator.raw(nominal_row[None, :])
+    nominal = outputs_from_rows(nominal_raw)
     parameters = [v for _, v in inputs.parameters]
-    rng = np.random.default_rng(seed)
     sizes = {name: np.empty(samples) for name in DELTA_QUANTITIES}
-    for start in range(0, samples, CHUNK):
+    fast = _monte_carlo_kernel(evaluator) if kernel else None
+
+    def batch(start: int) -> int:
         count = min(CHUNK, samples - start)
-        errors = sample_errors(tolerances, count, rng)
-        rows = evaluator.arguments(inputs.q, inputs.qd, inputs.qdd, errors, parameters, inputs.g)
+        errors = sample_columns(tolerances, count, chunk_generator(seed, start // CHUNK))
+        if fast is not None:
+            out = [sizes[name][start : start + count] for name in DELTA_QUANTITIES]
+            fast.norms(inputs, nominal_raw[0], errors, out, count)
+            return count
+        matrix = np.column_stack([np.broadcast_to(e, (count,)) for e in errors])
+        rows = evaluator.arguments(inputs.q, inputs.qd, inputs.qdd, matrix, parameters, inputs.g)
         real = outputs_from_rows(evaluator.raw(rows))
         for name, value in norms(deltas(nominal, real)).items():
             sizes[name][start : start + count] = value
-        if progress is not None:
-            progress(count)
+        return count
+
+    starts = range(0, samples, CHUNK)
+    workers = min(compiled.resolve_threads(threads), len(starts)) if fast is not None else 1
+    if workers > 1:
+        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="kinerr-monte-carlo") as pool:
+            for count in pool.map(batch, starts):
+                if progress is not None:
+                    progress(count)
+            statistics = dict(zip(DELTA_QUANTITIES, pool.map(_statistics_in_place, sizes.values())))
+    else:
+        for start in starts:
+            count = batch(start)
+            if progress is not None:
+                progress(count)
+        statistics = {name: _statistics_in_place(v) for name, v in sizes.items()}
     S = sensitivity_evaluator.sensitivities(nominal_row)
     bounds = worst_case_bounds({name: S[name][0] for name in DELTA_QUANTITIES}, tolerances.half_widths())
     return ToleranceAnalysis(
@@ -343,6 +473,6 @@ def monte_carlo(
         tolerances=tolerances,
         samples=samples,
         seed=seed,
-        statistics={name: Statistics.of(v) for name, v in sizes.items()},
+        statistics=statistics,
         worst_case=bounds,
     )

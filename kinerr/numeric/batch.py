@@ -39,6 +39,7 @@ import symengine as se
 from kinerr.errors import KinerrError
 from kinerr.symbolic import QUANTITIES, KinematicModel
 
+from . import compiled as _compiled
 from .evaluate import STANDARD_GRAVITY, Evaluator, numpy_function
 from .lambdify import lambdify
 
@@ -54,6 +55,12 @@ PARALLEL_THRESHOLD = 100_000
 #: takes at least this long (nanoseconds, measured on a probe chunk).
 PARALLEL_MIN_NS_PER_ROW = 400.0
 _MADV_POPULATE_WRITE = getattr(mmap, "MADV_POPULATE_WRITE", 23)  # Linux 5.14+
+#: From this many rows on, :func:`evaluate_batch` takes the compiled column
+#: kernel by default (:mod:`kinerr.numeric.compiled`): compiling it costs about
+#: 0.3 to 2 s once per model (then it is found in the disk cache), which the
+#: kernel's speed (2 to 5 times the LLVM function's, on every core) repays on
+#: batches of this size; smaller batches keep the LLVM function.
+KERNEL_MIN_ROWS = 50_000
 
 
 def _raw_columns() -> dict:
@@ -122,14 +129,36 @@ class BatchEvaluator:
             factor = degrees if name in _ANGULAR else 1
             outputs.extend(factor * e for e in model.frame0[name])
         self._ns_per_row = None
-        if evaluator.backend == "numpy":
-            self._function = numpy_function(self.args, outputs)
-        else:
-            self._function = lambdify(self.args, outputs, backend=evaluator.backend)
+        self._outputs = outputs
+        self._function = None
+        self._kernel = None  # not tried yet; False: not available
 
     def __call__(self, args: np.ndarray, out: np.ndarray) -> None:
         """Evaluate argument rows (rows, n_args) into ``out`` (rows, 24)."""
+        if self._function is None:
+            if self.evaluator.backend == "numpy":
+                self._function = numpy_function(self.args, self._outputs)
+            else:
+                backend = "llvm" if self.evaluator.backend == "columns" else self.evaluator.backend
+                self._function = lambdify(self.args, self._outputs, backend=backend)
         self._function(args, out=out)
+
+    @property
+    def kernel(self):
+        """The compiled column kernel of the batch (:func:`kernel_outputs`), or
+        None where it cannot be had (said once, :mod:`kinerr.numeric.compiled`)."""
+        if self._kernel is None:
+            evaluator = self.evaluator
+            scales = np.concatenate([*evaluator.block_scales, [1.0] * int(evaluator.model.gravity)])
+            kernel = _compiled.compile_columns(
+                self.args,
+                self._outputs,
+                scales=scales,
+                zero=range(evaluator.error_columns.start, evaluator.error_columns.stop),
+                extra=kernel_extra_outputs(),
+            )
+            self._kernel = kernel if kernel is not None else False
+        return self._kernel or None
 
     def ns_per_row(self, batch: _Batch, rows: int = 2048) -> float:
         """Time (ns) to evaluate one row, measured once on the first rows of
@@ -337,6 +366,59 @@ class _Worker:
                     blocks[result][a:b, c0:c1] = (nominal if result == "nominal" else real)[:, o0:o1]
 
 
+def kernel_extra_outputs() -> list:
+    """The batch kernel's columns after the real (0-23) and the nominal (24-47)
+    outputs: ``delta = nominal - real`` of the 24 (48-71), then the rotation
+    angle (72, deg) of :func:`_rotation_angles`, as expressions in the
+    kernel's output symbols."""
+    real = [_compiled.real_output(j) for j in range(_RAW_WIDTH)]
+    nominal = [_compiled.nominal_output(j) for j in range(_RAW_WIDTH)]
+    a, b = nominal[_ROTATION], real[_ROTATION]
+
+    def m(i, k):  # (a^T b)_ik
+        return a[i] * b[k] + a[3 + i] * b[3 + k] + a[6 + i] * b[6 + k]
+
+    sx, sy, sz = m(2, 1) - m(1, 2), m(0, 2) - m(2, 0), m(1, 0) - m(0, 1)
+    trace = sum(x * y for x, y in zip(a, b))
+    half = se.RealDouble(0.5)
+    angle = se.RealDouble(180.0 / math.pi) * se.atan2(half * se.sqrt(sx * sx + sy * sy + sz * sz), half * (trace - 1))
+    return [n - r for n, r in zip(nominal, real)] + [angle]
+
+
+_KERNEL_BASE = {"real": 0, "nominal": _RAW_WIDTH, "delta": 2 * _RAW_WIDTH}
+_KERNEL_ANGLE = 3 * _RAW_WIDTH
+
+
+def _run_kernel(kernel, batch: _Batch, result: BatchResult, start: int, stop: int, threads: int) -> None:
+    """Rows ``start:stop`` of ``batch`` through the column kernel, straight
+    into the result's blocks (no argument matrix, no scratch space: the kernel
+    reads the input columns, converts their units and writes every output
+    column where it belongs)."""
+    n = stop - start
+    inputs = []
+    for block in batch.blocks:
+        for c in range(block.shape[1]):
+            column = block[:, c]
+            inputs.append(np.broadcast_to(column[:1], (n,)) if block.shape[0] == 1 else column[start:stop])
+    if len(inputs) < kernel.n_args:  # gravity
+        inputs.append(batch.g)
+    outputs = [None] * kernel.n_outputs
+    full = result.quantities == QUANTITIES
+    for res, block in result.blocks.items():
+        if full:
+            for c in range(_RAW_WIDTH):
+                outputs[_KERNEL_BASE[res] + c] = block[start:stop, c]
+    for (res, name), (c0, c1) in result.columns.items():
+        block = result.blocks[res]
+        if name == "rotation_angle":
+            outputs[_KERNEL_ANGLE] = block[start:stop, c0]
+            continue
+        o0 = _KERNEL_BASE[res] + _RAW_COLUMNS[name][0]
+        for j in range(c1 - c0):
+            outputs[o0 + j] = block[start:stop, c0 + j]
+    kernel.columns(n, inputs, outputs, threads=threads)
+
+
 def _rotation_angles(R_nom: np.ndarray, R_real: np.ndarray, out: np.ndarray) -> None:
     """Angle (deg) of ``R_nom^T R_real`` per row, robust near 0 and 180 deg.
     ``R_nom``, ``R_real``: (rows, 9), row-major 3x3 blocks."""
@@ -350,9 +432,9 @@ def _rotation_angles(R_nom: np.ndarray, R_real: np.ndarray, out: np.ndarray) -> 
     np.degrees(np.arctan2(0.5 * np.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (trace - 1.0)), out=out)
 
 
-def _allocate(shape: tuple, shared: bool) -> np.ndarray:
+def _allocate(shape: tuple, shared: bool, order: str = "C") -> np.ndarray:
     if not shared:
-        return np.empty(shape)
+        return np.empty(shape, order=order)
     count = int(np.prod(shape))
     flags = mmap.MAP_SHARED | mmap.MAP_ANONYMOUS | getattr(mmap, "MAP_POPULATE", 0)
     buffer = mmap.mmap(-1, max(count * 8, 8), flags=flags)
@@ -374,9 +456,9 @@ def _default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def _new_result(quantities, results, n_rows: int, shared: bool) -> BatchResult:
+def _new_result(quantities, results, n_rows: int, shared: bool, order: str = "C") -> BatchResult:
     layout = _layout(quantities, results)
-    blocks = {r: _allocate((n_rows, layout["widths"][r]), shared) for r in results}
+    blocks = {r: _allocate((n_rows, layout["widths"][r]), shared, order) for r in results}
     return BatchResult(quantities=quantities, results=results, blocks=blocks, columns=layout["columns"])
 
 
@@ -395,6 +477,7 @@ def evaluate_batch(
     workers: int | None = None,
     evaluator: BatchEvaluator | None = None,
     out: BatchResult | None = None,
+    kernel: bool | None = None,
 ) -> BatchResult:
     """Nominal, real and delta of the end effector for a batch of configurations.
 
@@ -416,17 +499,26 @@ def evaluate_batch(
     chunk_size : int
         Rows evaluated at once.
     workers : int, optional
-        Processes for batches of 100 000 rows or more (default: the cores this
-        process may use).
+        Threads of the column kernel (default ``$KINERR_THREADS``, else the
+        cores this process may use); on the LLVM route, worker processes for
+        batches of 100 000 rows or more.
     evaluator : BatchEvaluator, optional
         The compiled model (``BatchEvaluator(Evaluator(model))``), to reuse
         between calls.
     out : BatchResult, optional
         A previous result with the same rows and selection, overwritten.
+    kernel : bool, optional
+        Evaluate with the compiled column kernel (:mod:`kinerr.numeric.compiled`:
+        nominal, real, delta and the rotation angle in one pass over the rows,
+        on ``workers`` threads). Default: for batches of at least
+        :data:`KERNEL_MIN_ROWS` rows where a C compiler is found; otherwise, or
+        where the kernel cannot be had (said once), the LLVM function.
 
     Returns
     -------
     BatchResult
+        Its blocks are column-major (Fortran order) when the kernel computed
+        them: each output column is contiguous.
     """
     quantities, results = _check_selection(quantities, results)
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
@@ -435,9 +527,19 @@ def evaluate_batch(
     if compiled.evaluator.model is not model:
         raise KinerrError("the evaluator was built for another model")
     batch = _validate(compiled.evaluator, q, qd, qdd, errors, parameters, g)
-    workers = _default_workers() if workers is None else workers
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise KinerrError("workers must be a whole number of at least 1")
+    if out is not None and (out.quantities, out.results, out.n_rows) != (quantities, results, batch.n_rows):
+        raise KinerrError("out= holds another selection or number of rows")
+    if kernel is None:
+        kernel = batch.n_rows >= KERNEL_MIN_ROWS
+    column_kernel = compiled.kernel if kernel else None
+    if column_kernel is not None:
+        threads = _compiled.resolve_threads(workers)
+        result = out if out is not None else _new_result(quantities, results, batch.n_rows, False, order="F")
+        _run_kernel(column_kernel, batch, result, 0, batch.n_rows, threads)
+        return result
+    workers = _default_workers() if workers is None else workers
     parallel = (
         workers > 1
         and batch.n_rows >= PARALLEL_THRESHOLD
@@ -445,8 +547,6 @@ def evaluate_batch(
         and compiled.ns_per_row(batch) >= PARALLEL_MIN_NS_PER_ROW
     )
     if out is not None:
-        if (out.quantities, out.results, out.n_rows) != (quantities, results, batch.n_rows):
-            raise KinerrError("out= holds another selection or number of rows")
         parallel = parallel and all(_shared_buffer(b) is not None for b in out.blocks.values())
         result = out
     else:

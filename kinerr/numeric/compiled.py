@@ -224,57 +224,154 @@ def _c_expression(x) -> str:
     return f"{function}(" + ", ".join(_c_expression(a) for a in args) + ")"
 
 
-def _vector_math_available() -> bool:
-    """glibc's libmvec: x86-64 Linux with glibc 2.22 or later."""
+def _glibc_version() -> tuple[int, int] | None:
+    """glibc's version on x86-64 Linux (where libmvec exists), else None."""
     if not sys.platform.startswith("linux") or platform.machine() not in ("x86_64", "AMD64"):
-        return False
+        return None
     library, version = platform.libc_ver()
     try:
         major, minor = (int(p) for p in version.split(".")[:2])
     except ValueError:
-        return False
-    return library == "glibc" and (major, minor) >= (2, 22)
+        return None
+    return (major, minor) if library == "glibc" else None
 
 
-def c_source(args: Sequence, outputs: Sequence, vector_math: bool | None = None) -> str:
+def _vector_math_available() -> bool:
+    """glibc's libmvec: x86-64 Linux with glibc 2.22 or later."""
+    version = _glibc_version()
+    return version is not None and version >= (2, 22)
+
+
+def _vector_functions() -> list[tuple[str, int]]:
+    """The functions declared ``#pragma omp declare simd`` (name, number of
+    arguments): sin and cos from glibc 2.22, atan2 from 2.35 (libmvec's)."""
+    version = _glibc_version() or (0, 0)
+    out = [(name, 1) for name in _VECTOR_MATH]
+    if version >= (2, 35):
+        out.append(("atan2", 2))
+    return out
+
+
+def real_output(j: int) -> se.Symbol:
+    """The symbol standing for output ``j`` of the program (errors as given) in
+    the ``extra`` expressions of :func:`c_source`."""
+    return se.Symbol(f"kinerr_r{j}")
+
+
+def nominal_output(j: int) -> se.Symbol:
+    """The symbol standing for output ``j`` of the nominal program (the
+    ``zero`` arguments at 0) in the ``extra`` expressions of :func:`c_source`."""
+    return se.Symbol(f"kinerr_n{j}")
+
+
+def _lines(outputs, prefix: str, leaf, result: str, declare: bool = True) -> list[str]:
+    """C lines of the common-subexpression program of ``outputs``, each
+    output ``j`` assigned to ``<result>j`` (declared ``const double`` there,
+    unless ``declare`` is False)."""
+    replacements, reduced = common_subexpressions(outputs, prefix=prefix, leaf=leaf)
+    lines = [f"        const double {symbol} = {_c_expression(e)};" for symbol, e in replacements]
+    kind = "const double " if declare else ""
+    lines += [f"        {kind}{result}{j} = {_c_expression(e)};" for j, e in enumerate(reduced)]
+    return lines
+
+
+def c_source(
+    args: Sequence,
+    outputs: Sequence,
+    vector_math: bool | None = None,
+    *,
+    scales: Sequence[float] | None = None,
+    zero: Sequence[int] = (),
+    extra: Sequence = (),
+) -> str:
     """The C99 source of the column kernel of ``outputs`` in ``args``.
 
-    ``int kinerr_columns(long n, const double *x, long xr, long xc, double *o,
-    long orow, long oc)`` evaluates rows ``0..n-1``: argument ``k`` of row
-    ``i`` is ``x[i*xr + k*xc]``, output ``k`` of row ``i`` goes to
-    ``o[i*orow + k*oc]`` (strides in doubles). It returns 0, or -1 if it could
-    not allocate its block buffers. Raises :class:`NotCompilable` for an
-    expression that has no C form, :class:`KinerrError` for a symbol that is
-    not among ``args``.
+    The kernel's output columns are ``outputs`` (column ``j``); if ``zero``
+    (indices of ``args``) is given, then the same outputs with those arguments
+    at 0 (the **nominal** program: columns ``m + j``, ``m = len(outputs)``);
+    then the ``extra`` expressions, in the arguments and the symbols
+    :func:`real_output` ``(j)`` and :func:`nominal_output` ``(j)`` (deltas,
+    norms, angles computed in the same pass). Argument ``k`` enters the
+    programs as ``scales[k] * x_k`` (units converted in the kernel: the same
+    double product as NumPy's).
+
+    ``int kinerr_columns(long start, long stop, const double *const *x, const
+    long *xs, double *const *o, const long *os)`` evaluates rows
+    ``start..stop-1``: argument ``k`` of row ``i`` is ``x[k][i * xs[k]]``
+    (``xs[k] == 0``: one value for every row), output ``k`` of row ``i`` goes
+    to ``o[k][i * os[k]]``, or nowhere if ``o[k]`` is NULL (strides in
+    doubles). It returns 0, or -1 if it could not allocate its block buffers.
+    Raises :class:`NotCompilable` for an expression that has no C form,
+    :class:`KinerrError` for a symbol that is not among ``args``.
 
     >>> x, y = se.symbols("x y")
-    >>> [line.strip() for line in c_source([x, y], [se.sin(x) * y]).splitlines() if "o[0" in line]
-    ['o[0 * oc + i] = (kinerr_a1*sin(kinerr_a0));']
+    >>> [line.strip() for line in c_source([x, y], [se.sin(x) * y]).splitlines() if "o0[i]" in line]
+    ['o0[i] = kinerr_r0;']
     """
     args, outputs = list(args), [to_symengine(e) for e in outputs]
+    extra = [to_symengine(e) for e in extra]
     if vector_math is None:
         vector_math = _vector_math_available()
+    scales = [1.0] * len(args) if scales is None else [float(s) for s in scales]
+    if len(scales) != len(args):
+        raise KinerrError(f"{len(scales)} scales for {len(args)} arguments")
     index = {a: k for k, a in enumerate(args)}
+    zero = sorted({int(k) for k in zero})
     used = set()
+    m = len(outputs)
+    program_symbols = {real_output(j) for j in range(m)}
+    if zero:
+        program_symbols |= {nominal_output(j) for j in range(m)}
 
-    def leaf(x):
+    def leaf(x, in_extra=False):
         if isinstance(x, se.Symbol):
+            if in_extra and x in program_symbols:
+                return x
             if x not in index:
                 raise KinerrError(f"cannot evaluate the model: {x} is not among its arguments")
             used.add(index[x])
             return se.Symbol(f"kinerr_a{index[x]}")
         return x
 
-    replacements, reduced = common_subexpressions(outputs, prefix="kinerr_t", leaf=leaf)
-    n_args, n_out = len(args), len(outputs)
-    body = [f"        const double kinerr_a{k} = x[{k} * xc + i];" for k in sorted(used)]
-    body += [f"        const double {symbol} = {_c_expression(e)};" for symbol, e in replacements]
-    body += [f"        o[{k} * oc + i] = {_c_expression(e)};" for k, e in enumerate(reduced)]
+    program = _lines(outputs, "kinerr_t", leaf, "kinerr_r", declare=not zero)
+    extra_lines = _lines(extra, "kinerr_v", lambda x: leaf(x, in_extra=True), "kinerr_e") if extra else []
+
+    def loads(nominal: bool = False) -> list[str]:
+        out = []
+        for k in sorted(used):
+            if nominal and k in zero:
+                out.append(f"        const double kinerr_a{k} = 0.0;")
+                continue
+            scale = "" if scales[k] == 1.0 else f" * {_number(se.RealDouble(scales[k]))}"
+            out.append(f"        const double kinerr_a{k} = x{k}[i]{scale};")
+        return out
+
+    if zero:
+        # The nominal program is the same program with the zero arguments at
+        # 0.0, in a C scope of its own, not a simplified one: the compiler
+        # folds only what IEEE arithmetic allows, so that a real row with those
+        # arguments at 0 gives the nominal row bit for bit (delta exactly 0).
+        nominal = [
+            f"        kinerr_n{line[len('        kinerr_r') :]}" if line.startswith("        kinerr_r") else line
+            for line in program
+        ]
+        body = [f"        double kinerr_r{j}, kinerr_n{j};" for j in range(m)]
+        body += ["        {", *loads(), *program, "        }", "        {", *loads(True), *nominal, "        }"]
+        body += loads() if extra else []
+    else:
+        body = loads() + program
+    columns = [f"kinerr_r{j}" for j in range(m)]
+    columns += [f"kinerr_n{j}" for j in range(m)] if zero else []
+    columns += [f"kinerr_e{j}" for j in range(len(extra))]
+    n_args, n_out = len(args), len(columns)
+    body += extra_lines + [f"        o{k}[i] = {c};" for k, c in enumerate(columns)]
     declarations = []
     if vector_math:
-        for function in _VECTOR_MATH:
-            declarations += ["#pragma omp declare simd notinbranch", f"extern double {function}(double);"]
+        for function, arity in _vector_functions():
+            parameters = ", ".join(["double"] * arity)
+            declarations += ["#pragma omp declare simd notinbranch", f"extern double {function}({parameters});"]
     b = BLOCK_ROWS
+    na, no = max(n_args, 1), max(n_out, 1)
     lines = [
         "/* Generated by kinerr (kinerr.numeric.compiled): the model over columns. */",
         "#include <math.h>",
@@ -284,41 +381,51 @@ def c_source(args: Sequence, outputs: Sequence, vector_math: bool | None = None)
         "static inline double kinerr_sq(double v) { return v * v; }",
         "static inline double kinerr_cube(double v) { return v * v * v; }",
         "",
-        f"/* {b} rows: argument k of row i at x[k*xc + i], output k at o[k*oc + i]. */",
-        "static void kinerr_block(const double *restrict x, long xc, double *restrict o, long oc)",
+        f"/* {b} rows: argument k of row i at xp[k][i], output k at op[k][i]. */",
+        "static void kinerr_block(const double *const *restrict xp, double *const *restrict op)",
         "{",
-        "    (void)x; (void)xc;",
+        "    (void)xp;",
+        *[f"    const double *restrict x{k} = xp[{k}];" for k in sorted(used)],
+        *[f"    double *restrict o{k} = op[{k}];" for k in range(n_out)],
         "#pragma omp simd",
         f"    for (long i = 0; i < {b}; ++i) {{",
         *body,
         "    }",
         "}",
         "",
-        f"int {_NAME}(long n, const double *x, long xr, long xc, double *o, long orow, long oc)",
+        f"int {_NAME}(long start, long stop, const double *const *x, const long *xs, double *const *o, const long *os)",
         "{",
-        "    double *xb = NULL, *ob = NULL;",
-        "    for (long s = 0; s < n; s += " + str(b) + ") {",
-        f"        const long m = n - s < {b} ? n - s : {b};",
-        "        const double *xs = x + s * xr;",
-        "        double *os = o + s * orow;",
-        f"        const int direct_in = xr == 1 && m == {b};",
-        f"        const int direct_out = orow == 1 && m == {b};",
-        "        if ((!direct_in && xb == NULL) || (!direct_out && ob == NULL)) {",
-        f"            if (xb == NULL) xb = malloc(sizeof(double) * {max(n_args, 1) * b});",
-        f"            if (ob == NULL) ob = malloc(sizeof(double) * {max(n_out, 1) * b});",
-        "            if (xb == NULL || ob == NULL) { free(xb); free(ob); return -1; }",
-        "        }",
-        "        if (!direct_in) {",
-        f"            for (long k = 0; k < {n_args}; ++k) {{",
-        f"                for (long i = 0; i < m; ++i) xb[k * {b} + i] = xs[i * xr + k * xc];",
-        f"                for (long i = m; i < {b}; ++i) xb[k * {b} + i] = xs[(m - 1) * xr + k * xc];",
+        f"    double *xb = malloc(sizeof(double) * {na * b});",
+        f"    double *ob = malloc(sizeof(double) * {no * b});",
+        f"    const double *xp[{na}];",
+        f"    double *op[{no}];",
+        "    if (xb == NULL || ob == NULL) { free(xb); free(ob); return -1; }",
+        f"    for (long k = 0; k < {n_args}; ++k)",
+        "        if (xs[k] == 0)",
+        f"            for (long i = 0; i < {b}; ++i) xb[k * {b} + i] = x[k][0];",
+        f"    for (long s = start; s < stop; s += {b}) {{",
+        f"        const long m = stop - s < {b} ? stop - s : {b};",
+        f"        const int full = m == {b};",
+        f"        for (long k = 0; k < {n_args}; ++k) {{",
+        f"            double *column = xb + k * {b};",
+        "            if (xs[k] == 0) {",
+        "                xp[k] = column;",
+        "            } else if (xs[k] == 1 && full) {",
+        "                xp[k] = x[k] + s;",
+        "            } else {",
+        "                const double *from = x[k] + s * xs[k];",
+        "                for (long i = 0; i < m; ++i) column[i] = from[i * xs[k]];",
+        f"                for (long i = m; i < {b}; ++i) column[i] = from[(m - 1) * xs[k]];",
+        "                xp[k] = column;",
         "            }",
         "        }",
-        f"        kinerr_block(direct_in ? xs : xb, direct_in ? xc : {b},",
-        f"                     direct_out ? os : ob, direct_out ? oc : {b});",
-        "        if (!direct_out) {",
-        f"            for (long k = 0; k < {n_out}; ++k)",
-        f"                for (long i = 0; i < m; ++i) os[i * orow + k * oc] = ob[k * {b} + i];",
+        f"        for (long k = 0; k < {n_out}; ++k)",
+        f"            op[k] = o[k] != NULL && os[k] == 1 && full ? o[k] + s : ob + k * {b};",
+        "        kinerr_block(xp, op);",
+        f"        for (long k = 0; k < {n_out}; ++k) {{",
+        "            if (o[k] == NULL || (os[k] == 1 && full)) continue;",
+        "            double *to = o[k] + s * os[k];",
+        f"            for (long i = 0; i < m; ++i) to[i * os[k]] = ob[k * {b} + i];",
         "        }",
         "    }",
         "    free(xb);",
@@ -420,7 +527,8 @@ def _compile(source: str, compiler: str, flags: Sequence[str], libraries: Sequen
 
 
 class ColumnKernel:
-    """A compiled kernel: ``kernel(arguments, out=None, threads=None)``.
+    """A compiled kernel: ``kernel(arguments, out=None, threads=None)`` or
+    ``kernel.columns(n, inputs, outputs, threads=None)``.
 
     Called like the Evaluator's compiled function: ``arguments`` of shape
     ``(len(args),)`` gives ``(n_outputs,)``, ``(N, len(args))`` gives ``(N,
@@ -435,19 +543,78 @@ class ColumnKernel:
         self.source_hash = source_hash
         self._library = ctypes.CDLL(str(self.path))
         function = getattr(self._library, _NAME)
-        strided = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long]  # pointer, row stride, column stride
-        function.argtypes = [ctypes.c_long, *strided, *strided]
+        function.argtypes = [ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
+        function.argtypes += [ctypes.c_void_p, ctypes.c_void_p]
         function.restype = ctypes.c_int
         self._function = function
 
-    def _run(self, start: int, stop: int, x: np.ndarray, out: np.ndarray) -> None:
-        xr, xc = (s // 8 for s in x.strides)
-        orow, oc = (s // 8 for s in out.strides)
-        status = self._function(
-            stop - start, x.ctypes.data + 8 * start * xr, xr, xc, out.ctypes.data + 8 * start * orow, orow, oc
-        )
-        if status != 0:
-            raise MemoryError("kinerr: the compiled kernel could not allocate its buffers")
+    @staticmethod
+    def _column(value, n: int, what: str, writable: bool) -> np.ndarray | None:
+        """A float64 column of ``n`` rows whose stride is a whole number of doubles."""
+        if value is None:
+            if writable:
+                return None
+            raise KinerrError(f"{what} is missing")
+        if writable:
+            if (
+                not isinstance(value, np.ndarray)
+                or value.dtype != np.float64
+                or value.shape != (n,)
+                or not value.flags.writeable
+                or value.strides[0] % 8
+            ):
+                raise KinerrError(f"{what} must be a writable float64 array of {n} rows")
+            return value
+        column = np.asarray(value, dtype=np.float64)
+        if column.ndim == 0:
+            column = np.broadcast_to(column.reshape(1), (n,))
+        if column.shape != (n,):
+            raise KinerrError(f"{what} has shape {column.shape}, not ({n},)")
+        if column.strides[0] % 8:
+            column = column.copy()
+        return column
+
+    def columns(self, n: int, inputs: Sequence, outputs: Sequence, threads: int | None = None) -> None:
+        """Evaluate ``n`` rows: ``inputs[k]`` is argument column ``k`` (an array
+        of ``n`` rows, any stride, a stride of 0 (``np.broadcast_to``) or a
+        number for one value shared by every row); ``outputs[k]`` a writable
+        float64 array of ``n`` rows for output column ``k``, or None (not kept)."""
+        if len(inputs) != self.n_args or len(outputs) != self.n_outputs:
+            raise KinerrError(
+                f"the compiled kernel takes {self.n_args} input and {self.n_outputs} output columns, "
+                f"not {len(inputs)} and {len(outputs)}"
+            )
+        if n <= 0:
+            return
+        xs = [self._column(v, n, f"input column {k}", False) for k, v in enumerate(inputs)]
+        os_ = [self._column(v, n, f"output column {k}", True) for k, v in enumerate(outputs)]
+        written = [o for o in os_ if o is not None]
+        if any(np.shares_memory(x, o) for x in xs for o in written):
+            xs = [x.copy() for x in xs]
+        x_pointers = (ctypes.c_void_p * max(self.n_args, 1))(*[x.ctypes.data for x in xs])
+        x_strides = (ctypes.c_long * max(self.n_args, 1))(*[x.strides[0] // 8 for x in xs])
+        o_pointers = (ctypes.c_void_p * max(self.n_outputs, 1))(*[None if o is None else o.ctypes.data for o in os_])
+        o_strides = (ctypes.c_long * max(self.n_outputs, 1))(*[0 if o is None else o.strides[0] // 8 for o in os_])
+        pointers = (x_pointers, x_strides, o_pointers, o_strides)
+
+        def run(start: int, stop: int) -> None:
+            if self._function(start, stop, *pointers) != 0:
+                raise MemoryError("kinerr: the compiled kernel could not allocate its buffers")
+
+        workers = min(resolve_threads(threads), max(1, n // MIN_ROWS_PER_THREAD))
+        if workers <= 1:
+            run(0, n)
+            return
+        blocks = -(-n // BLOCK_ROWS)
+        per = -(-blocks // workers) * BLOCK_ROWS
+        bounds = [(a, min(a + per, n)) for a in range(0, n, per)]
+        pool = _pool(len(bounds) - 1)
+        futures = [pool.submit(run, a, b) for a, b in bounds[1:]]
+        try:
+            run(*bounds[0])
+        finally:
+            for future in futures:
+                future.result()
 
     def __call__(self, arguments, out: np.ndarray | None = None, threads: int | None = None) -> np.ndarray:
         one = np.ndim(arguments) == 1
@@ -455,8 +622,6 @@ class ColumnKernel:
         x = x.reshape(1, -1) if one else x
         if x.ndim != 2 or x.shape[1] != self.n_args:
             raise KinerrError(f"the compiled kernel takes rows of {self.n_args} arguments, not shape {x.shape}")
-        if any(s % 8 for s in x.strides):
-            x = np.array(x, order="F")
         n = x.shape[0]
         if out is None:
             out = np.empty((n, self.n_outputs), order="F")
@@ -468,20 +633,7 @@ class ColumnKernel:
             or any(s % 8 for s in out.strides)
         ):
             raise KinerrError(f"out must be a writable float64 array of shape {(n, self.n_outputs)}")
-        if np.shares_memory(x, out):
-            x = x.copy(order="F")
-        workers = min(resolve_threads(threads), max(1, n // MIN_ROWS_PER_THREAD))
-        if workers <= 1:
-            self._run(0, n, x, out)
-        else:
-            blocks = -(-n // BLOCK_ROWS)
-            per = -(-blocks // workers) * BLOCK_ROWS
-            bounds = [(a, min(a + per, n)) for a in range(0, n, per)]
-            pool = _pool(len(bounds) - 1)
-            futures = [pool.submit(self._run, a, b, x, out) for a, b in bounds[1:]]
-            self._run(*bounds[0], x, out)
-            for future in futures:
-                future.result()
+        self.columns(n, [x[:, k] for k in range(self.n_args)], [out[:, k] for k in range(self.n_outputs)], threads)
         return out[0] if one else out
 
 
@@ -512,7 +664,7 @@ def _pool(workers: int) -> ThreadPoolExecutor:
         return _pools[workers]
 
 
-def _plan(args: Sequence, outputs: Sequence, flags: Sequence[str]) -> dict:
+def _plan(args: Sequence, outputs: Sequence, flags: Sequence[str], options: dict) -> dict:
     """What :func:`_build` compiles: the source, the compiler, the libraries,
     the key and the library's path in the cache (``private``: a temporary
     folder used instead of a cache folder others may write into)."""
@@ -521,11 +673,11 @@ def _plan(args: Sequence, outputs: Sequence, flags: Sequence[str]) -> dict:
     compiler = shutil.which("cc")
     if compiler is None:
         raise NotCompilable("no C compiler: cc is not on PATH")
-    size = dag_size(outputs, cap=MAX_DAG_SIZE + 1)
+    size = dag_size([*outputs, *options.get("extra", ())], cap=MAX_DAG_SIZE + 1)
     if size > MAX_DAG_SIZE:
         raise NotCompilable(f"the model has more than {MAX_DAG_SIZE} distinct subexpressions")
     vector_math = _vector_math_available()
-    source = c_source(args, outputs, vector_math=vector_math)
+    source = c_source(args, outputs, vector_math=vector_math, **options)
     libraries = ["-lmvec", "-lm"] if vector_math else ["-lm"]
     key = hashlib.sha256()
     for part in (source, _compiler_identity(compiler), "\0".join(flags), "\0".join(libraries)):
@@ -549,9 +701,10 @@ def _plan(args: Sequence, outputs: Sequence, flags: Sequence[str]) -> dict:
     }
 
 
-def _build(args: Sequence, outputs: Sequence, flags: Sequence[str]) -> ColumnKernel:
-    plan = _plan(args, outputs, flags)
+def _build(args: Sequence, outputs: Sequence, flags: Sequence[str], options: dict) -> ColumnKernel:
+    plan = _plan(args, outputs, flags, options)
     target = plan["target"]
+    n_outputs = len(outputs) * (2 if options.get("zero") else 1) + len(options.get("extra", ()))
 
     def compile_it():
         _compile(plan["source"], plan["compiler"], flags, plan["libraries"], target)
@@ -563,39 +716,52 @@ def _build(args: Sequence, outputs: Sequence, flags: Sequence[str]) -> ColumnKer
             if "-march=native" not in flags:
                 raise
             # a compiler that does not know -march=native: the portable flags
-            return _build(args, outputs, tuple(f for f in flags if f != "-march=native"))
+            return _build(args, outputs, tuple(f for f in flags if f != "-march=native"), options)
     try:
-        kernel = ColumnKernel(target, len(args), len(outputs), plan["digest"])
+        kernel = ColumnKernel(target, len(args), n_outputs, plan["digest"])
     except OSError:  # a damaged file in the cache: compile it again, once
         compile_it()
         try:
-            kernel = ColumnKernel(target, len(args), len(outputs), plan["digest"])
+            kernel = ColumnKernel(target, len(args), n_outputs, plan["digest"])
         except OSError as exc:
             raise NotCompilable(f"the compiled kernel does not load: {exc}") from None
     kernel._private_folder = plan["private"]  # kept as long as the kernel
     return kernel
 
 
-def compile_columns(args: Sequence, outputs: Sequence, flags: Sequence[str] = FLAGS) -> ColumnKernel | None:
+def compile_columns(
+    args: Sequence,
+    outputs: Sequence,
+    flags: Sequence[str] = FLAGS,
+    *,
+    scales: Sequence[float] | None = None,
+    zero: Sequence[int] = (),
+    extra: Sequence = (),
+) -> ColumnKernel | None:
     """The column kernel of ``outputs`` (SymEngine expressions) in ``args``
     (their symbols, in the order of the argument columns), compiled or found
     in the cache; ``None``, with one warning per process, where it cannot be
     had (no compiler, a failed compilation, a model larger than
-    :data:`MAX_DAG_SIZE`, an expression with no C form).
+    :data:`MAX_DAG_SIZE`, an expression with no C form). ``scales``,
+    ``zero``, ``extra``: see :func:`c_source` (the kernel's output columns
+    are ``outputs``, then the nominal ones if ``zero``, then ``extra``).
 
     Example (after ``x, y = se.symbols("x y")``)::
 
         kernel = compile_columns([x, y], [se.sin(x) * y, x + y])
         kernel([[0.5, 2.0], [1.0, 3.0]])  # array([[0.9589..., 2.5], [2.5244..., 4.0]])
     """
-    return _kernel_or_none(args, outputs, flags, stacklevel=3)
+    options = {"scales": scales, "zero": tuple(zero), "extra": tuple(to_symengine(e) for e in extra)}
+    return _kernel_or_none(args, outputs, flags, stacklevel=3, options=options)
 
 
-def _kernel_or_none(args: Sequence, outputs: Sequence, flags: Sequence[str], stacklevel: int) -> ColumnKernel | None:
+def _kernel_or_none(
+    args: Sequence, outputs: Sequence, flags: Sequence[str], stacklevel: int, options: dict | None = None
+) -> ColumnKernel | None:
     """:func:`compile_columns`, the warning pointing ``stacklevel`` frames up (to the user's call)."""
     outputs = [to_symengine(e) for e in outputs]
     try:
-        return _build(list(args), outputs, tuple(flags))
+        return _build(list(args), outputs, tuple(flags), options or {})
     except NotCompilable as exc:
         _warn_once(str(exc), stacklevel)
         return None
