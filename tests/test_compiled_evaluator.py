@@ -15,7 +15,8 @@ from oracles import inputs_dict, numeric_recursion, random_robot_data, relative_
 
 from kinerr.errors import KinerrError
 from kinerr.numeric import DynamicsEvaluator, Evaluator, analyze, batch_torques, compiled, example_inputs
-from kinerr.numeric.compiled import BLOCK_ROWS, CompiledEvaluator, compile_columns, resolve_threads
+from kinerr.numeric.compiled import BLOCK_ROWS, compile_columns, resolve_threads
+from kinerr.numeric.evaluate import CompiledEvaluator
 from kinerr.robot import load_robot, robot_from_dict
 from kinerr.symbolic import QUANTITIES, derive_dynamics, derive_model
 

@@ -247,3 +247,48 @@ def test_monte_carlo_batches_are_drawn_from_the_seed_and_their_number():
             assert a[k] == 0.0
         else:
             assert np.all(np.abs(a[k]) <= t.value)
+
+
+@needs_cc
+def test_large_calls_of_the_default_route_take_the_kernel(monkeypatch):
+    """Evaluator.raw, the sensitivities' derivatives and batch_torques: calls of
+    KERNEL_MIN_ROWS rows or more go through the column kernel, with the numbers
+    of the LLVM function."""
+    from kinerr.analysis import SensitivityEvaluator, first_order_model
+    from kinerr.numeric import DynamicsEvaluator, batch_torques
+    from kinerr.numeric import evaluate as evaluate_module
+    from kinerr.symbolic import derive_dynamics
+
+    robot = load_robot("puma-560")
+    model = derive_model(robot)
+    evaluator = Evaluator(model)
+    llvm = Evaluator(model, backend="llvm")
+    assert evaluator.vectorized
+    assert not llvm.vectorized
+    sensitivity = SensitivityEvaluator(first_order_model(model), evaluator)
+    sensitivity_llvm = SensitivityEvaluator(first_order_model(model), llvm)
+    rng = np.random.default_rng(0)
+    q, qd, qdd, errors = random_batch(model, 200, seed=9)
+    rows = evaluator.arguments(q, qd, qdd, errors, [v for _, v in robot.parameters])
+    small = evaluator.raw(rows)
+    assert evaluator._function._kernel is None, "a small call compiled the kernel"
+    monkeypatch.setattr(evaluate_module, "KERNEL_MIN_ROWS", 100)
+    large = evaluator.raw(rows)
+    assert evaluator._function._kernel, "a large call did not take the kernel"
+    scale = np.maximum(np.abs(small).max(axis=0), 1e-300)
+    assert np.max(np.abs(large - small) / scale) < RTOL
+    got, expected = sensitivity.sensitivities(rows), sensitivity_llvm.sensitivities(rows)
+    assert sensitivity._function._kernel
+    for name in expected:
+        assert np.max(np.abs(got[name] - expected[name])) <= 1e-12 * np.max(np.abs(expected[name])), name
+    dynamics = derive_dynamics(robot)
+    fast, slow = DynamicsEvaluator(dynamics), DynamicsEvaluator(dynamics, backend="llvm")
+    n_errors = len(fast.evaluator.errors)
+    errors = rng.uniform(-0.2, 0.2, (200, n_errors))
+    a = batch_torques(fast, q, qd, qdd, errors)
+    b = batch_torques(slow, q, qd, qdd, errors)
+    assert fast.evaluator._function._kernel
+    for x, y in ((a.real, b.real), (a.nominal, b.nominal)):
+        assert np.max(np.abs(x - y)) <= RTOL * np.max(np.abs(y))
+    assert np.max(np.abs(a.delta - b.delta)) <= RTOL * np.max(np.abs(b.real))
+    assert np.abs(a.delta).max() > 1e-6

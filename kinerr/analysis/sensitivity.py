@@ -51,7 +51,7 @@ from kinerr.numeric import (
     outputs_from_rows,
     vee,
 )
-from kinerr.numeric.evaluate import MAX_LLVM_DAG_SIZE, numpy_function
+from kinerr.numeric.evaluate import MAX_LLVM_DAG_SIZE, Vectorized, numpy_function
 from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.symbolic.cse import dag_size
 
@@ -179,11 +179,19 @@ def compile_derivatives(evaluator: Evaluator, outputs: list):
     its route, except that derivatives with more than
     :data:`kinerr.numeric.evaluate.MAX_LLVM_DAG_SIZE` distinct subexpressions
     take the NumPy route, linear in their size (SymEngine's ``cse`` and LLVM
-    grow faster: 7 s of CPU for the 18,600 nodes of a 20-joint chain's derivatives)."""
+    grow faster: 7 s of CPU for the 18,600 nodes of a 20-joint chain's derivatives);
+    on the Evaluator's default route, calls of many rows take the column
+    kernel (:class:`kinerr.numeric.evaluate.Vectorized`)."""
     large = dag_size(outputs, cap=MAX_LLVM_DAG_SIZE + 1) > MAX_LLVM_DAG_SIZE
     if large or evaluator.backend == "numpy":
-        return numpy_function(evaluator.args, outputs)
-    return lambdify(evaluator.args, outputs, backend=evaluator.backend)
+        small = numpy_function(evaluator.args, outputs)
+    else:
+        small = lambdify(
+            evaluator.args, outputs, backend="llvm" if evaluator.backend == "columns" else evaluator.backend
+        )
+    if getattr(evaluator, "vectorized", False):  # calls of many rows: the column kernel
+        return Vectorized(evaluator.args, outputs, small)
+    return small
 
 
 class SensitivityEvaluator:

@@ -36,7 +36,17 @@ from .dynamics import (
     mass_matrix_at,
     torque_terms,
 )
-from .evaluate import UNITS, Analysis, ErrorSymbol, Evaluator, analyze, error_symbols, outputs_from_raw, rotation_angle
+from .evaluate import (
+    UNITS,
+    Analysis,
+    CompiledEvaluator,
+    ErrorSymbol,
+    Evaluator,
+    analyze,
+    error_symbols,
+    outputs_from_raw,
+    rotation_angle,
+)
 from .inputs import STANDARD_GRAVITY, Inputs, example_inputs, with_overrides
 from .lambdify import lambdify
 
@@ -52,6 +62,7 @@ __all__ = [
     "Analysis",
     "BatchEvaluator",
     "BatchResult",
+    "CompiledEvaluator",
     "DynamicsAnalysis",
     "DynamicsEvaluator",
     "ErrorSymbol",

@@ -43,7 +43,7 @@ temporary folder).
 Never required. No compiler, a failed compilation, a platform without one, or
 a model larger than :data:`MAX_DAG_SIZE` distinct subexpressions (so that the
 compilation stays within seconds) makes :func:`compile_columns` return
-``None`` and :class:`CompiledEvaluator` fall back to the
+``None`` and :class:`kinerr.numeric.evaluate.CompiledEvaluator` fall back to the
 :class:`~kinerr.numeric.Evaluator` (LLVM), with one warning per process.
 
 Equation, frames, units: the kernel computes exactly the model's expressions
@@ -75,10 +75,7 @@ import symengine as se
 
 from kinerr.errors import KinerrError, KinerrNote
 from kinerr.robot import to_symengine
-from kinerr.symbolic import KinematicModel
 from kinerr.symbolic.cse import common_subexpressions, dag_size
-
-from .evaluate import Evaluator
 
 #: Rows computed by one pass of the vector loop: a multiple of every SIMD
 #: width (2 with SSE2, 4 with AVX2, 8 with AVX-512), small enough that a
@@ -765,26 +762,3 @@ def _kernel_or_none(
     except NotCompilable as exc:
         _warn_once(str(exc), stacklevel)
         return None
-
-
-class CompiledEvaluator(Evaluator):
-    """:class:`kinerr.numeric.Evaluator` with the column kernel as its compiled
-    function (``backend == "columns"``), or, where the kernel cannot be had,
-    the Evaluator's own default route (one warning per process).
-
-    Same arguments, outputs, units and methods (``arguments``,
-    ``argument_vector``, ``raw``) as the Evaluator; ``raw`` of ``N`` rows
-    returns a column-major ``(N, n_outputs)`` array. ``threads``: see
-    :func:`resolve_threads`.
-    """
-
-    def __init__(self, model: KinematicModel, threads: int | None = None, flags: Sequence[str] = FLAGS):
-        super().__init__(model, backend="numpy")  # the argument layout; a graph walk, nothing compiled
-        self.threads = resolve_threads(threads)
-        self.kernel = _kernel_or_none(self.args, model.flat_outputs(), flags, stacklevel=3)
-        if self.kernel is None:
-            super().__init__(model)
-        else:
-            self.backend = "columns"
-            kernel, count = self.kernel, self.threads
-            self._function = lambda arguments, out=None: kernel(arguments, out=out, threads=count)

@@ -33,7 +33,7 @@ import numpy as np
 from kinerr.errors import KinerrError
 from kinerr.symbolic import DynamicModel
 
-from .batch import DEFAULT_CHUNK, _validate
+from .batch import _validate
 from .evaluate import Evaluator
 from .inputs import STANDARD_GRAVITY, Inputs
 
@@ -247,6 +247,11 @@ class TorqueBatch:
         return bad
 
 
+#: Rows per chunk of :func:`batch_torques` (work space: about 0.5 KB a row),
+#: enough for the column kernel (:data:`kinerr.numeric.evaluate.KERNEL_MIN_ROWS`).
+TORQUE_CHUNK = 65536
+
+
 def batch_torques(
     model: DynamicModel | DynamicsEvaluator,
     q,
@@ -256,7 +261,7 @@ def batch_torques(
     parameters=None,
     *,
     g: float = STANDARD_GRAVITY,
-    chunk_size: int = DEFAULT_CHUNK,
+    chunk_size: int = TORQUE_CHUNK,
 ) -> TorqueBatch:
     """``tau`` nominal, real and delta for a batch of configurations, one vectorised call.
 
@@ -281,7 +286,9 @@ def batch_torques(
     g : float
         Gravity along ``-z`` of ``{0}``, mm/s^2 (as :attr:`Inputs.g`).
     chunk_size : int
-        Rows evaluated at once (the work space is ``chunk_size`` rows).
+        Rows evaluated at once (the work space is ``chunk_size`` rows); chunks
+        of at least :data:`kinerr.numeric.evaluate.KERNEL_MIN_ROWS` rows take the
+        compiled column kernel, on every core.
 
     Returns
     -------

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -27,6 +28,7 @@ from kinerr.errors import KinerrError, KinerrNote
 from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.symbolic.cse import dag_size
 
+from . import compiled
 from .inputs import STANDARD_GRAVITY, Inputs
 from .lambdify import lambdify
 
@@ -229,6 +231,40 @@ def numpy_function(args, outputs):
 MAX_LLVM_DAG_SIZE = 4000
 
 
+#: From this many rows on, a call of the default route's compiled function
+#: takes the compiled column kernel (:mod:`kinerr.numeric.compiled`, compiled
+#: at the first such call, then found in the disk cache): compiling it costs
+#: about 0.3 to 2 s once per model, which its speed (2 to 5 times the LLVM
+#: function's, on every core) repays on calls of this size; smaller calls keep
+#: the LLVM function.
+KERNEL_MIN_ROWS = 50_000
+
+
+class Vectorized:
+    """A compiled function of argument rows (``f(rows, out=None)``, as a
+    SymEngine ``Lambdify``): calls of at least :data:`KERNEL_MIN_ROWS` rows
+    take the column kernel of ``outputs`` in ``args``
+    (:func:`kinerr.numeric.compiled.compile_columns`, threads
+    ``$KINERR_THREADS`` or every core), the others ``small`` (the LLVM or
+    NumPy function), as do all calls where the kernel cannot be had (no
+    compiler: said once). Both give the same numbers to about 1e-14."""
+
+    def __init__(self, args, outputs, small):
+        self.args, self.outputs, self.small = list(args), list(outputs), small
+        self._kernel = None  # not tried yet; False: not available
+
+    @property
+    def kernel(self):
+        if self._kernel is None:
+            self._kernel = compiled.compile_columns(self.args, self.outputs) or False
+        return self._kernel or None
+
+    def __call__(self, arguments, out=None):
+        if np.ndim(arguments) == 2 and np.shape(arguments)[0] >= KERNEL_MIN_ROWS and self.kernel is not None:
+            return self.kernel(arguments, out=out)
+        return self.small(arguments) if out is None else self.small(arguments, out=out)
+
+
 #: The notes already given in this process (each is given once).
 _NOTES_GIVEN: set = set()
 
@@ -261,7 +297,9 @@ class Evaluator:
     fallback) or ``"lambda"`` (SymEngine's interpreter); all three share the
     common subexpressions of all outputs.
 
-    By default a model whose outputs have more than :data:`MAX_LLVM_DAG_SIZE`
+    By default (``backend`` None) calls of at least :data:`KERNEL_MIN_ROWS`
+    rows take the compiled column kernel (:class:`Vectorized`). By default a
+    model whose outputs have more than :data:`MAX_LLVM_DAG_SIZE`
     distinct subexpressions (a chain of about 50 joints or more; no built-in
     robot in any error model) takes the NumPy route: its size is counted on the
     expression graph before anything is compiled. SymEngine's ``cse`` (which
@@ -282,6 +320,8 @@ class Evaluator:
         self.error_columns = slice(3 * n, 3 * n + len(self.errors))
         outputs = model.flat_outputs()
         self.n_outputs = len(outputs)
+        #: calls of many rows take the column kernel (:class:`Vectorized`): the default route only
+        self.vectorized = backend is None
         if backend is None:
             large = dag_size(outputs, cap=MAX_LLVM_DAG_SIZE + 1) > MAX_LLVM_DAG_SIZE
             have_llvm = getattr(se, "have_llvm", False)
@@ -295,6 +335,8 @@ class Evaluator:
             self._function = numpy_function(self.args, outputs)
         else:
             self._function = lambdify(self.args, outputs, backend)  # renamed: no clash with the cse names
+        if self.vectorized:
+            self._function = Vectorized(self.args, outputs, self._function)
         revolute = np.array(model.robot.joint_is_revolute(), dtype=bool)
         self._joint_scale = np.where(revolute, math.pi / 180.0, 1.0)
         angles = model.robot.angle_parameters
@@ -341,6 +383,29 @@ class Evaluator:
     def raw(self, arguments: np.ndarray) -> np.ndarray:
         """Evaluate at argument vectors, shape (len(args),) or (N, len(args))."""
         return np.asarray(self._function(np.asarray(arguments, dtype=float)))
+
+
+class CompiledEvaluator(Evaluator):
+    """:class:`kinerr.numeric.Evaluator` with the column kernel as its compiled
+    function (``backend == "columns"``), or, where the kernel cannot be had,
+    the Evaluator's own default route (one warning per process).
+
+    Same arguments, outputs, units and methods (``arguments``,
+    ``argument_vector``, ``raw``) as the Evaluator; ``raw`` of ``N`` rows
+    returns a column-major ``(N, n_outputs)`` array. ``threads``: see
+    :func:`kinerr.numeric.compiled.resolve_threads`.
+    """
+
+    def __init__(self, model: KinematicModel, threads: int | None = None, flags: Sequence[str] = compiled.FLAGS):
+        super().__init__(model, backend="numpy")  # the argument layout; a graph walk, nothing compiled
+        self.threads = compiled.resolve_threads(threads)
+        self.kernel = compiled._kernel_or_none(self.args, model.flat_outputs(), flags, stacklevel=3)
+        if self.kernel is None:
+            super().__init__(model)
+        else:
+            self.backend = "columns"
+            kernel, count = self.kernel, self.threads
+            self._function = lambda arguments, out=None: kernel(arguments, out=out, threads=count)
 
 
 def outputs_from_raw(raw: np.ndarray) -> dict:
