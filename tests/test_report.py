@@ -1,6 +1,7 @@
 """The HTML report: self-contained, with the numbers of the library, and
-rendered by a real browser (headless Chromium) with its equations, tables
-and images; a screenshot is saved."""
+rendered by a real browser (headless Chromium) with its equations, tables,
+images and the interactive picture of the robot (without a script error); a
+screenshot is saved."""
 
 import base64
 import json
@@ -56,6 +57,7 @@ def test_report_is_self_contained_and_holds_the_numbers(tmp_path, capsys, equati
                 equations,
                 "--format",
                 "json",
+                *(["--static"] if equations == "full" else []),
             ]
         )
         == 0
@@ -64,11 +66,19 @@ def test_report_is_self_contained_and_holds_the_numbers(tmp_path, capsys, equati
     text = out.read_text("utf-8")
     tags = _tags(text)
     names = [t for t, _ in tags]
-    assert "script" not in names
+    if equations == "full":  # --static: no script at all
+        assert "script" not in names
+    else:  # plotly.js inline once, and the figure's own script
+        from plotly.offline import get_plotlyjs
+
+        scripts = [a for t, a in tags if t == "script"]
+        assert len(scripts) == 2
+        assert all("src" not in a for a in scripts)
+        assert text.count(get_plotlyjs()[:2000]) == 1
     assert "link" not in names
     assert "iframe" not in names
     images = [a for t, a in tags if t == "img"]
-    assert len(images) == 4
+    assert len(images) == 6  # sensitivity, tolerance, trajectory (2), robot picture, error map
     for attrs in images:
         assert attrs["src"].startswith("data:image/png;base64,")
         assert base64.b64decode(attrs["src"].split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
@@ -102,6 +112,55 @@ def test_report_bad_input_writes_nothing(argv, message, tmp_path, capsys):
     assert message in err
     assert err.count("\n") == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def test_report_picture_and_error_map_are_the_models(tmp_path, capsys):
+    from kinerr.analysis.error_map import error_map
+    from kinerr.numeric.frames import chain_frames
+    from kinerr.output.robot_figure import figure_data
+    from kinerr.robot import robot_from_dict
+
+    out = tmp_path / "r.html"
+    argv = ["report", str(_robot_file(tmp_path)), "-o", str(out), "--samples", "500", "--equations", "full"]
+    assert main([*argv, "--map-joints", "1,3", "--format", "json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    text = out.read_text("utf-8")
+    robot = robot_from_dict(RPR_ROBOT, "rpr")
+    model = derive_model(robot)
+    inputs = example_inputs(robot)
+    frames = chain_frames(model, inputs)
+    assert summary["picture"]["exaggeration"] == frames.exaggeration
+    traces = {t["name"]: t for t in figure_data(text)}
+    for name, origins in (
+        ("nominal chain", frames.nominal_origins),
+        (f"real chain, deviations x {frames.exaggeration:g}", frames.shown_origins),
+    ):
+        trace = traces[name]
+        np.testing.assert_allclose(np.column_stack([trace["x"], trace["y"], trace["z"]]), origins, rtol=0, atol=1e-12)
+    assert f"K = {frames.exaggeration:g}" in text
+    m = error_map(model, inputs, joints=(1, 3))
+    assert summary["error_map"]["joints"] == [1, 3]
+    assert summary["error_map"]["worst"]["delta_mm"] == pytest.approx(m.worst[2], rel=1e-12)
+    assert f"Largest {m.worst[2]:.4g} mm at q1 = {m.worst[0]:.6g} deg" in text
+    tags = _tags(text)
+    ids = [a.get("id") for t, a in tags if t == "img"]
+    assert "plot-robot" in ids
+    assert "plot-error_map" in ids
+    # --static: the same picture as an image, no script
+    static = tmp_path / "s.html"
+    assert main(["report", str(_robot_file(tmp_path)), "-o", str(static), "--samples", "500", "--static"]) == 0
+    assert "script" not in [t for t, _ in _tags(static.read_text("utf-8"))]
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("joints", ["1,1", "0,2", "1,4", "1", "1,2,3", "x,1", "1.5,2"])
+def test_report_bad_map_joints_writes_nothing(joints, tmp_path, capsys):
+    out = tmp_path / "r.html"
+    assert main(["report", str(_robot_file(tmp_path)), "-o", str(out), "--map-joints", joints]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("kinerr: error: --map-joints")
+    assert err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rpr.toml"]
 
 
 def test_report_to_a_folder_is_refused(tmp_path, capsys):
@@ -142,6 +201,65 @@ window.addEventListener("load", function () {
 </script></body>"""
 
 
+#: Recorded from the first line of <head>: every script error, rejected promise
+#: and console.error, then (after the page has loaded and drawn) whether Plotly
+#: drew the figure; written into the DOM for --dump-dom.
+_WATCH = """<script>
+window.kinerrErrors = [];
+window.addEventListener("error", function (e) { window.kinerrErrors.push(String(e.message)); });
+window.addEventListener("unhandledrejection", function (e) { window.kinerrErrors.push(String(e.reason)); });
+(function () { var original = console.error; console.error = function () {
+  window.kinerrErrors.push(Array.from(arguments).join(" ")); original.apply(console, arguments); }; })();
+window.addEventListener("load", function () { setTimeout(function () {
+  var plots = document.querySelectorAll(".js-plotly-plot");
+  var out = document.createElement("pre"); out.id = "kinerr-watch";
+  out.textContent = JSON.stringify({errors: window.kinerrErrors, plots: plots.length,
+    canvases: document.querySelectorAll(".js-plotly-plot canvas").length,
+    traces: plots.length ? plots[0].data.length : 0});
+  document.body.appendChild(out); }, 500); });
+</script>"""
+
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",  # software WebGL for plotly's 3D scene, without a deprecation message
+    "--enable-logging=stderr",
+    "--v=0",
+]
+
+
+def watch_in_chromium(page, tmp_path, name: str) -> tuple[dict, list[str]]:
+    """Open ``page`` (HTML text) with the watcher in headless Chromium: the watcher's
+    record and Chromium's logged console lines that report an uncaught error."""
+    browser = _chromium()
+    probe = tmp_path / f"{name}.html"
+    probe.write_text(page.replace("<head>", "<head>" + _WATCH, 1), "utf-8")
+    result = subprocess.run(
+        [
+            browser,
+            *CHROMIUM_FLAGS,
+            f"--user-data-dir={tmp_path / ('profile-' + name)}",
+            "--virtual-time-budget=15000",
+            "--dump-dom",
+            probe.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        stdin=subprocess.DEVNULL,
+    )
+    assert 'id="kinerr-watch">{' in result.stdout, result.stderr[-2000:]
+    record = json.loads(result.stdout.split('id="kinerr-watch">', 1)[1].split("</pre>", 1)[0])
+    console = [line for line in result.stderr.splitlines() if "CONSOLE" in line and "Uncaught" in line]
+    return record, console
+
+
 def _run(command: list[str]) -> subprocess.CompletedProcess:
     return subprocess.run(command, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
 
@@ -169,9 +287,15 @@ def test_report_renders_in_headless_chromium(tmp_path, capsys, equations):
     assert check["math_laid_out"] == check["math"], check
     assert check["msub"] > 50, check
     assert check["msub_shifted"] >= 0.95 * check["msub"], check  # MathML layout
-    assert check["images"] == 4, check
-    assert check["images_decoded"] == 4, check
+    assert check["images"] == 6, check
+    assert check["images_decoded"] == 6, check
     assert check["table_rows"] > 80, check
+    # the interactive picture: drawn by plotly.js, without a script error
+    record, console = watch_in_chromium(report.read_text("utf-8"), tmp_path, "watch")
+    assert record["errors"] == [], record
+    assert console == [], console
+    assert record["plots"] == 1, record
+    assert record["canvases"] >= 1, record
     # the screenshot of the report itself
     shot = tmp_path / "report.png"
     result = _run([browser, *flags, "--window-size=1280,2400", f"--screenshot={shot}", report.as_uri()])

@@ -28,6 +28,7 @@ from . import (
     identifiability,
     import_urdf,
     plan_poses,
+    plot,
     report,
     robots,
     sensitivity,
@@ -41,6 +42,7 @@ from . import (
 COMMANDS = (
     robots,
     analyze,
+    plot,
     dynamics,
     derive,
     show,

@@ -21,7 +21,7 @@ from ._analysis_args import (
     tolerance_overrides,
     trajectory_from_args,
 )
-from ._common import add_robot_argument, print_json, robot_from_args
+from ._common import add_robot_argument, print_json, robot_from_args, vector
 
 
 def register(sub) -> None:
@@ -30,10 +30,11 @@ def register(sub) -> None:
         help="one self-contained HTML report (equations, tables, plots)",
         description="Write one HTML file, viewable without network: the robot, its "
         "equations (MathML), the example's nominal/real/delta, the sensitivity ranking, "
-        "the tolerance statistics and a trajectory's plots; for a robot with inertial data, the joint "
-        "torques (nominal, real, delta) at the example and along the trajectory. Default trajectory: a quintic "
-        "motion from the zero pose to the example configuration and back. With --calibration, "
-        "also a calibration's identified errors, residuals and their plots.",
+        "the tolerance statistics, a picture of the robot (interactive 3D view, nominal and real chain) "
+        "and a map of |delta position| over two joints' ranges, a trajectory's plots; for a robot with "
+        "inertial data, the joint torques (nominal, real, delta) at the example and along the trajectory. "
+        "Default trajectory: a quintic motion from the zero pose to the example configuration and back. "
+        "With --calibration, also a calibration's identified errors, residuals and their plots.",
     )
     add_robot_argument(parser)
     parser.add_argument("-o", "--out", default="report.html", help="the HTML file to write (default report.html)")
@@ -53,6 +54,19 @@ def register(sub) -> None:
         help="add a calibration section from the result that kinerr calibrate --save wrote",
     )
     parser.add_argument(
+        "--map-joints",
+        metavar="I,J",
+        default=None,
+        help="the two joints (numbered from 1) of the map of |delta position| (default: the first two whose "
+        "motion changes it)",
+    )
+    parser.add_argument(
+        "--static",
+        action="store_true",
+        help="no script: the picture of the robot as a PNG image only, not the interactive 3D view (plotly.js "
+        "inline, about 4.6 MB)",
+    )
+    parser.add_argument(
         "--format",
         choices=("table", "json"),
         default="table",
@@ -66,6 +80,7 @@ def run(args) -> int:
     inputs = inputs_from_args(robot, args)
     samples, seed = samples_and_seed(args)
     equations = args.equations or "compact"
+    map_joints = _map_joints(args.map_joints, robot.n)
     out = Path(args.out)
     if out.is_dir():
         raise KinerrError(f"-o: {args.out!r} is a folder; give the path of the HTML file")
@@ -87,7 +102,16 @@ def run(args) -> int:
     trajectory = trajectory_from_args(robot, args, default_waypoints=[[0.0] * robot.n, list(inputs.q), [0.0] * robot.n])
     with progress_bar(samples if tolerances.any else 0, args.quiet) as bar:
         report = make_report(
-            model, inputs, tolerances, samples, seed, trajectory, equations, bar.update, calibration=calibration
+            model,
+            inputs,
+            tolerances,
+            samples,
+            seed,
+            trajectory,
+            equations,
+            bar.update,
+            calibration=calibration,
+            map_joints=map_joints,
         )
     # Everything is computed (and checked) before the file is written: the page,
     # and the summary printed once it is written.
@@ -113,13 +137,32 @@ def run(args) -> int:
         summary["dynamics"] = report.dynamics.to_dict()
         if report.torques is not None:
             summary["dynamics"]["trajectory"] = report.torques.summary()
+    if report.picture is not None:
+        summary["picture"] = {
+            "exaggeration": report.picture.frames.exaggeration,
+            "largest_deviation_mm": report.picture.frames.largest_deviation,
+        }
+    if report.error_map is not None:
+        m = report.error_map
+        summary["error_map"] = {"joints": list(m.joints), "points": [len(m.values_i), len(m.values_j)]}
+        summary["error_map"]["worst"] = dict(zip(("q_i", "q_j", "delta_mm"), m.worst))
     if calibration is not None:
         summary["calibration"] = {"file": str(args.calibration), "rms_mm": calibration["rms_mm"]}
     require_finite(summary, "the report's result")
-    html = report_html(report)
+    html = report_html(report, interactive=not args.static)
     write_atomically(out, html)
     if args.format == "json":
         print_json(summary)
     else:
         print(f"wrote {out}")
     return 0
+
+
+def _map_joints(text: str | None, n: int) -> tuple[int, int] | None:
+    """``--map-joints I,J``: two different joints from 1 to n; None stays None."""
+    if text is None:
+        return None
+    values = vector(text, "--map-joints")
+    if len(values) != 2 or any(v != int(v) or not 1 <= v <= n for v in values) or values[0] == values[1]:
+        raise KinerrError(f"--map-joints: {text!r} is not two different joints from 1 to {n} (I,J)")
+    return int(values[0]), int(values[1])

@@ -22,6 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from kinerr.analysis import ToleranceAnalysis, TrajectoryResult
+from kinerr.analysis.error_map import ErrorMap
 from kinerr.analysis.trajectory import TrajectoryTorques
 from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS, MM_PER_M
 
@@ -221,4 +222,23 @@ def calibration_histogram_png(residuals: dict, title: str) -> bytes:
     ax.set_title(title)
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize="small", loc=LEGEND_LOCATION)
+    return _png(figure)
+
+
+@_plain_text
+def error_map_png(result: ErrorMap, title: str) -> bytes:
+    """``|delta position|`` (mm, frame {0}) over the grid of two joints, as a colour
+    map with its colour bar; the grid point of the largest value marked."""
+    i, j = result.joints
+    figure = Figure(figsize=(7.5, 5.8), layout="constrained")
+    ax = figure.subplots()
+    mesh = ax.pcolormesh(result.values_i, result.values_j, result.delta, shading="nearest", cmap="viridis")
+    colour_bar = figure.colorbar(mesh, ax=ax)
+    colour_bar.set_label("|delta position| (mm), delta = nominal - real, frame {0}")
+    qi, qj, worst = result.worst
+    ax.plot([qi], [qj], marker="x", color="red", markersize=10, linestyle="none", label=f"largest: {worst:.4g} mm")
+    ax.legend(fontsize="small", loc=LEGEND_LOCATION)
+    ax.set_xlabel(f"q{i} ({result.units[0]})")
+    ax.set_ylabel(f"q{j} ({result.units[1]})")
+    ax.set_title(title, fontsize="medium")
     return _png(figure)

@@ -2,14 +2,18 @@
 
 :func:`make_report` computes everything a report shows (the example's
 nominal, real and delta; the first-order sensitivity ranking; the Monte Carlo
-tolerance statistics; a trajectory with its plots; for a robot with inertial
+tolerance statistics; a picture of the robot at the example, nominal and real
+(:mod:`kinerr.output.robot_figure`); a map of ``|delta position|`` over two joints'
+ranges (:func:`kinerr.analysis.error_map.error_map`); a trajectory with its plots; for a robot with inertial
 data, the joint torques nominal, real and delta at the example and along the
 trajectory; optionally a calibration result,
 :mod:`kinerr.output.calibration_report`); :func:`report_html` turns
 it into one HTML file that needs no network to view: the equations are
 MathML (SymPy's presentation printer, rendered natively by browsers), the
-plots are PNG images embedded as ``data:`` URIs, the style sheet is inline,
-and there is no script.
+plots are PNG images embedded as ``data:`` URIs, the style sheet is inline.
+The only script is the interactive 3D view of the robot (plotly.js, inline
+once, with a static PNG of the same picture beside it); ``interactive=False``
+writes a page without any script.
 
 The equations are the base-frame position, rotation, v, w, vd, wd of the
 tool, either in the compact sigma form of :mod:`kinerr.display.compact` (SPEC.md
@@ -22,6 +26,7 @@ import base64
 import html
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sympy
@@ -40,6 +45,7 @@ from kinerr.analysis import (
     sensitivity_analysis,
 )
 from kinerr.analysis.calibration.workflow import OUTLIER_FACTOR
+from kinerr.analysis.error_map import ErrorMap, error_map
 from kinerr.analysis.trajectory import TrajectoryTorques, trajectory_torques
 from kinerr.display import RecursiveForm, compact_form, recursive_form
 from kinerr.errors import KinerrError
@@ -58,8 +64,12 @@ from kinerr.numeric import (
     analyze_dynamics,
     error_symbols,
 )
+from kinerr.numeric.frames import chain_frames
 from kinerr.robot import JointType, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel, derive_dynamics
+
+if TYPE_CHECKING:
+    from .robot_figure import RobotFigure
 
 #: Rows of the sensitivity ranking shown per quantity.
 RANKING_ROWS = 10
@@ -96,6 +106,8 @@ class Report:
     dynamics: DynamicsAnalysis | None = None  # the torques at the example (robots with inertial data)
     torques: TrajectoryTorques | None = None  # the torques along the trajectory (idem)
     recursive: tuple = ()  # RecursiveForm of the kinematic model, then of the torques (robots with inertial data)
+    picture: RobotFigure | None = None  # the robot at the example, nominal and real (deviations x K)
+    error_map: ErrorMap | None = None  # |delta position| over two joints' ranges (robots of 2 joints or more)
 
 
 _SYMBOL_LABELS = {
@@ -142,6 +154,7 @@ def make_report(
     equation_form: str = "compact",
     progress=None,
     calibration: dict | None = None,
+    map_joints: tuple[int, int] | None = None,
 ) -> Report:
     """Compute every part of the report (``tolerances`` None or all zero: no
     tolerance section; ``trajectory`` None: no trajectory section; ``calibration``
@@ -150,8 +163,12 @@ def make_report(
     None: no calibration section). A robot with inertial data gets a dynamics
     section (:func:`kinerr.numeric.analyze_dynamics` at ``inputs``, gravity
     ``inputs.g``; :func:`kinerr.analysis.trajectory.trajectory_torques` along
-    ``trajectory``); one without, none."""
+    ``trajectory``); one without, none. The picture of the robot is drawn at
+    ``inputs`` with the default factor of :func:`kinerr.numeric.frames.chain_frames`;
+    the error map (robots of two joints or more) is over ``map_joints`` (numbered
+    from 1; default :func:`kinerr.analysis.error_map.mapped_joints`)."""
     from . import plots  # matplotlib, imported only for reports and trajectories
+    from .robot_figure import figure_png, robot_figure
 
     if calibration is not None:
         expected = [e.name for e in error_symbols(model)]
@@ -173,6 +190,18 @@ def make_report(
             f"{model.robot.title}: contributions to |delta v| at the example",
         )
     }
+    frames = chain_frames(model, inputs)
+    q = ", ".join(_number(v) for v in inputs.q)
+    unit = "deg" if all(model.robot.joint_is_revolute()) else "deg or mm"
+    picture = robot_figure(frames, f"{model.robot.title} at the example, q = {q} ({unit})", real=True)
+    figures["robot"] = figure_png(picture)
+    workspace_map = None
+    if model.robot.n >= 2:
+        workspace_map = error_map(model, inputs, map_joints)
+        i, j = workspace_map.joints
+        figures["error_map"] = plots.error_map_png(
+            workspace_map, f"{model.robot.title}: |delta position| over q{i} and q{j}, other joints at the example"
+        )
     tolerance = None
     if tolerances is not None and tolerances.any:
         tolerance = monte_carlo(model, inputs, tolerances, samples, seed, evaluator, sensitivity_evaluator, progress)
@@ -214,6 +243,8 @@ def make_report(
         dynamics=dynamics,
         torques=torques,
         recursive=tuple(recursive),
+        picture=picture,
+        error_map=workspace_map,
     )
 
 
@@ -441,6 +472,55 @@ def _example_section(report: Report) -> str:
             f"{a.delta['rotation_angle']:.6f} deg. delta = nominal − real.</p></section>",
         ]
     )
+
+
+def _picture_section(report: Report, interactive: bool) -> str:
+    """The robot at the example (interactive, with its PNG beside it, or the PNG
+    alone) and the map of ``|delta position|``."""
+    picture = report.picture
+    if picture is None:
+        return ""
+    from .robot_figure import figure_div
+
+    frames = picture.frames
+    parts = [
+        '<section id="picture"><h2>Picture of the robot</h2>',
+        f"<p>The chain at the example configuration, every frame in {{0}} (mm): the origins of frames "
+        f"{{0}}..{{{frames.n_frames - 1}}} joined by links (grey), the joint axes as arrows (purple), the x, y, z "
+        f"of each frame (red, green, blue). The real chain (orange, dashed) has its deviations from the nominal "
+        f"one drawn {_number(frames.exaggeration)} times their size: drawn origins p<sub>nom</sub> + K "
+        f"(p<sub>real</sub> − p<sub>nom</sub>), K = {_number(frames.exaggeration)}; the largest deviation of "
+        f"an origin is {_number(frames.largest_deviation, 4)} mm.</p>",
+    ]
+    alt = f"the robot at the example, {picture.caption}"
+    if interactive:
+        parts += [
+            '<p class="note">Drag to rotate, scroll to zoom.</p>',
+            figure_div(picture, "kinerr-robot"),
+            "<details><summary>Static picture (PNG)</summary>",
+            _image("robot", report.plots["robot"], alt),
+            "</details>",
+        ]
+    else:
+        parts.append(_image("robot", report.plots["robot"], alt))
+    m = report.error_map
+    if m is not None:
+        i, j = m.joints
+        qi, qj, worst = m.worst
+        bi, bj, best = m.best
+        units = m.units
+        parts += [
+            "<h3>Where the robot is worst: |delta position| over two joints</h3>",
+            f"<p>|p<sub>nominal</sub> − p<sub>real</sub>| (mm, frame {{0}}) on a {len(m.values_i)} &times; "
+            f"{len(m.values_j)} grid of q{i} ({_number(m.values_i[0])} … {_number(m.values_i[-1])} {units[0]}) "
+            f"and q{j} ({_number(m.values_j[0])} … {_number(m.values_j[-1])} {units[1]}), the other joints "
+            f"and the errors as in the example. Largest {_number(worst, 4)} mm at q{i} = {_number(qi)} "
+            f"{units[0]}, q{j} = {_number(qj)} {units[1]}; smallest {_number(best, 4)} mm at q{i} = "
+            f"{_number(bi)} {units[0]}, q{j} = {_number(bj)} {units[1]}.</p>",
+            _image("error_map", report.plots["error_map"], f"|delta position| over q{i} and q{j}"),
+        ]
+    parts.append("</section>")
+    return "".join(parts)
 
 
 def _sensitivity_section(report: Report) -> str:
@@ -686,8 +766,10 @@ def _calibration_section(report: Report) -> str:
     )
 
 
-def report_html(report: Report) -> str:
-    """The report as one HTML document (no script, no external resource)."""
+def report_html(report: Report, interactive: bool = True) -> str:
+    """The report as one HTML document, without any external resource; with
+    ``interactive``, plotly.js inline once for the 3D view of the robot, else
+    no script at all."""
     robot = report.model.robot
     title = f"kinerr report: {robot.title}"
     sections = [
@@ -695,6 +777,7 @@ def report_html(report: Report) -> str:
         _equations_section(report),
         _recursive_section(report),
         _example_section(report),
+        _picture_section(report, interactive),
         _sensitivity_section(report),
         _tolerance_section(report),
         _trajectory_section(report),
@@ -706,6 +789,7 @@ def report_html(report: Report) -> str:
         ("equations", "Equations"),
         *([("recursive", "Recursive form")] if report.recursive else []),
         ("example", "Example"),
+        *([("picture", "Picture")] if report.picture is not None else []),
         ("sensitivity", "Sensitivity"),
         ("tolerance", "Tolerance analysis"),
     ]
@@ -716,9 +800,14 @@ def report_html(report: Report) -> str:
     if report.calibration is not None:
         contents.append(("calibration", "Calibration"))
     nav = " · ".join(f'<a href="#{k}">{_e(v)}</a>' for k, v in contents)
+    script = ""
+    if interactive and report.picture is not None:
+        from .robot_figure import plotly_script
+
+        script = plotly_script()
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        f"<title>{_e(title)}</title><style>{_STYLE}</style></head><body>"
+        f"<title>{_e(title)}</title><style>{_STYLE}</style>{script}</head><body>"
         f'<h1>{_e(title)}</h1><p class="note">Frame {{0}} is the base; delta = nominal − real; lengths in '
         "mm, angles in degrees at the interface. Generated by kinerr.</p>"
         f"<nav>{nav}</nav>{''.join(sections)}</body></html>\n"
