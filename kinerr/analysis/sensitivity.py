@@ -38,10 +38,12 @@ from dataclasses import dataclass
 import numpy as np
 import symengine as se
 
+from kinerr import _html
 from kinerr.errors import KinerrError
 from kinerr.numeric import (
     DELTA_QUANTITIES,
     DELTA_UNITS,
+    LABELS,
     UNITS,
     Evaluator,
     Inputs,
@@ -336,6 +338,46 @@ class SensitivityAnalysis:
             "errors": [{"name": e.name, "unit": e.unit, "value": float(v)} for e, v in zip(self.errors, self.values)],
             "quantities": quantities,
         }
+
+    def _repr_html_(self) -> str:
+        """Jupyter: per delta quantity, the errors ranked by ``|S_j e_j|`` (largest
+        first): ``S_j e_j`` in the quantity's unit and ``|S_j|`` per unit of the
+        error; then the linear prediction, the exact delta = nominal - real and
+        their difference (the table of ``kinerr sensitivity``)."""
+        contributions, linear, difference = self.contributions, self.linear, self.difference
+        tables = []
+        for name in DELTA_QUANTITIES:
+            unit = DELTA_UNITS[name]
+            rows = []
+            for rank, j in enumerate(self.ranking(name), start=1):
+                e, c = self.errors[j], contributions[name][:, j]
+                size, per_unit = np.linalg.norm(c), np.linalg.norm(self.sensitivity[name][:, j])
+                rows.append([rank, e.name, float(self.values[j]), e.unit, *map(float, c), float(size)])
+                rows[-1] += [float(per_unit), f"{unit} per {e.unit}"]
+            for label, vec in (
+                ("linear prediction", linear[name]),
+                ("exact delta", self.exact[name]),
+                ("exact - linear", difference[name]),
+            ):
+                rows.append([None, label, None, "", *map(float, vec), float(np.linalg.norm(vec)), None, ""])
+            header = ["rank", "error", "value", "unit", "x", "y", "z", "|S_j e_j|", "|S_j|", "unit of S_j"]
+            tables.append(
+                _html.table(
+                    header,
+                    rows,
+                    units=["", "", "", "", unit, unit, unit, unit, "", ""],
+                    caption=f"{LABELS[name]} ({unit}): contributions S_j e_j, largest first",
+                )
+            )
+        return _html.block(
+            f"{self.robot}: first-order error model, end effector in frame {{0}}",
+            _html.configuration(self.inputs.q, self.inputs.qd, self.inputs.qdd),
+            *tables,
+            notes=[
+                "delta = nominal - real ~ sum_j S_j e_j, S_j = d(delta)/d(e_j) at e = 0",
+                "orientation: rotation vector theta of R_nominal R_real^T = exp([theta]x), deg",
+            ],
+        )
 
 
 def sensitivity_analysis(

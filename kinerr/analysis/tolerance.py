@@ -44,11 +44,13 @@ from dataclasses import dataclass
 import numpy as np
 import symengine as se
 
+from kinerr import _html
 from kinerr.errors import KinerrError
 from kinerr.limits import check_seed
 from kinerr.numeric import (
     DELTA_QUANTITIES,
     DELTA_UNITS,
+    LABELS,
     ErrorSymbol,
     Evaluator,
     Inputs,
@@ -363,6 +365,34 @@ class ToleranceAnalysis:
             "worst_case_is_strict": self.tolerances.strict,
             "quantities": quantities,
         }
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the tolerances, then per delta quantity the statistics of
+        ``|delta|`` over the samples beside the first-order worst case, in the
+        quantity's unit (the table of ``kinerr tolerance``)."""
+        given = [
+            [e.name, t.describe(e.unit), t.origin]
+            for e, t in zip(self.tolerances.errors, self.tolerances.entries)
+            if t.value > 0
+        ]
+        rows = []
+        for name in DELTA_QUANTITIES:
+            s, bound = self.statistics[name], self.worst_case[name]
+            ratio = bound / s.max if s.max > 0 else None
+            rows.append([LABELS[name], DELTA_UNITS[name], s.mean, s.std, s.p95, s.p99, s.max, bound, ratio])
+        header = ["|delta|", "unit", "mean", "std", "p95", "p99", "max", "worst case", "wc/max"]
+        normal = "" if self.tolerances.strict else f" or {NORMAL_BOUND_SIGMAS:g} sigma_j (not a strict bound)"
+        return _html.block(
+            f"{self.robot}: Monte Carlo tolerance analysis, end effector in frame {{0}}, "
+            f"{self.samples} samples, seed {self.seed}",
+            _html.configuration(self.inputs.q, self.inputs.qd, self.inputs.qdd),
+            _html.table(["error", "tolerance", "origin"], given),
+            _html.table(header, rows, number=_html.general),
+            notes=[
+                f"worst case: || sum_j |S_j| h_j ||, first-order model, h_j = the bound t_j{normal}",
+                "delta = nominal - real; orientation: rotation angle of R_nominal^T R_real",
+            ],
+        )
 
 
 def worst_case_bounds(sensitivity: dict, half_widths: np.ndarray) -> dict:

@@ -39,8 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 import symengine as se
 
+from kinerr import _html
 from kinerr.errors import KinerrError
-from kinerr.numeric import DynamicsEvaluator, Inputs, analyze_dynamics, dynamics_inputs_dict, error_symbols
+from kinerr.numeric import MM_PER_M, DynamicsEvaluator, Inputs, analyze_dynamics, dynamics_inputs_dict, error_symbols
 from kinerr.symbolic import DynamicModel
 
 from .sensitivity import compile_derivatives, derivatives_at_zero, error_values
@@ -178,6 +179,37 @@ class TorqueSensitivity:
         size, per_unit = np.abs(self.contributions[joint]), np.abs(self.sensitivity[joint])
         return [int(j) for j in np.lexsort((-per_unit, -size))]
 
+    def _repr_html_(self) -> str:
+        """Jupyter: per joint torque, the errors ranked by ``|S_ij e_j|`` with ``S_ij``
+        (N m or N per deg or mm) and ``S_ij e_j`` (N m or N), then the linear
+        prediction, the exact delta = nominal - real and their difference."""
+        contributions = self.contributions
+        tables = []
+        for i, unit in enumerate(self.units):
+            rows = []
+            for rank, j in enumerate(self.ranking(i), start=1):
+                e = self.errors[j]
+                per = f"{unit} per {e.unit}"
+                rows.append([rank, e.name, float(self.values[j]), e.unit, float(self.sensitivity[i, j]), per])
+                rows[-1].append(float(contributions[i, j]))
+            for label, value in (
+                ("linear prediction", self.linear[i]),
+                ("exact delta", self.exact[i]),
+                ("exact - linear", self.difference[i]),
+            ):
+                rows.append([None, label, None, "", None, "", float(value)])
+            header = ["rank", "error", "value", "unit", "S_ij", "unit of S_ij", "S_ij e_j"]
+            caption = f"tau{i + 1} ({unit}): nominal {_html.general(self.nominal[i])}, contributions, largest first"
+            units = ["", "", "", "", "", "", unit]
+            tables.append(_html.table(header, rows, units=units, caption=caption, number=_html.general))
+        return _html.block(
+            f"{self.robot}: first-order error model of the joint torques, "
+            f"gravity {self.inputs.g / MM_PER_M:g} m/s^2 along -z of {{0}}",
+            _html.configuration(self.inputs.q, self.inputs.qd, self.inputs.qdd),
+            *tables,
+            notes=["delta tau = tau_nominal - tau_real ~ sum_j S_ij e_j, S_ij = d(delta tau_i)/d(e_j) at e = 0"],
+        )
+
     def to_dict(self) -> dict:
         """JSON-ready form: per joint torque, the ranked errors with their
         sensitivities and contributions, the linear prediction and the exact delta."""
@@ -285,6 +317,33 @@ class TorqueToleranceAnalysis:
     worst_case: np.ndarray
     nominal: np.ndarray
     payload: tuple | None = None
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the tolerances, then per joint the statistics of ``|delta tau_i|``
+        over the samples beside the first-order worst case (N m or N)."""
+        given = [
+            [e.name, t.describe(e.unit), t.origin]
+            for e, t in zip(self.tolerances.errors, self.tolerances.entries)
+            if t.value > 0
+        ]
+        rows = []
+        for i, (unit, s) in enumerate(zip(self.units, self.statistics)):
+            bound = float(self.worst_case[i])
+            ratio = bound / s.max if s.max > 0 else None
+            rows.append([f"tau{i + 1}", unit, float(self.nominal[i]), s.mean, s.std, s.p95, s.p99, s.max, bound, ratio])
+        header = ["|delta tau|", "unit", "nominal", "mean", "std", "p95", "p99", "max", "worst case", "wc/max"]
+        normal = "" if self.tolerances.strict else f" or {NORMAL_BOUND_SIGMAS:g} sigma_j (not a strict bound)"
+        return _html.block(
+            f"{self.robot}: Monte Carlo tolerance analysis of the joint torques, "
+            f"{self.samples} samples, seed {self.seed}",
+            _html.configuration(self.inputs.q, self.inputs.qd, self.inputs.qdd),
+            _html.table(["error", "tolerance", "origin"], given),
+            _html.table(header, rows, number=_html.general),
+            notes=[
+                f"worst case: sum_j |S_ij| h_j, first-order model, h_j = the bound t_j{normal}",
+                "delta tau = tau_nominal - tau_real; N m for revolute joints, N for prismatic ones",
+            ],
+        )
 
     def to_dict(self) -> dict:
         torques = []

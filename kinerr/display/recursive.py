@@ -306,6 +306,14 @@ class RecursiveForm:
             + "\n\\end{document}\n"
         )
 
+    def _repr_latex_(self) -> str:
+        """Jupyter: one ``align*`` environment (MathJax), a heading row per link and per quantity."""
+        rows = []
+        for title, block in self.latex_blocks():
+            rows.append(rf"&\text{{{_latex_text(title)}}}")
+            rows.extend(block)
+        return align_environment(rows)
+
     def to_markdown(self) -> str:
         parts = [
             f"# {self.header_lines()[0]}",

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kinerr import _html
 from kinerr.errors import KinerrError
 from kinerr.symbolic import DynamicModel
 
@@ -201,6 +202,36 @@ class DynamicsAnalysis:
             "real": plain(self.real),
             "delta": plain(self.delta),
         }
+
+    def _repr_html_(self) -> str:
+        """Jupyter: per joint, ``tau`` (and its parts, when computed) nominal, real
+        and delta = nominal - real, N m (revolute joints) or N (prismatic ones)
+        (the table of ``kinerr dynamics``)."""
+        labels = {
+            "tau": "tau",
+            "inertial": "inertial M(q) qdd",
+            "coriolis": "Coriolis, centrifugal",
+            "gravity": "gravity",
+            "friction": "friction",
+        }
+        keys = [k for k in ("tau", *TORQUE_TERMS) if k in self.nominal]
+        rows = []
+        for i in range(len(self.nominal["tau"])):
+            for key in keys:
+                values = (self.nominal[key][i], self.real[key][i], self.delta[key][i])
+                rows.append([i + 1 if key == "tau" else None, labels[key], *map(float, values)])
+        g = self.inputs.g / MM_PER_M
+        extra = [("errors", _html.named(self.inputs.errors), "mm; deg for angle errors"), ("g", f"{g:g}", "m/s^2")]
+        if self.payload is not None:
+            mass, *com = self.payload
+            extra.append(("payload", f"{mass:g} kg at {_html.vector(com)}", "kg; mm in the tool frame"))
+        unit = "N m | N"
+        return _html.block(
+            f"{self.robot}: joint torques, gravity {g:g} m/s^2 along -z of {{0}}",
+            _html.configuration(self.inputs.q, self.inputs.qd, self.inputs.qdd, self.inputs.dq, extra=extra),
+            _html.table(["joint", "part", "nominal", "real", "delta"], rows, units=["", "", unit, unit, unit]),
+            notes=["delta = nominal - real; N m for revolute joints, N for prismatic ones"],
+        )
 
 
 def analyze_dynamics(

@@ -24,6 +24,7 @@ from fractions import Fraction
 import numpy as np
 import symengine as se
 
+from kinerr import _html
 from kinerr.errors import KinerrError, KinerrNote
 from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.symbolic.cse import dag_size
@@ -459,6 +460,43 @@ class Analysis:
             "real": plain(self.real),
             "delta": plain(self.delta),
         }
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the table of ``kinerr analyze`` in HTML, the end effector in
+        ``{0}``: nominal, real and delta = nominal - real of the position (mm),
+        v (mm/s), omega (deg/s), v_dot (mm/s^2) and omega_dot (deg/s^2), and the
+        orientation error, the angle (deg) of ``R_nominal^T R_real``."""
+        labels = {
+            "position": "position",
+            "v": "linear velocity v",
+            "omega": "angular velocity w",
+            "v_dot": "linear acceleration vd",
+            "omega_dot": "angular acceleration wd",
+        }
+        rows = []
+        for name, label in labels.items():
+            for k, axis in enumerate("xyz"):
+                first = k == 0
+                values = (self.nominal[name][k], self.real[name][k], self.delta[name][k])
+                rows.append([label if first else "", UNITS[name] if first else "", axis, *map(float, values)])
+        rows.append(["orientation error", "deg", "angle", None, None, float(self.delta["rotation_angle"])])
+        inputs = _html.configuration(
+            self.inputs.q,
+            self.inputs.qd,
+            self.inputs.qdd,
+            self.inputs.dq,
+            extra=[
+                ("parameters", _html.named(self.inputs.parameters), "mm (deg for angle parameters)"),
+                ("errors", _html.named(self.inputs.errors), "mm; deg for angle errors"),
+            ],
+        )
+        gravity = " (vd_0 = [0, 0, g])" if self.gravity else ""
+        return _html.block(
+            f"{self.robot}: end effector in frame {{0}}{gravity}",
+            inputs,
+            _html.table(["quantity", "unit", "", "nominal", "real", "delta"], rows),
+            notes=["delta = nominal - real; orientation error: the angle of R_nominal^T R_real"],
+        )
 
 
 def analyze(model: KinematicModel, inputs: Inputs, evaluator: Evaluator | None = None) -> Analysis:

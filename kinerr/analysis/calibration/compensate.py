@@ -61,6 +61,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kinerr import _html
 from kinerr.errors import KinerrError
 from kinerr.symbolic import KinematicModel
 
@@ -152,6 +153,30 @@ class Compensation:
     converged: np.ndarray
     at_limit: np.ndarray
     full_pose: bool
+
+    def _repr_html_(self) -> str:
+        """Jupyter: per row, the position (mm) and orientation (deg) errors before and
+        after, the Newton steps, and the compensated commands ``q_c`` (deg or mm)."""
+        q_command = np.atleast_2d(self.q_command)
+        rows = [
+            [
+                k + 1,
+                float(np.atleast_1d(self.position_error_mm_before)[k]),
+                float(np.atleast_1d(self.position_error_mm_after)[k]),
+                float(np.atleast_1d(self.orientation_error_deg_before)[k]),
+                float(np.atleast_1d(self.orientation_error_deg_after)[k]),
+                int(np.atleast_1d(self.iterations)[k]),
+                "yes" if np.atleast_1d(self.converged)[k] else "no",
+                "[" + ", ".join(_html.fixed(v) for v in q_command[k]) + "]",
+            ]
+            for k in range(q_command.shape[0])
+        ]
+        header = ["row", "position before", "after", "orientation before", "after", "iterations", "converged", "q_c"]
+        what = "the whole pose" if self.full_pose else "the position exactly, the orientation in least squares"
+        return _html.block(
+            f"compensated joint commands ({what})",
+            _html.table(header, rows, units=["", "mm", "mm", "deg", "deg", "", "", "deg | mm"], number=_html.general),
+        )
 
     @property
     def correction(self) -> np.ndarray:

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from kinerr import _html
 from kinerr.errors import KinerrError
 
 from .model import measurement_jacobian, measurement_model
@@ -71,6 +72,24 @@ class Identifiability:
     condition_number: float
     O1: float
     known: tuple = ()
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the rank, the observability indices, the identifiable unknowns,
+        and each other one with why (a zero column, or the combination it depends on)."""
+        rows = []
+        for d in self.unidentifiable:
+            if d.reason == "zero":
+                why = "does not move the measurements (zero column)"
+            else:
+                why = "column = " + (" + ".join(f"{coef:.6g}·{other}" for other, coef in d.combination) or "0")
+            rows.append([d.name, d.reason, why])
+        return _html.block(
+            f"identifiability: rank {self.rank} of {len(self.names)} unknowns, condition number (O3) "
+            f"{self.condition_number:g}, O1 {self.O1:g}",
+            _html.paragraph("identifiable: " + (", ".join(self.identifiable) or "none")),
+            _html.table(["not identifiable", "reason", "dependence"], rows),
+            notes=["fixed at 0 by calibrate; a coefficient is in the unit of the column ratio (e.g. mm per deg)"],
+        )
 
     @property
     def O3(self) -> float:

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
+from kinerr import _html
 from kinerr.errors import KinerrError
 
 from .identifiability import Identifiability, _analyse, identifiability, row_weights
@@ -95,6 +96,24 @@ class Calibration:
     orientation_residuals: np.ndarray | None = None
     rms_deg: float = math.nan
     max_residual_deg: float = math.nan
+
+    def _repr_html_(self) -> str:
+        """Jupyter: every unknown (errors, ``B``'s ``b``, ``t``) with its value,
+        standard error and unit, fitted or fixed, and the residuals (mm; deg for pose data)."""
+        fitted = set(self.fitted)
+        rows = [
+            [name, float(v), float(se) if name in fitted else None, unit, "fitted" if name in fitted else "fixed"]
+            for name, v, se, unit in zip(self.names, self.values, self.standard_errors, self.units)
+        ]
+        residual = f"RMS residual {self.rms:g} mm, largest {self.max_residual:g} mm"
+        if self.pose:
+            residual += f"; orientation RMS {self.rms_deg:g} deg, largest {self.max_residual_deg:g} deg"
+        return _html.block(
+            f"identification from {self.residuals.shape[0]} poses: {len(self.fitted)} of {len(self.names)} "
+            f"unknowns fitted, {'converged' if self.success else 'not converged'} ({self.nfev} evaluations)",
+            _html.table(["unknown", "value", "standard error", "unit", ""], rows),
+            _html.paragraph(residual),
+        )
 
     def value(self, name: str) -> float:
         return float(self.values[self.names.index(name)])

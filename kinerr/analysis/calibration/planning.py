@@ -80,6 +80,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from kinerr import _html
 from kinerr.errors import KinerrError
 
 from .identifiability import _analyse, row_weights
@@ -148,6 +149,21 @@ class PosePlan:
     column_scale: np.ndarray
     candidates: np.ndarray = field(repr=False)
     pose: bool = False
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the criterion of the chosen poses beside that of as many random
+        ones, and the chosen poses (deg or mm)."""
+        rows = [[k + 1, *map(float, q)] for k, q in enumerate(self.poses)]
+        header = ["pose", *(f"q{i + 1}" for i in range(self.poses.shape[1]))]
+        return _html.block(
+            f"{self.count} poses from {self.candidates.shape[0]} candidates, criterion {self.criterion}: "
+            f"planned {self.value:g}, {self.count} random poses of the same pool {self.random_value:g}",
+            _html.paragraph(
+                f"{self.iterations} exchanges ({'converged' if self.converged else 'stopped at the cap'}); "
+                f"identifiable unknowns: {len(self.identifiable)}"
+            ),
+            _html.table(header, rows, units=["", *(["deg | mm"] * self.poses.shape[1])], number=_html.general),
+        )
 
     @property
     def count(self) -> int:

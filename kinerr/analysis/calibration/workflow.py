@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kinerr import _html
 from kinerr.errors import KinerrError
 
 from .identifiability import identifiability
@@ -101,6 +102,38 @@ class CalibrationRun:
                 }
             )
         return rows
+
+    def _repr_html_(self) -> str:
+        """Jupyter: the errors (value, standard error, status), the instrument frame
+        ``B`` and the target ``t`` (mm), and the RMS and largest position residuals
+        (mm) before (registration only) and after calibration (``kinerr calibrate``)."""
+        c = self.calibration
+        analysis = c.identifiability
+        errors = [
+            [r["name"], r["value"], r["std"], r["unit"], r["status"] + (f": {r['reason']}" if r["reason"] else "")]
+            for r in self.error_rows()
+        ]
+        frame = [[f"row {k + 1}", *map(float, row)] for k, row in enumerate(np.asarray(c.base_frame))]
+        residuals = [
+            [label, *(table[f"{key}_{when}"] for table in (self.rms_mm, self.max_mm) for when in ("before", "after"))]
+            for label, key in (("fit set", "fit"), ("holdout set", "holdout"))
+            if self.rms_mm.get(f"{key}_after") is not None
+        ]
+        rank = f"rank {analysis.rank}, condition number {analysis.condition_number:g}, " if analysis else ""
+        return _html.block(
+            f"{self.robot}: calibration from {len(self.fit)} poses ({len(self.holdout)} held out), "
+            f"{'pose' if self.fit.pose else 'position'} data, loss {self.loss}",
+            _html.paragraph(f"unknowns {len(c.names)}, {rank}error model {self.error_model}"),
+            _html.table(["error", "value", "std", "unit", "status"], errors),
+            _html.table(["B (instrument from {0})", "1", "2", "3", "4 (mm)"], frame),
+            _html.paragraph(f"target t in {{n+1}}: {_html.vector(c.target, 'mm')}"),
+            _html.table(
+                ["position residual", "RMS before", "RMS after", "max before", "max after"],
+                residuals,
+                units=["", "mm", "mm", "mm", "mm"],
+            ),
+            notes=["before = registration only (nominal geometry, B and t fitted); after = calibrated"],
+        )
 
     def to_dict(self) -> dict:
         c = self.calibration
