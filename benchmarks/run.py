@@ -19,6 +19,13 @@ Franka Panda, each with the error model of its robot file; the Panda's is "dh"):
 * ops_after_cse: operation count of the outputs after common-subexpression
   elimination, kinerr (SymEngine) against naive (SymPy).
 
+* the speed section (benchmarks/speed.py; ``--only speed`` runs it alone):
+  the vectorized column kernel on one core and on every core against the SIMD
+  limit (the plain kernel with no Python around it), the scalar C reference,
+  SymForce's generated C++ and CasADi's generated C (benchmarks/peers.py,
+  where they are installed), and the Monte Carlo end to end, with the targets
+  of issue 13.
+
 Every figure is a median over repeated runs, with its spread (min and max).
 Before timing, the contenders are checked against each other on a few rows.
 """
@@ -45,6 +52,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 
 import c_reference
 import naive
+import speed
 
 from kinerr.numeric import BatchEvaluator, Evaluator, batch, error_symbols, evaluate_batch
 from kinerr.robot import load_robot, to_symengine
@@ -447,11 +455,24 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="small N and few repeats (CI)")
     parser.add_argument("--json", metavar="FILE", help="also write the report as JSON")
     parser.add_argument(
+        "--only",
+        choices=("speed",),
+        help="run only the speed section (benchmarks/speed.py: the vectorized kernel, its limit, its peers, "
+        "the Monte Carlo end to end)",
+    )
+    parser.add_argument(
         "--robots",
         help="comma-separated NAME or NAME:ERROR_MODEL (default: "
         f"{','.join(DEFAULT_ROBOTS)}, and {','.join(EXTRA_ROBOTS)} without --quick)",
     )
     args = parser.parse_args(argv)
+    if args.only == "speed":
+        report = {"machine": machine(), "quick": args.quick}
+        report["speed"] = speed.run((args.robots or ",".join(speed.DEFAULT_ROBOTS)).split(","), args.quick)
+        speed.print_report(report["speed"])
+        if args.json:
+            Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
+        return 0
     if args.robots is None:
         args.robots = ",".join(DEFAULT_ROBOTS + (() if args.quick else EXTRA_ROBOTS))
     report = {"machine": machine(), "quick": args.quick, "robots": {}}
@@ -459,7 +480,11 @@ def main(argv=None) -> int:
         report["robots"][name] = bench_robot(name, args.quick)
     report["memory"] = peak_memory(DEFAULT_ROBOTS[0], 100_000 if args.quick else 10_000_000)
     report["targets"] = [list(t) for t in targets(report)]
+    speed_robots = [name for name in args.robots.split(",") if name in speed.DEFAULT_ROBOTS] or speed.DEFAULT_ROBOTS
+    report["speed"] = speed.run(speed_robots, args.quick)
     print_report(report)
+    print()
+    speed.print_report(report["speed"])
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
     return 0

@@ -166,6 +166,35 @@ def bench_robot(name: str, quick: bool, cores: int) -> dict:
         lambda: evaluate_batch(model, q, qd, qdd, errors, evaluator=batch, kernel=True, workers=cores),
         max(2, repeats // 2),
     )
+    # -- the same on one core for N = 1e4 configurations (the data in cache)
+    n_small = min(10_000, n_configs)
+    small_rows = np.vstack([rows[:n_small], rows[n_configs : n_configs + n_small]])
+    small_columns, small_out = np.asfortranarray(small_rows), np.empty((2 * n_small, 24), order="F")
+    small_rows_out = np.empty((2 * n_small, 24))
+    part = slice(0, n_small)
+    small = {
+        "c_reference": measure(lambda: cref(small_rows, small_rows_out), 3 * repeats),
+        "simd_limit": measure(lambda: plain(small_columns, out=small_out, threads=1), 3 * repeats),
+    }
+    small_result = evaluate_batch(
+        model, q[part], qd[part], qdd[part], errors[part], evaluator=batch, results=("nominal", "real"), kernel=True
+    )
+    small["kinerr_one_core"] = measure(
+        lambda: evaluate_batch(
+            model,
+            q[part],
+            qd[part],
+            qdd[part],
+            errors[part],
+            evaluator=batch,
+            results=("nominal", "real"),
+            kernel=True,
+            workers=1,
+            out=small_result,
+        ),
+        3 * repeats,
+    )
+    in_cache = {key: v["cpu"] * 1e9 / n_small for key, v in small.items()}
     per = 1e9 / n_configs
     ns = {k: v["wall"] * per for k, v in timings.items()}
     cpu_ns = {k: v["cpu"] * per for k, v in timings.items() if "all_cores" not in k}
@@ -204,6 +233,7 @@ def bench_robot(name: str, quick: bool, cores: int) -> dict:
         "unavailable": unavailable,
         "ns_per_config": ns,
         "cpu_ns_per_config": cpu_ns,
+        "in_cache_cpu_ns_per_config": {"n_configs": n_small, **in_cache},
         "monte_carlo": {
             "samples": n_samples,
             "tolerances": tolerance_source,
@@ -214,6 +244,8 @@ def bench_robot(name: str, quick: bool, cores: int) -> dict:
         "ratios": {
             "one_core/simd_limit (cpu)": one / limit,
             "c_reference/one_core (cpu)": c / one,
+            "in cache: one_core/simd_limit (cpu)": in_cache["kinerr_one_core"] / in_cache["simd_limit"],
+            "in cache: c_reference/one_core (cpu)": in_cache["c_reference"] / in_cache["kinerr_one_core"],
             "all_core_efficiency": (ns["kinerr_one_core"] / ns["kinerr_all_cores"]) / cores,
             "mc/pure_evaluation": mc["wall"] / pure["wall"],
         },
@@ -227,14 +259,26 @@ def targets(report: dict) -> list[tuple[str, bool, str]]:
     for name, row in report["robots"].items():
         r = row["ratios"]
         mc = row["monte_carlo"]
+        n_small = row["in_cache_cpu_ns_per_config"]["n_configs"]
         out += [
             (
-                f"{name}: one core <= {TARGETS['simd_limit_ratio']} x the SIMD limit",
+                f"{name}: N = {n_small:.0e}, one core <= {TARGETS['simd_limit_ratio']} x the SIMD limit",
+                r["in cache: one_core/simd_limit (cpu)"] <= TARGETS["simd_limit_ratio"],
+                f"{r['in cache: one_core/simd_limit (cpu)']:.2f} x",
+            ),
+            (
+                f"{name}: N = {n_small:.0e}, one core >= {TARGETS['vs_c_reference']} x faster than the scalar C",
+                r["in cache: c_reference/one_core (cpu)"] >= TARGETS["vs_c_reference"],
+                f"{r['in cache: c_reference/one_core (cpu)']:.2f} x faster",
+            ),
+            (
+                f"{name}: N = {row['n_configs']:.0e}, one core <= {TARGETS['simd_limit_ratio']} x the SIMD limit",
                 r["one_core/simd_limit (cpu)"] <= TARGETS["simd_limit_ratio"],
                 f"{r['one_core/simd_limit (cpu)']:.2f} x",
             ),
             (
-                f"{name}: one core >= {TARGETS['vs_c_reference']} x faster than the scalar C",
+                f"{name}: N = {row['n_configs']:.0e}, one core >= {TARGETS['vs_c_reference']} x faster than "
+                "the scalar C",
                 r["c_reference/one_core (cpu)"] >= TARGETS["vs_c_reference"],
                 f"{r['c_reference/one_core (cpu)']:.2f} x faster",
             ),
@@ -290,6 +334,12 @@ def print_report(report: dict) -> None:
             agree = row["agreement"].get(key)
             check = f"   check {agree:.1e}" if agree is not None else ""
             print(f"  {key:<28} {ns[key]:9.1f}{extra}{check}")
+        small = row["in_cache_cpu_ns_per_config"]
+        print(
+            f"  N = {small['n_configs']:.0e} (in cache), cpu ns per configuration, one core: c_reference "
+            f"{small['c_reference']:.1f}, simd_limit {small['simd_limit']:.1f}, kinerr_one_core "
+            f"{small['kinerr_one_core']:.1f}"
+        )
         mc = row["monte_carlo"]
         print(
             f"  Monte Carlo {mc['samples']:.0e} samples ({mc['tolerances']}): all cores {mc['all_cores_s']:.3f} s, "

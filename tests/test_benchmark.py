@@ -31,3 +31,11 @@ def test_benchmark_quick_mode_writes_the_report(tmp_path):
         assert row["ops_after_cse"]["kinerr"] > 0
         assert row["ops_after_cse"]["naive"] > 0
         assert set(row["ratios"]) >= {"eval_kinerr/c_reference", "eval_kinerr/pinocchio", "derive_kinerr_warm/naive"}
+    assert "SIMD limit" in proc.stdout
+    speed = report["speed"]["robots"]
+    assert set(speed) == {"fanuc-lr-mate-100ib", "puma-560", "franka-panda"}
+    for row in speed.values():
+        assert set(row["ns_per_config"]) >= {"c_reference", "simd_limit", "kinerr_one_core", "kinerr_all_cores"}
+        assert all(v > 0 for v in row["ns_per_config"].values())
+        assert max(row["agreement"].values()) < 1e-12
+        assert row["monte_carlo"]["all_cores_s"] > 0

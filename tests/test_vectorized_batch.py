@@ -292,3 +292,36 @@ def test_large_calls_of_the_default_route_take_the_kernel(monkeypatch):
         assert np.max(np.abs(x - y)) <= RTOL * np.max(np.abs(y))
     assert np.max(np.abs(a.delta - b.delta)) <= RTOL * np.max(np.abs(b.real))
     assert np.abs(a.delta).max() > 1e-6
+
+
+def test_raw_numbers_scaled_in_the_kernel_are_numpys_samples():
+    """draw_raw + raw_to_sample give sample_columns' numbers exactly: the
+    kernel's u A + B is NumPy's uniform(-t, t) and normal(0, sigma)."""
+    model = derive_model(load_robot("puma-560"))
+    errors = error_symbols(model)
+    tolerances = model_tolerances(
+        model, bounds={e.name: 0.05 for e in errors[::3]}, sigmas={e.name: 0.02 for e in errors[1::3]}
+    )
+    expected = tolerance_module.sample_columns(tolerances, 1000, tolerance_module.chunk_generator(3, 1))
+    buffers = [np.empty(2000) for _ in errors]
+    raw = tolerance_module.draw_raw(tolerances, 1000, tolerance_module.chunk_generator(3, 1), buffers)
+    A, B = tolerance_module.raw_to_sample(tolerances)
+    for k, t in enumerate(tolerances.entries):
+        if t.value == 0:
+            assert raw[k] == 0.0
+            assert expected[k] == 0.0
+        else:
+            assert np.array_equal(raw[k] * A[k] + B[k], expected[k]), errors[k].name
+
+
+@needs_cc
+def test_an_output_overlapping_an_input_reads_the_input_as_it_was():
+    import symengine as se
+
+    x, y = se.symbols("x y")
+    kernel = compiled.compile_columns([x, y], [x + 2 * y])
+    n = 5 * BLOCK_ROWS + 3
+    memory = np.arange(n + 1, dtype=float)
+    before = memory.copy()
+    kernel.columns(n, [memory[:n], 1.0], [memory[1:]], threads=2)  # writes row i into input row i + 1
+    assert np.array_equal(memory[1:], before[:n] + 2.0)

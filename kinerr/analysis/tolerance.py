@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import enum
 import math
+import threading
 import weakref
 from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
@@ -70,7 +71,7 @@ NORMAL_BOUND_SIGMAS = 3.0
 #: Samples evaluated per batch (fixed, so a seed gives the same numbers always).
 CHUNK = 65536
 
-#: Largest number of samples (every |delta| is kept for the percentiles: 48 bytes a sample).
+#: Largest number of samples (every ``|delta|`` is kept for the percentiles: 48 bytes a sample).
 MAX_SAMPLES = 100_000_000
 
 
@@ -274,28 +275,71 @@ def norms_kernel_outputs(n_outputs: int = 24) -> tuple[list, list]:
     return nominal, [norm(0), angle, norm(12), norm(15, degrees), norm(18), norm(21, degrees)]
 
 
+def draw_raw(tolerances: Tolerances, size: int, rng: np.random.Generator, buffers: list) -> list:
+    """The random numbers of :func:`sample_columns`, not yet scaled: for each
+    error with a tolerance, ``size`` numbers ``u`` uniform in [0, 1)
+    (``rng.random``) or ``z`` standard normal (``rng.standard_normal``), drawn
+    in the same order from the same stream (NumPy's ``uniform(-t, t)`` is
+    ``-t + 2t u`` and ``normal(0, sigma)`` is ``0 + sigma z`` of these very
+    numbers), into ``buffers`` (reused, one per error); ``0.0`` for an error
+    without a tolerance."""
+    out = []
+    for t, buffer in zip(tolerances.entries, buffers):
+        if t.value == 0:
+            out.append(0.0)
+            continue
+        column = buffer[:size]
+        if t.distribution is Distribution.UNIFORM:
+            rng.random(out=column)
+        else:
+            rng.standard_normal(out=column)
+        out.append(column)
+    return out
+
+
+def raw_to_sample(tolerances: Tolerances) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` per error: the sample is ``u A + B`` of :func:`draw_raw`'s ``u``
+    (``A = 2t, B = -t`` for a bound, ``A = sigma, B = 0`` for a normal tolerance)."""
+    A = np.array([2.0 * t.value if t.distribution is Distribution.UNIFORM else t.value for t in tolerances.entries])
+    B = np.array([-t.value if t.distribution is Distribution.UNIFORM else 0.0 for t in tolerances.entries])
+    return A, B
+
+
 class MonteCarloKernel:
     """The model and the six ``|delta|`` of one sample in one compiled pass
     (:mod:`kinerr.numeric.compiled`): arguments those of the
     :class:`~kinerr.numeric.Evaluator` (interface units, converted in the
-    kernel) followed by the nominal outputs (internal units, one value for
-    every row); output columns the 24 real outputs (not kept) and the six norms."""
+    kernel; each error entering as ``u A + B`` of its raw random number ``u``,
+    :func:`draw_raw`) followed by the nominal outputs (internal units, one
+    value for every row) and the ``A``, ``B`` of every error; output columns
+    the 24 real outputs (not kept) and the six norms."""
 
     def __init__(self, evaluator: Evaluator):
         self.evaluator = evaluator
         nominal, norm_outputs = norms_kernel_outputs(evaluator.n_outputs)
-        scales = np.concatenate([*evaluator.block_scales, [1.0] * int(evaluator.model.gravity), np.ones(len(nominal))])
+        m = len(evaluator.errors)
+        coefficients = [se.Symbol(f"kinerr_sample_{kind}{j}") for kind in "AB" for j in range(m)]
+        args = evaluator.args + nominal + coefficients
+        scales = np.concatenate(
+            [*evaluator.block_scales, [1.0] * int(evaluator.model.gravity), np.ones(len(nominal) + 2 * m)]
+        )
+        first = len(evaluator.args) + len(nominal)
+        start = evaluator.error_columns.start
+        affine = {start + j: (first + j, first + m + j) for j in range(m)}
         self.kernel = compiled.compile_columns(
-            evaluator.args + nominal, evaluator.model.flat_outputs(), scales=scales, extra=norm_outputs
+            args, evaluator.model.flat_outputs(), scales=scales, extra=norm_outputs, affine=affine
         )
 
-    def norms(self, inputs: Inputs, nominal_row: np.ndarray, errors: list, out: list, size: int) -> None:
+    def norms(
+        self, inputs: Inputs, nominal_row: np.ndarray, raw: list, coefficients: tuple, out: list, size: int
+    ) -> None:
         """The six ``|delta|`` of ``size`` samples into the arrays ``out``
-        (one per quantity of :data:`DELTA_QUANTITIES`), one thread."""
-        columns = [*inputs.q, *inputs.qd, *inputs.qdd, *errors, *(v for _, v in inputs.parameters)]
+        (one per quantity of :data:`DELTA_QUANTITIES`), one thread; ``raw``
+        and ``coefficients`` from :func:`draw_raw` and :func:`raw_to_sample`."""
+        columns = [*inputs.q, *inputs.qd, *inputs.qdd, *raw, *(v for _, v in inputs.parameters)]
         if self.evaluator.model.gravity:
             columns.append(inputs.g)
-        columns += list(nominal_row)
+        columns += [*nominal_row, *coefficients[0], *coefficients[1]]
         outputs = [None] * self.evaluator.n_outputs + list(out)
         self.kernel.columns(size, columns, outputs, threads=1)
 
@@ -467,13 +511,20 @@ def monte_carlo(
     sizes = {name: np.empty(samples) for name in DELTA_QUANTITIES}
     fast = _monte_carlo_kernel(evaluator) if kernel else None
 
+    coefficients = raw_to_sample(tolerances)
+    local = threading.local()  # each thread's buffers for the raw random numbers
+
     def batch(start: int) -> int:
         count = min(CHUNK, samples - start)
-        errors = sample_columns(tolerances, count, chunk_generator(seed, start // CHUNK))
+        rng = chunk_generator(seed, start // CHUNK)
         if fast is not None:
+            if not hasattr(local, "buffers"):
+                local.buffers = [np.empty(CHUNK) for _ in tolerances.entries]
+            raw = draw_raw(tolerances, count, rng, local.buffers)
             out = [sizes[name][start : start + count] for name in DELTA_QUANTITIES]
-            fast.norms(inputs, nominal_raw[0], errors, out, count)
+            fast.norms(inputs, nominal_raw[0], raw, coefficients, out, count)
             return count
+        errors = sample_columns(tolerances, count, rng)
         matrix = np.column_stack([np.broadcast_to(e, (count,)) for e in errors])
         rows = evaluator.arguments(inputs.q, inputs.qd, inputs.qdd, matrix, parameters, inputs.g)
         real = outputs_from_rows(evaluator.raw(rows))

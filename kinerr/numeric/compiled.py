@@ -58,6 +58,7 @@ import hashlib
 import math
 import os
 import platform
+import re
 import shutil
 import stat
 import subprocess
@@ -272,15 +273,13 @@ def _lines(outputs, prefix: str, leaf, result: str, declare: bool = True) -> lis
     return lines
 
 
-def _column_access(line: str, used, n_out: int) -> str:
-    """A line of the vector loop with ``x<k>[i]`` as ``x[k * xc + i]`` and
-    ``o<k>[i]`` as ``o[k * oc + i]``."""
-    if line.startswith("        const double kinerr_a") and "= x" in line:
-        k = line.split("= x", 1)[1].split("[", 1)[0]
-        return line.replace(f"= x{k}[i]", f"= x[{k} * xc + i]")
-    if line.startswith("        o") and "[i] = " in line:
-        k = line.strip()[1:].split("[", 1)[0]
-        return line.replace(f"o{k}[i] = ", f"o[{k} * oc + i] = ", 1)
+_INPUT = re.compile(r"\bx(\d+)\[i\]")
+
+
+def _column_access(line: str) -> str:
+    """A line of the vector loop with ``x<k>[i]`` as ``x[k * xc + i]``."""
+    if line.startswith("        const double kinerr_a"):
+        return _INPUT.sub(lambda m: f"x[{m.group(1)} * xc + i]", line)
     return line
 
 
@@ -292,6 +291,7 @@ def c_source(
     scales: Sequence[float] | None = None,
     zero: Sequence[int] = (),
     extra: Sequence = (),
+    affine: dict | None = None,
 ) -> str:
     """The C99 source of the column kernel of ``outputs`` in ``args``.
 
@@ -302,7 +302,10 @@ def c_source(
     :func:`real_output` ``(j)`` and :func:`nominal_output` ``(j)`` (deltas,
     norms, angles computed in the same pass). Argument ``k`` enters the
     programs as ``scales[k] * x_k`` (units converted in the kernel: the same
-    double product as NumPy's).
+    double product as NumPy's), or, if ``affine[k] = (a, b)``, as
+    ``scales[k] * (x_k * x_a + x_b)`` (raw random numbers turned into samples
+    in the kernel: ``low + (high - low) u`` as NumPy's ``uniform``, the
+    same operations and roundings).
 
     ``int kinerr_columns(long start, long stop, const double *const *x, const
     long *xs, double *const *o, const long *os)`` evaluates rows
@@ -314,8 +317,8 @@ def c_source(
     :class:`KinerrError` for a symbol that is not among ``args``.
 
     >>> x, y = se.symbols("x y")
-    >>> [line.strip() for line in c_source([x, y], [se.sin(x) * y]).splitlines() if "o[0 * oc" in line]
-    ['o[0 * oc + i] = kinerr_r0;']
+    >>> [line.strip() for line in c_source([x, y], [se.sin(x) * y]).splitlines() if "o0[0 * oc0" in line]
+    ['o0[0 * oc0 + i] = kinerr_r0;']
     """
     args, outputs = list(args), [to_symengine(e) for e in outputs]
     extra = [to_symengine(e) for e in extra]
@@ -326,6 +329,7 @@ def c_source(
         raise KinerrError(f"{len(scales)} scales for {len(args)} arguments")
     index = {a: k for k, a in enumerate(args)}
     zero = sorted({int(k) for k in zero})
+    affine = {int(k): (int(a), int(b)) for k, (a, b) in (affine or {}).items()}
     used = set()
     m = len(outputs)
     program_symbols = {real_output(j) for j in range(m)}
@@ -345,6 +349,10 @@ def c_source(
     program = _lines(outputs, "kinerr_t", leaf, "kinerr_r", declare=not zero)
     extra_lines = _lines(extra, "kinerr_v", lambda x: leaf(x, in_extra=True), "kinerr_e") if extra else []
 
+    for k in list(used):
+        if k in affine:
+            used.update(affine[k])
+
     def loads(nominal: bool = False) -> list[str]:
         out = []
         for k in sorted(used):
@@ -352,7 +360,11 @@ def c_source(
                 out.append(f"        const double kinerr_a{k} = 0.0;")
                 continue
             scale = "" if scales[k] == 1.0 else f" * {_number(se.RealDouble(scales[k]))}"
-            out.append(f"        const double kinerr_a{k} = x{k}[i]{scale};")
+            value = f"x{k}[i]"
+            if k in affine:
+                a, b = affine[k]
+                value = f"(x{k}[i] * x{a}[i] + x{b}[i])"
+            out.append(f"        const double kinerr_a{k} = {value}{scale};")
         return out
 
     if zero:
@@ -373,7 +385,17 @@ def c_source(
     columns += [f"kinerr_n{j}" for j in range(m)] if zero else []
     columns += [f"kinerr_e{j}" for j in range(len(extra))]
     n_args, n_out = len(args), len(columns)
-    body += extra_lines + [f"        o{k}[i] = {c};" for k, c in enumerate(columns)]
+    # the output columns in groups (real, nominal, extra), each written from one
+    # base pointer: output j of group g of row i at o<g>[j * oc<g> + i]
+    sizes = [m, m if zero else 0, len(extra)]
+    groups, first = [], 0
+    for size in sizes:
+        if size:
+            groups.append((first, size))
+        first += size
+    body += extra_lines
+    for g, (first, size) in enumerate(groups):
+        body += [f"        o{g}[{j} * oc{g} + i] = {columns[first + j]};" for j in range(size)]
     declarations = []
     if vector_math:
         for function, arity in _vector_functions():
@@ -381,10 +403,14 @@ def c_source(
             declarations += ["#pragma omp declare simd notinbranch", f"extern double {function}({parameters});"]
     b = BLOCK_ROWS
     na, no = max(n_args, 1), max(n_out, 1)
-    # in the block, argument k of row i is x[k * xc + i] and output k goes to
-    # o[k * oc + i]: one base pointer each (a pointer per column would not fit
-    # the registers of the vector loop)
-    body = [_column_access(line, used, n_out) for line in body]
+    # in the block, argument k of row i is x[k * xc + i]: one base pointer (a
+    # pointer per column would not fit the registers of the vector loop)
+    body = [_column_access(line) for line in body]
+    block_outputs = ", ".join(f"double *restrict o{g}, long oc{g}" for g in range(len(groups)))
+    block_call = ",\n".join(
+        f"                     direct{g} ? o[{first}] + s : ob + {first * b}, direct{g} ? step{g} : {b}"
+        for g, (first, _) in enumerate(groups)
+    )
     lines = [
         "/* Generated by kinerr (kinerr.numeric.compiled): the model over columns. */",
         "#include <math.h>",
@@ -394,8 +420,8 @@ def c_source(
         "static inline double kinerr_sq(double v) { return v * v; }",
         "static inline double kinerr_cube(double v) { return v * v * v; }",
         "",
-        f"/* {b} rows: argument k of row i at x[k*xc + i], output k at o[k*oc + i]. */",
-        "static void kinerr_block(const double *restrict x, long xc, double *restrict o, long oc)",
+        f"/* {b} rows: argument k of row i at x[k*xc + i], output j of group g at o<g>[j*oc<g> + i]. */",
+        f"static void kinerr_block(const double *restrict x, long xc, {block_outputs})",
         "{",
         "    (void)x; (void)xc;",
         "#pragma omp simd",
@@ -419,14 +445,18 @@ def c_source(
         f"    double *xb = malloc(sizeof(double) * {na * b});",
         f"    double *ob = malloc(sizeof(double) * {no * b});",
         "    if (xb == NULL || ob == NULL) { free(xb); free(ob); return -1; }",
-        f"    const long x_step = kinerr_step({n_args}, x, xs), o_step = kinerr_step({n_out}, o, os);",
+        f"    const long x_step = kinerr_step({n_args}, x, xs);",
+        *[
+            f"    const long step{g} = kinerr_step({size}, o + {first}, os + {first});"
+            for g, (first, size) in enumerate(groups)
+        ],
         f"    for (long k = 0; k < {n_args}; ++k)",
         "        if (xs[k] == 0)",
         f"            for (long i = 0; i < {b}; ++i) xb[k * {b} + i] = x[k][0];",
         f"    for (long s = start; s < stop; s += {b}) {{",
         f"        const long m = stop - s < {b} ? stop - s : {b};",
         f"        const int direct_in = x_step != 0 && m == {b};",
-        f"        const int direct_out = o_step != 0 && m == {b};",
+        *[f"        const int direct{g} = step{g} != 0 && m == {b};" for g in range(len(groups))],
         "        if (!direct_in) {",
         f"            for (long k = 0; k < {n_args}; ++k) {{",
         "                if (xs[k] == 0) continue;",
@@ -437,13 +467,20 @@ def c_source(
         "            }",
         "        }",
         f"        kinerr_block(direct_in ? x[0] + s : xb, direct_in ? x_step : {b},",
-        f"                     direct_out ? o[0] + s : ob, direct_out ? o_step : {b});",
-        "        if (direct_out) continue;",
-        f"        for (long k = 0; k < {n_out}; ++k) {{",
-        "            if (o[k] == NULL) continue;",
-        "            double *to = o[k] + s * os[k];",
-        f"            for (long i = 0; i < m; ++i) to[i * os[k]] = ob[k * {b} + i];",
-        "        }",
+        block_call + ");",
+        *[
+            line
+            for g, (first, size) in enumerate(groups)
+            for line in (
+                f"        if (!direct{g}) {{",
+                f"            for (long k = {first}; k < {first + size}; ++k) {{",
+                "                if (o[k] == NULL) continue;",
+                "                double *to = o[k] + s * os[k];",
+                f"                for (long i = 0; i < m; ++i) to[i * os[k]] = ob[k * {b} + i];",
+                "            }",
+                "        }",
+            )
+        ],
         "    }",
         "    free(xb);",
         "    free(ob);",
@@ -605,15 +642,19 @@ class ColumnKernel:
             return
         xs = [self._column(v, n, f"input column {k}", False) for k, v in enumerate(inputs)]
         os_ = [self._column(v, n, f"output column {k}", True) for k, v in enumerate(outputs)]
-        written = [_extent(o) for o in os_ if o is not None]
-        if written and any(a < d and c < b for a, b in map(_extent, xs) for c, d in written):
-            xs = [x.copy() for x in xs]  # an output overlaps an input
-        pointers = (
-            np.array([x.ctypes.data for x in xs], dtype=np.int64),
-            np.array([x.strides[0] // 8 for x in xs], dtype=np.int64),
-            np.array([0 if o is None else o.ctypes.data for o in os_], dtype=np.int64),
-            np.array([0 if o is None else o.strides[0] // 8 for o in os_], dtype=np.int64),
-        )
+        x_pointers = np.array([x.ctypes.data for x in xs], dtype=np.int64)
+        x_strides = np.array([x.strides[0] // 8 for x in xs], dtype=np.int64)
+        o_pointers = np.array([0 if o is None else o.ctypes.data for o in os_], dtype=np.int64)
+        o_strides = np.array([0 if o is None else o.strides[0] // 8 for o in os_], dtype=np.int64)
+        written = o_pointers != 0
+        if written.any() and xs:
+            x_low, x_high = _extents(x_pointers, x_strides, n)
+            o_low, o_high = _extents(o_pointers[written], o_strides[written], n)
+            if ((x_low[:, None] < o_high[None, :]) & (o_low[None, :] < x_high[:, None])).any():
+                xs = [x.copy() for x in xs]  # an output overlaps an input
+                x_pointers = np.array([x.ctypes.data for x in xs], dtype=np.int64)
+                x_strides = np.array([x.strides[0] // 8 for x in xs], dtype=np.int64)
+        pointers = (x_pointers, x_strides, o_pointers, o_strides)
         self._run(n, pointers, threads, keep=(xs, os_))
 
     def _run(self, n: int, pointers: tuple, threads: int | None, keep) -> None:
@@ -673,11 +714,12 @@ class ColumnKernel:
         return out[0] if one else out
 
 
-def _extent(column: np.ndarray) -> tuple[int, int]:
-    """The bytes ``[first, last)`` a one-dimensional array spans."""
-    start, stride, n = column.ctypes.data, column.strides[0], column.shape[0]
-    low = start + min(0, (n - 1) * stride)
-    return low, low + abs(stride) * (n - 1) + column.itemsize
+def _extents(pointers: np.ndarray, strides: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The bytes ``[low, high)`` that columns of ``n`` doubles at ``pointers``
+    with ``strides`` (in doubles) span."""
+    reach = (n - 1) * strides * 8
+    low = pointers + np.minimum(0, reach)
+    return low, low + np.abs(reach) + 8
 
 
 def resolve_threads(threads: int | None = None) -> int:
@@ -780,13 +822,14 @@ def compile_columns(
     scales: Sequence[float] | None = None,
     zero: Sequence[int] = (),
     extra: Sequence = (),
+    affine: dict | None = None,
 ) -> ColumnKernel | None:
     """The column kernel of ``outputs`` (SymEngine expressions) in ``args``
     (their symbols, in the order of the argument columns), compiled or found
     in the cache; ``None``, with one warning per process, where it cannot be
     had (no compiler, a failed compilation, a model larger than
     :data:`MAX_DAG_SIZE`, an expression with no C form). ``scales``,
-    ``zero``, ``extra``: see :func:`c_source` (the kernel's output columns
+    ``zero``, ``extra``, ``affine``: see :func:`c_source` (the kernel's output columns
     are ``outputs``, then the nominal ones if ``zero``, then ``extra``).
 
     Example (after ``x, y = se.symbols("x y")``)::
@@ -795,6 +838,8 @@ def compile_columns(
         kernel([[0.5, 2.0], [1.0, 3.0]])  # array([[0.9589..., 2.5], [2.5244..., 4.0]])
     """
     options = {"scales": scales, "zero": tuple(zero), "extra": tuple(to_symengine(e) for e in extra)}
+    if affine:
+        options["affine"] = dict(affine)
     return _kernel_or_none(args, outputs, flags, stacklevel=3, options=options)
 
 
