@@ -287,9 +287,7 @@ def bench_robot(name: str, quick: bool) -> dict:
         "eval_kinerr/c_reference": e["kinerr"] / e["c_reference"],
         "eval_kinerr_one_core/c_reference": e["kinerr_one_core"] / e["c_reference"],
     }
-    probe = compiled._ns_per_row  # measured by evaluate_batch on batches large enough to split
-    row["default_run_used_worker_processes"] = bool(probe is not None and probe >= batch.PARALLEL_MIN_NS_PER_ROW)
-    row["probe_ns_per_row"] = probe
+    row["default_run_used_the_column_kernel"] = bool(compiled._kernel) and n_eval >= batch.KERNEL_MIN_ROWS
     return row
 
 
@@ -438,7 +436,7 @@ def print_report(report: dict) -> None:
             f"{e['kinerr_fresh_output_one_core']:.1f}; all cores with delta {e['kinerr_with_delta']:.1f}"
         )
         print("  ratios  " + "   ".join(f"{k} {v:.3g}" for k, v in row["ratios"].items()))
-        print(f"  default run split rows between processes: {row['default_run_used_worker_processes']}")
+        print(f"  default run took the column kernel: {row['default_run_used_the_column_kernel']}")
     mem = report["memory"]
     print(
         f"\nmemory, FANUC, N = {mem['n_rows']:,}: resident with the inputs {mem['resident_with_inputs_mib']:.0f} MiB;"

@@ -9,7 +9,6 @@ from oracles import numeric_recursion, random_robot_data, relative_difference
 
 from kinerr.errors import KinerrError
 from kinerr.numeric import BatchEvaluator, Evaluator, error_symbols, evaluate_batch, iter_batches
-from kinerr.numeric import batch as batch_module
 from kinerr.robot import load_robot, robot_from_dict
 from kinerr.symbolic import QUANTITIES, derive_model
 
@@ -89,25 +88,6 @@ def test_shared_errors_equal_repeated_per_row_errors():
     shared = evaluate_batch(model, q, qd, qdd, errors)
     repeated = evaluate_batch(model, q, qd, qdd, np.tile(errors, (300, 1)))
     np.testing.assert_array_equal(_all(shared), _all(repeated))
-
-
-def test_parallel_workers_give_the_same_numbers(monkeypatch):
-    monkeypatch.setattr(batch_module, "PARALLEL_THRESHOLD", 10)
-    monkeypatch.setattr(batch_module, "PARALLEL_MIN_NS_PER_ROW", 0.0)
-    rng = np.random.default_rng(6)
-    robot = load_robot(FANUC)
-    model = derive_model(robot)
-    q, qd, qdd, errors = _random_inputs(robot, model, rng, 5003)
-    compiled = BatchEvaluator(Evaluator(model))
-    serial = evaluate_batch(model, q, qd, qdd, errors, workers=1, evaluator=compiled)
-    parallel = evaluate_batch(model, q, qd, qdd, errors, workers=2, evaluator=compiled, chunk_size=1000)
-    assert batch_module._shared_buffer(parallel.blocks["real"]) is not None  # it did run in worker processes
-    np.testing.assert_array_equal(_all(serial), _all(parallel))
-    again = evaluate_batch(
-        model, q[::-1], qd[::-1], qdd[::-1], errors[::-1], workers=2, evaluator=compiled, out=parallel
-    )
-    assert again is parallel
-    np.testing.assert_array_equal(again.real["v"], serial.real["v"][::-1])
 
 
 def test_numpy_backend_matches_llvm():

@@ -6,8 +6,10 @@ requested output for the nominal geometry (errors 0), the real one, and delta
 = nominal - real, as arrays. It runs the model compiled once
 (:class:`kinerr.numeric.evaluate.Evaluator`: SymEngine's LLVM JIT with the common
 subexpressions of all outputs shared) over chunks of rows, so the work space
-stays bounded whatever N is, and on large batches it splits the rows between
-the machine's cores (forked worker processes writing into shared arrays).
+stays bounded whatever N is, or, on batches of :data:`KERNEL_MIN_ROWS` rows
+or more, the compiled column kernel (:mod:`kinerr.numeric.compiled`), which
+splits the rows between the machine's cores by threads (no processes, no
+shared memory); the LLVM route runs on one thread.
 
 Units as in :mod:`kinerr.numeric.evaluate`: deg and mm in; mm, mm/s, mm/s^2, deg/s,
 deg/s^2 out; every vector in frame ``{0}``.
@@ -24,12 +26,7 @@ outputs of its own row only, and :attr:`BatchResult.invalid` marks those rows.
 
 from __future__ import annotations
 
-import itertools
 import math
-import mmap
-import multiprocessing
-import os
-import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -48,13 +45,6 @@ _SIZES = {"position": 3, "rotation": 9, "v": 3, "omega": 3, "v_dot": 3, "omega_d
 _ANGULAR = ("omega", "omega_dot")
 #: Rows per chunk: small enough for the work space to stay in cache.
 DEFAULT_CHUNK = 4096
-#: Below this many rows one process does all the work.
-PARALLEL_THRESHOLD = 100_000
-#: Worker processes pay for mapping the shared result memory (page faults,
-#: costly on virtual machines); they are used only when evaluating one row
-#: takes at least this long (nanoseconds, measured on a probe chunk).
-PARALLEL_MIN_NS_PER_ROW = 400.0
-_MADV_POPULATE_WRITE = getattr(mmap, "MADV_POPULATE_WRITE", 23)  # Linux 5.14+
 #: From this many rows on, :func:`evaluate_batch` takes the compiled column
 #: kernel by default (:mod:`kinerr.numeric.compiled`): compiling it costs about
 #: 0.3 to 2 s once per model (then it is found in the disk cache), which the
@@ -128,20 +118,23 @@ class BatchEvaluator:
         for name in QUANTITIES:
             factor = degrees if name in _ANGULAR else 1
             outputs.extend(factor * e for e in model.frame0[name])
-        self._ns_per_row = None
         self._outputs = outputs
         self._function = None
         self._kernel = None  # not tried yet; False: not available
 
     def __call__(self, args: np.ndarray, out: np.ndarray) -> None:
         """Evaluate argument rows (rows, n_args) into ``out`` (rows, 24)."""
+        self.prepare()
+        self._function(args, out=out)
+
+    def prepare(self) -> None:
+        """Compile the LLVM (or NumPy) function, if not yet done."""
         if self._function is None:
             if self.evaluator.backend == "numpy":
                 self._function = numpy_function(self.args, self._outputs)
             else:
                 backend = "llvm" if self.evaluator.backend == "columns" else self.evaluator.backend
                 self._function = lambdify(self.args, self._outputs, backend=backend)
-        self._function(args, out=out)
 
     @property
     def kernel(self):
@@ -159,20 +152,6 @@ class BatchEvaluator:
             )
             self._kernel = kernel if kernel is not None else False
         return self._kernel or None
-
-    def ns_per_row(self, batch: _Batch, rows: int = 2048) -> float:
-        """Time (ns) to evaluate one row, measured once on the first rows of
-        ``batch`` and kept on this evaluator."""
-        if self._ns_per_row is None:
-            rows = min(rows, batch.n_rows)
-            part = _Batch(tuple(b[:rows] for b in batch.blocks), batch.g, rows)
-            probe = _new_result(QUANTITIES, RESULTS, rows, shared=False)
-            worker = _Worker(self, part, probe, rows)
-            worker.run(0, rows)  # warm up
-            start = time.perf_counter()
-            worker.run(0, rows)
-            self._ns_per_row = (time.perf_counter() - start) / max(rows, 1) * 1e9
-        return self._ns_per_row
 
 
 @dataclass(frozen=True)
@@ -318,19 +297,6 @@ class _Worker:
         for a in range(start, stop, self.chunk):
             self._chunk(a, min(a + self.chunk, stop))
 
-    def run_in_child(self, start: int, stop: int) -> None:
-        """``run`` in a forked process: map its rows of the shared blocks in one
-        call each first (far cheaper than a page fault per page), then compute."""
-        for block in self.result.blocks.values():
-            buffer = _shared_buffer(block)
-            row_bytes = block.shape[1] * 8
-            first = (start * row_bytes) // mmap.PAGESIZE * mmap.PAGESIZE
-            try:
-                buffer.madvise(_MADV_POPULATE_WRITE, first, stop * row_bytes - first)
-            except (OSError, ValueError):  # older kernels: fault page by page
-                pass
-        self.run(start, stop)
-
     def _target(self, result: str, a: int, b: int) -> np.ndarray:
         """Where the compiled function writes: straight into the result's block
         when it holds all 24 outputs, else into scratch space."""
@@ -432,33 +398,9 @@ def _rotation_angles(R_nom: np.ndarray, R_real: np.ndarray, out: np.ndarray) -> 
     np.degrees(np.arctan2(0.5 * np.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (trace - 1.0)), out=out)
 
 
-def _allocate(shape: tuple, shared: bool, order: str = "C") -> np.ndarray:
-    if not shared:
-        return np.empty(shape, order=order)
-    count = int(np.prod(shape))
-    flags = mmap.MAP_SHARED | mmap.MAP_ANONYMOUS | getattr(mmap, "MAP_POPULATE", 0)
-    buffer = mmap.mmap(-1, max(count * 8, 8), flags=flags)
-    return np.frombuffer(buffer, dtype=float, count=count).reshape(shape)
-
-
-def _shared_buffer(array: np.ndarray):
-    """The shared memory map under ``array``, or None for private memory."""
-    base = array
-    while isinstance(base, (np.ndarray, memoryview)):
-        base = base.obj if isinstance(base, memoryview) else base.base
-    return base if isinstance(base, mmap.mmap) else None
-
-
-def _default_workers() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
-def _new_result(quantities, results, n_rows: int, shared: bool, order: str = "C") -> BatchResult:
+def _new_result(quantities, results, n_rows: int, order: str = "C") -> BatchResult:
     layout = _layout(quantities, results)
-    blocks = {r: _allocate((n_rows, layout["widths"][r]), shared, order) for r in results}
+    blocks = {r: np.empty((n_rows, layout["widths"][r]), order=order) for r in results}
     return BatchResult(quantities=quantities, results=results, blocks=blocks, columns=layout["columns"])
 
 
@@ -500,8 +442,7 @@ def evaluate_batch(
         Rows evaluated at once.
     workers : int, optional
         Threads of the column kernel (default ``$KINERR_THREADS``, else the
-        cores this process may use); on the LLVM route, worker processes for
-        batches of 100 000 rows or more.
+        cores this process may use); the LLVM route runs on one thread.
     evaluator : BatchEvaluator, optional
         The compiled model (``BatchEvaluator(Evaluator(model))``), to reuse
         between calls.
@@ -535,40 +476,14 @@ def evaluate_batch(
         kernel = batch.n_rows >= KERNEL_MIN_ROWS
     column_kernel = compiled.kernel if kernel else None
     if column_kernel is not None:
-        threads = _compiled.resolve_threads(workers)
-        result = out if out is not None else _new_result(quantities, results, batch.n_rows, False, order="F")
-        _run_kernel(column_kernel, batch, result, 0, batch.n_rows, threads)
+        result = out if out is not None else _new_result(quantities, results, batch.n_rows, order="F")
+        _run_kernel(column_kernel, batch, result, 0, batch.n_rows, _compiled.resolve_threads(workers))
         return result
-    workers = _default_workers() if workers is None else workers
-    parallel = (
-        workers > 1
-        and batch.n_rows >= PARALLEL_THRESHOLD
-        and "fork" in multiprocessing.get_all_start_methods()
-        and compiled.ns_per_row(batch) >= PARALLEL_MIN_NS_PER_ROW
-    )
-    if out is not None:
-        parallel = parallel and all(_shared_buffer(b) is not None for b in out.blocks.values())
-        result = out
-    else:
-        result = _new_result(quantities, results, batch.n_rows, parallel)
-    worker = _Worker(compiled, batch, result, chunk_size)
-    if parallel:
-        bounds = np.linspace(0, batch.n_rows, workers + 1).astype(int)
-        context = multiprocessing.get_context("fork")
-        processes = [
-            context.Process(target=worker.run_in_child, args=(int(a), int(b)))
-            for a, b in itertools.pairwise(bounds[1:])
-        ]
-        for process in processes:
-            process.start()
-        worker.run(0, int(bounds[1]))  # this process takes the first share
-        for process in processes:
-            process.join()
-        failed = [p.exitcode for p in processes if p.exitcode != 0]
-        if failed:
-            raise RuntimeError(f"a batch worker process failed (exit codes {failed})")
-    else:
-        worker.run(0, batch.n_rows)
+    # The LLVM route runs on one thread. Measured on 2 cores (1e6 configurations of the
+    # Panda, nominal + real): the forked worker processes of earlier versions won 1.13x
+    # (0.92 s against 0.82 s) and chunks on two threads 0.81x to 1.10x, so neither is kept.
+    result = out if out is not None else _new_result(quantities, results, batch.n_rows)
+    _Worker(compiled, batch, result, chunk_size).run(0, batch.n_rows)
     return result
 
 
@@ -597,6 +512,6 @@ def iter_batches(
     for start in range(0, batch.n_rows, chunk_size):
         stop = min(start + chunk_size, batch.n_rows)
         part = _Batch(tuple(b if b.shape[0] == 1 else b[start:stop] for b in batch.blocks), batch.g, stop - start)
-        result = _new_result(quantities, results, stop - start, shared=False)
+        result = _new_result(quantities, results, stop - start)
         _Worker(compiled, part, result, min(chunk_size, DEFAULT_CHUNK)).run(0, stop - start)
         yield slice(start, stop), result
