@@ -47,7 +47,7 @@ from kinerr.symbolic import DynamicModel
 from .sensitivity import compile_derivatives, derivatives_at_zero, error_values
 from .tolerance import CHUNK, NORMAL_BOUND_SIGMAS, Statistics, Tolerances, check_sampling, sample_errors
 
-#: Largest ``samples x joints`` of a torque Monte Carlo (every |delta tau_i| is kept for the
+#: Largest ``samples x joints`` of a torque Monte Carlo (every ``|delta tau_i|`` is kept for the
 #: percentiles: 8 bytes each, the memory of the kinematic analysis's largest run).
 MAX_TORQUE_NUMBERS = 600_000_000
 

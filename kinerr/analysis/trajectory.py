@@ -149,12 +149,6 @@ def _thomas(sub: np.ndarray, diag: np.ndarray, sup: np.ndarray, rhs: np.ndarray)
 def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """First and second derivatives at the knots of the not-a-knot cubic spline.
 
-    Parameters
-    ----------
-    t : array, shape (N,), strictly increasing, N >= 4
-    y : array, shape (N, k)
-        One column per interpolated function.
-
     With ``h_i = t_{i+1} - t_i`` and secant slopes ``m_i``, the knot slopes
     ``s_i`` solve ``h_i s_{i-1} + 2 (h_{i-1} + h_i) s_i + h_{i-1} s_{i+1} =
     3 (h_i m_{i-1} + h_{i-1} m_i)`` inside, with the not-a-knot conditions at
@@ -163,6 +157,14 @@ def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.nda
     remaining system is diagonally dominant, then solved by the Thomas
     algorithm.
 
+    Parameters
+    ----------
+    t : array, shape (N,), strictly increasing, N >= 4
+    y : array, shape (N, k)
+        One column per interpolated function.
+
+    Examples
+    --------
     >>> t = np.array([0.0, 0.5, 1.5, 2.0, 3.0])
     >>> qd, qdd = spline_derivatives(t, (t**3 - 2 * t)[:, None])
     >>> bool(np.allclose(qd[:, 0], 3 * t**2 - 2)), bool(np.allclose(qdd[:, 0], 6 * t))

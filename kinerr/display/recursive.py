@@ -19,20 +19,20 @@ operation count grow linearly with the number of joints.
 Names (frames as in SPEC.md: ``{0}`` base, ``{i}`` link ``i``, ``{n+1}`` tool;
 ``c`` a component ``x``, ``y``, ``z``; ``ab`` a matrix entry, rows and columns 1..3):
 
-=================  =====================================================================
-``S3``, ``C3``     ``sin``, ``cos`` of joint 3's real coordinate ``q3 + dq3`` (rad)
-``S3_1``, ``C3_1`` other sines and cosines of ``T(2,3)`` (fixed rotations with errors)
-``R3_ab``          entry ``ab`` of ``R(2,3)``, the rotation of ``{3}`` in ``{2}``
-``r3c``            ``r(2,3)``, the origin of ``{3}`` in ``{2}`` (mm)
-``w3c``, ``v3c``   angular (rad/s) and linear (mm/s) velocity of ``{3}``, in ``{3}``
-``wd3c``, ``vd3c`` their derivatives (rad/s^2, mm/s^2), in ``{3}``
-``R0_3_ab``        entry ``ab`` of ``R(0,3)``
-``p0_3c``          ``r(0,3)``, the origin of ``{3}`` in ``{0}`` (mm)
-``U3_k``           the ``k``-th subexpression shared by the equations of step 3
-``F3c``, ``N3c``   Newton force (N) and Euler moment about the centre of mass (N m), in ``{3}``
-``f3c``, ``n3c``   force (N) and moment about the origin of ``{3}`` (N m) on link 3 from link 2
-``tau3``           joint 3's torque, N m (N for a prismatic joint): an output
-=================  =====================================================================
+==================  =====================================================================
+``S3``, ``C3``      ``sin``, ``cos`` of joint 3's real coordinate ``q3 + dq3`` (rad)
+``S3_1``, ``C3_1``  other sines and cosines of ``T(2,3)`` (fixed rotations with errors)
+``R3_ab``           entry ``ab`` of ``R(2,3)``, the rotation of ``{3}`` in ``{2}``
+``r3c``             ``r(2,3)``, the origin of ``{3}`` in ``{2}`` (mm)
+``w3c``, ``v3c``    angular (rad/s) and linear (mm/s) velocity of ``{3}``, in ``{3}``
+``wd3c``, ``vd3c``  their derivatives (rad/s^2, mm/s^2), in ``{3}``
+``R0_3_ab``         entry ``ab`` of ``R(0,3)``
+``p0_3c``           ``r(0,3)``, the origin of ``{3}`` in ``{0}`` (mm)
+``U3_k``            the ``k``-th subexpression shared by the equations of step 3
+``F3c``, ``N3c``    Newton force (N) and Euler moment about the centre of mass (N m), in ``{3}``
+``f3c``, ``n3c``    force (N) and moment about the origin of ``{3}`` (N m) on link 3 from link 2
+``tau3``            joint 3's torque, N m (N for a prismatic joint): an output
+==================  =====================================================================
 
 A component that is identically zero is not defined, and its uses vanish; one
 that is a copy of a symbol or variable (or its negative) is not defined either:

@@ -224,7 +224,7 @@ class Robot:
     angle_parameters : frozenset of str
         Parameters used in DH angle cells: degrees at the interface, radians
         inside; all others are lengths in mm.
-    tolerances : tuple of (str, value)
+    tolerances : tuple of (str, object)
         The raw ``[tolerances]`` entries in file order; their meaning and
         checks are in :mod:`kinerr.analysis.tolerance`.
     calibration : CalibrationRecord or None

@@ -2,7 +2,7 @@
 
 Robot files are data, never code. An origin coordinate may be written as a
 string such as ``"l2 + 5"`` or ``"-l3/2"``; this module reads it with a
-hand-written recursive-descent parser that knows only
+hand-written recursive-descent parser that knows only::
 
     numbers, parameter names, + - * / **, parentheses and pi
 

@@ -55,7 +55,7 @@ from .kinematics import LinkState
 from .model import KinematicModel, derive_model
 from .symbols import ModelSymbols
 
-#: Metres per millimetre, exact: kinerr's lengths (mm) enter the dynamics (SI) times this.
+#: Metres per millimetre (exact); kinerr's lengths (mm) enter the dynamics (SI) times this.
 M_PER_MM = se.Rational(1, 1000)
 
 

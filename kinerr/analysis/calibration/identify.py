@@ -381,6 +381,8 @@ def identify(
         ``B_tx .. B_rz`` (a known instrument frame ``base_frame``), ``t_x ..``
         (a known target), or errors (held at 0).
 
+    Notes
+    -----
     The standard errors are those of the linearised problem at the solution,
     ``(J^T W^2 J)^-1 s^2`` for the linear loss; for a robust one the covariance of
     an M-estimate, ``sum(psi^2) / dof · A^-1 (J^T J) A^-1`` with ``A = J^T diag(psi') J``
