@@ -168,19 +168,30 @@ def test_nan_rows_stay_in_their_rows_and_zero_errors_give_zero_delta():
 
 @needs_cc
 def test_the_default_takes_the_kernel_for_large_batches_only(monkeypatch):
-    model = derive_model(load_robot("fanuc-lr-mate-100ib"))
+    """Below KERNEL_MIN_ROWS the LLVM function; from it, the kernel if it is
+    compiled; from KERNEL_COMPILE_ROWS, compiled if need be."""
+    robot = robot_from_dict(random_robot_data(np.random.default_rng(77), 5), source="random-default")
+    model = derive_model(robot)  # a model whose kernel no other test compiles
     batch = BatchEvaluator(Evaluator(model))
     q, qd, qdd, errors = random_batch(model, 300, seed=2)
     small = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)
     assert batch._kernel is None, "a small batch compiled the kernel"
     assert small.blocks["real"].flags.c_contiguous
-    from kinerr.numeric import batch as batch_module
-
-    monkeypatch.setattr(batch_module, "KERNEL_MIN_ROWS", 100)
+    monkeypatch.setattr(compiled, "KERNEL_MIN_ROWS", 100)
+    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 1000)
+    count = compiled.compilations()
+    middle = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)
+    assert compiled.compilations() == count, "a batch below KERNEL_COMPILE_ROWS compiled the kernel"
+    assert middle.blocks["real"].flags.c_contiguous
+    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 300)
     large = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)
-    assert batch._kernel, "a batch above KERNEL_MIN_ROWS did not take the kernel"
+    assert compiled.compilations() == count + 1
     assert large.blocks["real"].flags.f_contiguous
     agree(large, small, "default")
+    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 1000)
+    again = BatchEvaluator(Evaluator(model))  # the kernel is in the disk cache now: taken, not compiled
+    assert evaluate_batch(model, q, qd, qdd, errors, evaluator=again).blocks["real"].flags.f_contiguous
+    assert compiled.compilations() == count + 1
 
 
 def test_no_compiler_falls_back_to_the_same_numbers(monkeypatch):
@@ -218,7 +229,7 @@ def test_monte_carlo_kernel_against_the_numpy_route(name):
         sigmas={e.name: 0.02 for e in batch.evaluator.errors[1::2]},
     )
     samples = tolerance_module.CHUNK + 1000  # two batches, the second partial
-    fast = monte_carlo(model, inputs, tolerances, samples, seed=4, evaluator=batch.evaluator, threads=2)
+    fast = monte_carlo(model, inputs, tolerances, samples, seed=4, evaluator=batch.evaluator, threads=2, kernel=True)
     assert tolerance_module._monte_carlo_kernel(batch.evaluator) is not None
     slow = monte_carlo(model, inputs, tolerances, samples, seed=4, evaluator=batch.evaluator, kernel=False)
     for quantity in fast.statistics:
@@ -226,9 +237,9 @@ def test_monte_carlo_kernel_against_the_numpy_route(name):
         assert b["max"] > 0
         for key in a:
             assert abs(a[key] - b[key]) <= 1e-11 * b["max"], (quantity, key, a[key], b[key])
-    one = monte_carlo(model, inputs, tolerances, samples, seed=4, evaluator=batch.evaluator, threads=1)
+    one = monte_carlo(model, inputs, tolerances, samples, seed=4, evaluator=batch.evaluator, threads=1, kernel=True)
     assert one.to_dict() == fast.to_dict(), "the thread count changed the numbers"
-    other = monte_carlo(model, inputs, tolerances, samples, seed=5, evaluator=batch.evaluator, threads=2)
+    other = monte_carlo(model, inputs, tolerances, samples, seed=5, evaluator=batch.evaluator, threads=2, kernel=True)
     assert other.to_dict() != fast.to_dict(), "the seed changes nothing"
 
 
@@ -256,7 +267,6 @@ def test_large_calls_of_the_default_route_take_the_kernel(monkeypatch):
     of the LLVM function."""
     from kinerr.analysis import SensitivityEvaluator, first_order_model
     from kinerr.numeric import DynamicsEvaluator, batch_torques
-    from kinerr.numeric import evaluate as evaluate_module
     from kinerr.symbolic import derive_dynamics
 
     robot = load_robot("puma-560")
@@ -272,7 +282,8 @@ def test_large_calls_of_the_default_route_take_the_kernel(monkeypatch):
     rows = evaluator.arguments(q, qd, qdd, errors, [v for _, v in robot.parameters])
     small = evaluator.raw(rows)
     assert evaluator._function._kernel is None, "a small call compiled the kernel"
-    monkeypatch.setattr(evaluate_module, "KERNEL_MIN_ROWS", 100)
+    monkeypatch.setattr(compiled, "KERNEL_MIN_ROWS", 100)
+    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 100)
     large = evaluator.raw(rows)
     assert evaluator._function._kernel, "a large call did not take the kernel"
     scale = np.maximum(np.abs(small).max(axis=0), 1e-300)
@@ -325,3 +336,39 @@ def test_an_output_overlapping_an_input_reads_the_input_as_it_was():
     before = memory.copy()
     kernel.columns(n, [memory[:n], 1.0], [memory[1:]], threads=2)  # writes row i into input row i + 1
     assert np.array_equal(memory[1:], before[:n] + 2.0)
+
+
+@needs_cc
+def test_calibration_jacobians_of_many_poses_take_the_kernel(monkeypatch):
+    from kinerr.analysis.calibration.model import ToolPoseDerivatives
+
+    model = derive_model(load_robot("fanuc-lr-mate-100ib"))
+    default, llvm = ToolPoseDerivatives(model, "errors"), ToolPoseDerivatives(model, "errors", backend="llvm")
+    rows = np.random.default_rng(4).uniform(-1.5, 1.5, (300, len(default.args)))
+    monkeypatch.setattr(compiled, "KERNEL_MIN_ROWS", 100)
+    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 100)
+    got, expected = np.asarray(default._function(rows)), np.asarray(llvm._function(rows))
+    assert default._function._kernel, "300 poses did not take the kernel"
+    assert np.max(np.abs(got - expected)) <= RTOL * np.max(np.abs(expected))
+
+
+@needs_cc
+def test_monte_carlo_compiles_its_kernel_only_where_it_pays(monkeypatch):
+    """Below KERNEL_MIN_SAMPLES a kernel not yet in the cache is not compiled
+    (the LLVM route); once compiled, the same model's small runs take it."""
+    robot = robot_from_dict(random_robot_data(np.random.default_rng(4242), 4), source="random-mc")
+    model = derive_model(robot)  # a model whose kernel no other test compiles
+    evaluator = Evaluator(model)
+    inputs = example_inputs(model.robot)
+    tolerances = model_tolerances(model, bounds={e.name: 0.05 for e in evaluator.errors})
+    count = compiled.compilations()
+    monte_carlo(model, inputs, tolerances, 2000, seed=1, evaluator=evaluator)
+    assert compiled.compilations() == count, "a small run compiled the kernel"
+    assert tolerance_module._KERNELS[evaluator].kernel is None
+    monkeypatch.setattr(tolerance_module, "KERNEL_MIN_SAMPLES", 3000)
+    monte_carlo(model, inputs, tolerances, 3000, seed=1, evaluator=evaluator)
+    assert compiled.compilations() == count + 1
+    fresh = Evaluator(model)  # a new evaluator of the same model: the kernel is in the cache now
+    monte_carlo(model, inputs, tolerances, 2000, seed=1, evaluator=fresh)
+    assert compiled.compilations() == count + 1
+    assert tolerance_module._KERNELS[fresh].kernel is not None

@@ -314,8 +314,10 @@ class MonteCarloKernel:
     value for every row) and the ``A``, ``B`` of every error; output columns
     the 24 real outputs (not kept) and the six norms."""
 
-    def __init__(self, evaluator: Evaluator):
+    def __init__(self, evaluator: Evaluator, compile: bool = True):
         self.evaluator = evaluator
+        #: False: only a kernel already in the disk cache was looked for
+        self.tried_compiling = compile
         nominal, norm_outputs = norms_kernel_outputs(evaluator.n_outputs)
         m = len(evaluator.errors)
         coefficients = [se.Symbol(f"kinerr_sample_{kind}{j}") for kind in "AB" for j in range(m)]
@@ -327,7 +329,7 @@ class MonteCarloKernel:
         start = evaluator.error_columns.start
         affine = {start + j: (first + j, first + m + j) for j in range(m)}
         self.kernel = compiled.compile_columns(
-            args, evaluator.model.flat_outputs(), scales=scales, extra=norm_outputs, affine=affine
+            args, evaluator.model.flat_outputs(), scales=scales, extra=norm_outputs, affine=affine, compile=compile
         )
 
     def norms(
@@ -467,10 +469,18 @@ def _statistics_in_place(values: np.ndarray) -> Statistics:
 _KERNELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _monte_carlo_kernel(evaluator: Evaluator) -> MonteCarloKernel | None:
-    if evaluator not in _KERNELS:
-        _KERNELS[evaluator] = MonteCarloKernel(evaluator)
-    fast = _KERNELS[evaluator]
+#: From this many samples on, :func:`monte_carlo` compiles its kernel when it is
+#: not yet in the disk cache (about 0.3 to 2 s once per model, which the kernel
+#: repays on this many samples); below, it takes the kernel only if it is
+#: already compiled.
+KERNEL_MIN_SAMPLES = compiled.KERNEL_COMPILE_ROWS
+
+
+def _monte_carlo_kernel(evaluator: Evaluator, compile: bool = True) -> MonteCarloKernel | None:
+    fast = _KERNELS.get(evaluator)
+    if fast is None or (fast.kernel is None and compile and not fast.tried_compiling):
+        fast = MonteCarloKernel(evaluator, compile=compile)
+        _KERNELS[evaluator] = fast
     return fast if fast.kernel is not None else None
 
 
@@ -484,7 +494,7 @@ def monte_carlo(
     sensitivity_evaluator: SensitivityEvaluator | None = None,
     progress: Callable[[int], None] | None = None,
     threads: int | None = None,
-    kernel: bool = True,
+    kernel: bool | None = None,
 ) -> ToleranceAnalysis:
     """Monte Carlo tolerance analysis at the configuration of ``inputs``.
 
@@ -493,13 +503,14 @@ def monte_carlo(
     samples from :func:`chunk_generator` ``(seed, c)``). ``progress``, if
     given, is called with the number of samples done after each batch.
 
-    With ``kernel`` (the default, where a C compiler is found:
-    :class:`MonteCarloKernel`) each batch is evaluated and reduced to its six
-    ``|delta|`` in one compiled pass, batches drawn and evaluated on
+    With the compiled kernel (:class:`MonteCarloKernel`; ``kernel`` True, or
+    by default for :data:`KERNEL_MIN_SAMPLES` samples or more, or whenever it
+    is already in the disk cache) each batch is evaluated and reduced to its
+    six ``|delta|`` in one compiled pass, batches drawn and evaluated on
     ``threads`` threads (default ``$KINERR_THREADS``, else every core); the
-    numbers do not depend on the thread count. Otherwise (or where the kernel
-    cannot be had, said once) the Evaluator and NumPy compute the same
-    numbers from the same samples, to rounding.
+    numbers do not depend on the thread count. Otherwise (``kernel`` False,
+    or where the kernel cannot be had, said once) the Evaluator and NumPy
+    compute the same numbers from the same samples, to rounding.
     """
     seed = check_sampling(model.robot.name, tolerances, samples, seed)
     evaluator = evaluator or Evaluator(model)
@@ -509,7 +520,10 @@ def monte_carlo(
     nominal = outputs_from_rows(nominal_raw)
     parameters = [v for _, v in inputs.parameters]
     sizes = {name: np.empty(samples) for name in DELTA_QUANTITIES}
-    fast = _monte_carlo_kernel(evaluator) if kernel else None
+    if kernel is None:
+        fast = _monte_carlo_kernel(evaluator, compile=samples >= KERNEL_MIN_SAMPLES)
+    else:
+        fast = _monte_carlo_kernel(evaluator) if kernel else None
 
     coefficients = raw_to_sample(tolerances)
     local = threading.local()  # each thread's buffers for the raw random numbers

@@ -46,11 +46,12 @@ _ANGULAR = ("omega", "omega_dot")
 #: Rows per chunk: small enough for the work space to stay in cache.
 DEFAULT_CHUNK = 4096
 #: From this many rows on, :func:`evaluate_batch` takes the compiled column
-#: kernel by default (:mod:`kinerr.numeric.compiled`): compiling it costs about
-#: 0.3 to 2 s once per model (then it is found in the disk cache), which the
-#: kernel's speed (2 to 5 times the LLVM function's, on every core) repays on
-#: batches of this size; smaller batches keep the LLVM function.
-KERNEL_MIN_ROWS = 50_000
+#: kernel by default (:mod:`kinerr.numeric.compiled`) where it is compiled, and
+#: compiles it from ``KERNEL_COMPILE_ROWS`` rows: compiling costs about 0.3 to
+#: 2 s once per model (then it is found in the disk cache), which the kernel's
+#: speed (2 to 5 times the LLVM function's, on every core) repays on calls of
+#: that size.
+KERNEL_MIN_ROWS = _compiled.KERNEL_MIN_ROWS
 
 
 def _raw_columns() -> dict:
@@ -120,7 +121,14 @@ class BatchEvaluator:
             outputs.extend(factor * e for e in model.frame0[name])
         self._outputs = outputs
         self._function = None
-        self._kernel = None  # not tried yet; False: not available
+        scales = np.concatenate([*evaluator.block_scales, [1.0] * int(evaluator.model.gravity)])
+        self.lazy = _compiled.LazyKernel(
+            self.args,
+            outputs,
+            scales=scales,
+            zero=range(evaluator.error_columns.start, evaluator.error_columns.stop),
+            extra=kernel_extra_outputs(),
+        )
 
     def __call__(self, args: np.ndarray, out: np.ndarray) -> None:
         """Evaluate argument rows (rows, n_args) into ``out`` (rows, 24)."""
@@ -138,20 +146,15 @@ class BatchEvaluator:
 
     @property
     def kernel(self):
-        """The compiled column kernel of the batch (:func:`kernel_outputs`), or
-        None where it cannot be had (said once, :mod:`kinerr.numeric.compiled`)."""
-        if self._kernel is None:
-            evaluator = self.evaluator
-            scales = np.concatenate([*evaluator.block_scales, [1.0] * int(evaluator.model.gravity)])
-            kernel = _compiled.compile_columns(
-                self.args,
-                self._outputs,
-                scales=scales,
-                zero=range(evaluator.error_columns.start, evaluator.error_columns.stop),
-                extra=kernel_extra_outputs(),
-            )
-            self._kernel = kernel if kernel is not None else False
-        return self._kernel or None
+        """The compiled column kernel of the batch (:func:`kernel_extra_outputs`),
+        compiled if need be, or None where it cannot be had (said once,
+        :mod:`kinerr.numeric.compiled`)."""
+        return self.lazy.get(compile=True)
+
+    @property
+    def _kernel(self):
+        """The kernel if it was found or compiled (for tests), else None."""
+        return self.lazy._kernel
 
 
 @dataclass(frozen=True)
@@ -452,8 +455,9 @@ def evaluate_batch(
         Evaluate with the compiled column kernel (:mod:`kinerr.numeric.compiled`:
         nominal, real, delta and the rotation angle in one pass over the rows,
         on ``workers`` threads). Default: for batches of at least
-        :data:`KERNEL_MIN_ROWS` rows where a C compiler is found; otherwise, or
-        where the kernel cannot be had (said once), the LLVM function.
+        :data:`KERNEL_MIN_ROWS` rows where the kernel is compiled, compiling it
+        for batches of ``KERNEL_COMPILE_ROWS`` (1e6) rows or more; otherwise,
+        or where the kernel cannot be had (said once), the LLVM function.
 
     Returns
     -------
@@ -473,8 +477,9 @@ def evaluate_batch(
     if out is not None and (out.quantities, out.results, out.n_rows) != (quantities, results, batch.n_rows):
         raise KinerrError("out= holds another selection or number of rows")
     if kernel is None:
-        kernel = batch.n_rows >= KERNEL_MIN_ROWS
-    column_kernel = compiled.kernel if kernel else None
+        column_kernel = compiled.lazy.for_rows(batch.n_rows)
+    else:
+        column_kernel = compiled.kernel if kernel else None
     if column_kernel is not None:
         result = out if out is not None else _new_result(quantities, results, batch.n_rows, order="F")
         _run_kernel(column_kernel, batch, result, 0, batch.n_rows, _compiled.resolve_threads(workers))

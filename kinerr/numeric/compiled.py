@@ -786,10 +786,14 @@ def _plan(args: Sequence, outputs: Sequence, flags: Sequence[str], options: dict
     }
 
 
-def _build(args: Sequence, outputs: Sequence, flags: Sequence[str], options: dict) -> ColumnKernel:
+def _build(
+    args: Sequence, outputs: Sequence, flags: Sequence[str], options: dict, compile: bool = True
+) -> ColumnKernel | None:
     plan = _plan(args, outputs, flags, options)
     target = plan["target"]
     n_outputs = len(outputs) * (2 if options.get("zero") else 1) + len(options.get("extra", ()))
+    if not compile and not target.is_file():
+        return None
 
     def compile_it():
         _compile(plan["source"], plan["compiler"], flags, plan["libraries"], target)
@@ -823,13 +827,16 @@ def compile_columns(
     zero: Sequence[int] = (),
     extra: Sequence = (),
     affine: dict | None = None,
+    compile: bool = True,
 ) -> ColumnKernel | None:
     """The column kernel of ``outputs`` (SymEngine expressions) in ``args``
     (their symbols, in the order of the argument columns), compiled or found
     in the cache; ``None``, with one warning per process, where it cannot be
     had (no compiler, a failed compilation, a model larger than
     :data:`MAX_DAG_SIZE`, an expression with no C form). ``scales``,
-    ``zero``, ``extra``, ``affine``: see :func:`c_source` (the kernel's output columns
+    ``zero``, ``extra``, ``affine``: see :func:`c_source`. With ``compile``
+    False, only a kernel already in the disk cache is returned (else None,
+    silently): for callers that take the kernel only where it costs nothing. (the kernel's output columns
     are ``outputs``, then the nominal ones if ``zero``, then ``extra``).
 
     Example (after ``x, y = se.symbols("x y")``)::
@@ -840,16 +847,58 @@ def compile_columns(
     options = {"scales": scales, "zero": tuple(zero), "extra": tuple(to_symengine(e) for e in extra)}
     if affine:
         options["affine"] = dict(affine)
-    return _kernel_or_none(args, outputs, flags, stacklevel=3, options=options)
+    return _kernel_or_none(args, outputs, flags, stacklevel=3, options=options, compile=compile)
+
+
+#: Calls of at least this many rows take a kernel that is already compiled
+#: (found in the disk cache, about 10 to 50 ms to look up and load).
+KERNEL_MIN_ROWS = 50_000
+#: Calls of at least this many rows compile the kernel if need be: about 0.3
+#: to 2 s once per model, which the kernel's speed (2 to 5 times the LLVM
+#: function's, on every core) repays on a call of this size (the LLVM route
+#: takes about 0.3 to 0.7 s for 1e6 rows of the built-in robots).
+KERNEL_COMPILE_ROWS = 1_000_000
+
+
+class LazyKernel:
+    """The kernel of :func:`compile_columns` ``(args, outputs, **options)``,
+    looked up or compiled on first need: :meth:`for_rows` gives it for a call
+    of ``rows`` rows where that pays (see :data:`KERNEL_MIN_ROWS` and
+    :data:`KERNEL_COMPILE_ROWS`), else None."""
+
+    def __init__(self, args: Sequence, outputs: Sequence, **options):
+        self.args, self.outputs, self.options = list(args), list(outputs), options
+        self._kernel = None
+        self._looked_up = False  # the disk cache was searched
+        self._compiled = False  # a compilation was attempted
+
+    def get(self, compile: bool = True) -> ColumnKernel | None:
+        """The kernel, compiled if need be (``compile``) or only if in the cache."""
+        if self._kernel is None and not self._compiled and (compile or not self._looked_up):
+            self._kernel = compile_columns(self.args, self.outputs, **self.options, compile=compile)
+            self._looked_up = True
+            self._compiled = compile
+        return self._kernel
+
+    def for_rows(self, rows: int) -> ColumnKernel | None:
+        if rows < KERNEL_MIN_ROWS:
+            return None
+        return self.get(compile=rows >= KERNEL_COMPILE_ROWS)
 
 
 def _kernel_or_none(
-    args: Sequence, outputs: Sequence, flags: Sequence[str], stacklevel: int, options: dict | None = None
+    args: Sequence,
+    outputs: Sequence,
+    flags: Sequence[str],
+    stacklevel: int,
+    options: dict | None = None,
+    compile: bool = True,
 ) -> ColumnKernel | None:
     """:func:`compile_columns`, the warning pointing ``stacklevel`` frames up (to the user's call)."""
     outputs = [to_symengine(e) for e in outputs]
     try:
-        return _build(list(args), outputs, tuple(flags), options or {})
+        return _build(list(args), outputs, tuple(flags), options or {}, compile)
     except NotCompilable as exc:
-        _warn_once(str(exc), stacklevel)
+        if compile:
+            _warn_once(str(exc), stacklevel)
         return None

@@ -232,37 +232,35 @@ def numpy_function(args, outputs):
 MAX_LLVM_DAG_SIZE = 4000
 
 
-#: From this many rows on, a call of the default route's compiled function
-#: takes the compiled column kernel (:mod:`kinerr.numeric.compiled`, compiled
-#: at the first such call, then found in the disk cache): compiling it costs
-#: about 0.3 to 2 s once per model, which its speed (2 to 5 times the LLVM
-#: function's, on every core) repays on calls of this size; smaller calls keep
-#: the LLVM function.
-KERNEL_MIN_ROWS = 50_000
+#: Calls of the default route of at least this many rows take the compiled
+#: column kernel where it is compiled (:mod:`kinerr.numeric.compiled`; it is
+#: compiled for calls of :data:`kinerr.numeric.compiled.KERNEL_COMPILE_ROWS`).
+KERNEL_MIN_ROWS = compiled.KERNEL_MIN_ROWS
 
 
 class Vectorized:
     """A compiled function of argument rows (``f(rows, out=None)``, as a
-    SymEngine ``Lambdify``): calls of at least :data:`KERNEL_MIN_ROWS` rows
-    take the column kernel of ``outputs`` in ``args``
-    (:func:`kinerr.numeric.compiled.compile_columns`, threads
-    ``$KINERR_THREADS`` or every core), the others ``small`` (the LLVM or
-    NumPy function), as do all calls where the kernel cannot be had (no
-    compiler: said once). Both give the same numbers to about 1e-14."""
+    SymEngine ``Lambdify``): large calls take the column kernel of ``outputs``
+    in ``args`` (:class:`kinerr.numeric.compiled.LazyKernel`: from
+    :data:`KERNEL_MIN_ROWS` rows where it is compiled, compiling it from
+    ``KERNEL_COMPILE_ROWS``; threads ``$KINERR_THREADS`` or every core), the
+    others ``small`` (the LLVM or NumPy function), as do all calls where the
+    kernel cannot be had (no compiler: said once). Both give the same numbers
+    to about 1e-14."""
 
     def __init__(self, args, outputs, small):
-        self.args, self.outputs, self.small = list(args), list(outputs), small
-        self._kernel = None  # not tried yet; False: not available
+        self.small = small
+        self.lazy = compiled.LazyKernel(args, outputs)
 
     @property
-    def kernel(self):
-        if self._kernel is None:
-            self._kernel = compiled.compile_columns(self.args, self.outputs) or False
-        return self._kernel or None
+    def _kernel(self):
+        """The kernel if it was found or compiled (for tests), else None."""
+        return self.lazy._kernel
 
     def __call__(self, arguments, out=None):
-        if np.ndim(arguments) == 2 and np.shape(arguments)[0] >= KERNEL_MIN_ROWS and self.kernel is not None:
-            return self.kernel(arguments, out=out)
+        kernel = self.lazy.for_rows(np.shape(arguments)[0]) if np.ndim(arguments) == 2 else None
+        if kernel is not None:
+            return kernel(arguments, out=out)
         return self.small(arguments) if out is None else self.small(arguments, out=out)
 
 

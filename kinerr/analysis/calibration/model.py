@@ -57,6 +57,7 @@ import symengine as se
 
 from kinerr.errors import KinerrError
 from kinerr.numeric import error_symbols, lambdify
+from kinerr.numeric.evaluate import Vectorized
 from kinerr.symbolic import KinematicModel
 
 #: Names of the instrument-frame correction ``b`` and of the target ``t``.
@@ -216,7 +217,9 @@ class ToolPoseDerivatives:
     wrt : str
         ``"errors"`` or ``"joints"``.
     backend : str, optional
-        ``"llvm"`` (default where available) or ``"lambda"``.
+        ``"llvm"`` (default where available) or ``"lambda"``. By default, calls
+        of :data:`kinerr.numeric.evaluate.KERNEL_MIN_ROWS` poses or more take the
+        compiled column kernel (:class:`kinerr.numeric.evaluate.Vectorized`).
     """
 
     def __init__(self, model: KinematicModel, wrt: str, backend: str | None = None):
@@ -230,9 +233,12 @@ class ToolPoseDerivatives:
         outputs = p + R
         outputs += [se.diff(f, x) for f in p for x in variables]
         outputs += [se.diff(f, x) for f in R for x in variables]
+        vectorized = backend is None
         if backend is None:
             backend = "llvm" if getattr(se, "have_llvm", False) else "lambda"
         self._function = lambdify(self.args, outputs, backend=backend)
+        if vectorized:  # calls of many poses: the compiled column kernel
+            self._function = Vectorized(self.args, outputs, self._function)
         robot = model.robot
         self._joint_scale = np.where(np.array(robot.joint_is_revolute(), dtype=bool), _DEG, 1.0)
         self._error_scale = np.array([e.to_internal for e in self.errors])
