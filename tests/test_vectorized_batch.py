@@ -372,3 +372,20 @@ def test_monte_carlo_compiles_its_kernel_only_where_it_pays(monkeypatch):
     monte_carlo(model, inputs, tolerances, 2000, seed=1, evaluator=fresh)
     assert compiled.compilations() == count + 1
     assert tolerance_module._KERNELS[fresh].kernel is not None
+
+
+@pytest.mark.parametrize("kind", ["uniform", "ties", "normal", "constant", "skewed", "nan"])
+def test_upper_percentiles_are_numpys_exactly(kind):
+    rng = np.random.default_rng(len(kind))
+    for n in (1, 100, tolerance_module._PREFILTER_MIN - 1, tolerance_module._PREFILTER_MIN, 70_001, 400_000):
+        x = {
+            "uniform": lambda size: rng.random(size),
+            "ties": lambda size: np.round(rng.random(size) * 30),
+            "normal": lambda size: np.abs(rng.standard_normal(size)),
+            "constant": lambda size: np.full(size, 2.5),
+            "skewed": lambda size: rng.random(size) ** 9,
+            "nan": lambda size: np.where(rng.random(size) < 0.001, np.nan, rng.random(size)),
+        }[kind](n)
+        expected = np.percentile(x, [95.0, 99.0])
+        got = tolerance_module.upper_percentiles(x.copy(), (95.0, 99.0), overwrite=True)
+        assert np.array_equal(got, expected, equal_nan=True), (n, got, expected)
