@@ -29,13 +29,9 @@ needs_cc = pytest.mark.skipif(
 
 
 @pytest.fixture(autouse=True)
-def cache_dir(tmp_path_factory, monkeypatch):
-    """One private cache folder for the whole module (so each model compiles once)."""
-    folder = tmp_path_factory.getbasetemp() / "kinerr-kernel-cache"
-    folder.mkdir(mode=0o700, exist_ok=True)
-    monkeypatch.setenv("KINERR_CACHE_DIR", str(folder))
-    monkeypatch.delenv("KINERR_THREADS", raising=False)
-    return folder
+def cache_dir(kernel_cache):
+    """Every test here compiles into the session's private kernel folder (tests/conftest.py)."""
+    return kernel_cache
 
 
 _MODELS: dict = {}
