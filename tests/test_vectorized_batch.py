@@ -166,7 +166,7 @@ def test_nan_rows_stay_in_their_rows_and_zero_errors_give_zero_delta():
 @needs_cc
 def test_the_default_takes_the_kernel_for_large_batches_only(monkeypatch):
     """Below KERNEL_MIN_ROWS the LLVM function; from it, the kernel if it is
-    compiled; from KERNEL_COMPILE_ROWS, compiled if need be."""
+    compiled; compiled once such calls have asked for KERNEL_COMPILE_ROWS rows."""
     robot = robot_from_dict(random_robot_data(np.random.default_rng(77), 5), source="random-default")
     model = derive_model(robot)  # a model whose kernel no other test compiles
     batch = BatchEvaluator(Evaluator(model))
@@ -180,8 +180,10 @@ def test_the_default_takes_the_kernel_for_large_batches_only(monkeypatch):
     middle = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)
     assert compiled.compilations() == count, "a batch below KERNEL_COMPILE_ROWS compiled the kernel"
     assert middle.blocks["real"].flags.c_contiguous
-    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 300)
-    large = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)
+    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 700)
+    middle = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)  # 600 rows asked for in all
+    assert compiled.compilations() == count
+    large = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)  # 900: the kernel pays, compiled
     assert compiled.compilations() == count + 1
     assert large.blocks["real"].flags.f_contiguous
     agree(large, small, "default")

@@ -47,10 +47,10 @@ _ANGULAR = ("omega", "omega_dot")
 DEFAULT_CHUNK = 4096
 #: From this many rows on, :func:`evaluate_batch` takes the compiled column
 #: kernel by default (:mod:`kinerr.numeric.compiled`) where it is compiled, and
-#: compiles it from ``KERNEL_COMPILE_ROWS`` rows: compiling costs about 0.3 to
-#: 2 s once per model (then it is found in the disk cache), which the kernel's
-#: speed (2 to 5 times the LLVM function's, on every core) repays on calls of
-#: that size.
+#: compiles it once such batches have asked for ``KERNEL_COMPILE_ROWS`` (1e6)
+#: rows: compiling costs about 0.3 to 2 s once per model (then it is found in
+#: the disk cache), which the kernel's speed (2 to 5 times the LLVM function's,
+#: on every core) repays on that many rows.
 KERNEL_MIN_ROWS = _compiled.KERNEL_MIN_ROWS
 
 
@@ -456,7 +456,7 @@ def evaluate_batch(
         nominal, real, delta and the rotation angle in one pass over the rows,
         on ``workers`` threads). Default: for batches of at least
         :data:`KERNEL_MIN_ROWS` rows where the kernel is compiled, compiling it
-        for batches of ``KERNEL_COMPILE_ROWS`` (1e6) rows or more; otherwise,
+        once such batches have asked for ``KERNEL_COMPILE_ROWS`` (1e6) rows; otherwise,
         or where the kernel cannot be had (said once), the LLVM function.
 
     Returns

@@ -853,24 +853,28 @@ def compile_columns(
 #: Calls of at least this many rows take a kernel that is already compiled
 #: (found in the disk cache, about 10 to 50 ms to look up and load).
 KERNEL_MIN_ROWS = 50_000
-#: Calls of at least this many rows compile the kernel if need be: about 0.3
-#: to 2 s once per model, which the kernel's speed (2 to 5 times the LLVM
-#: function's, on every core) repays on a call of this size (the LLVM route
-#: takes about 0.3 to 0.7 s for 1e6 rows of the built-in robots).
+#: The kernel is compiled (if need be) once calls of at least
+#: :data:`KERNEL_MIN_ROWS` rows have asked for this many rows in all: about
+#: 0.3 to 2 s once per model, which the kernel's speed (2 to 5 times the LLVM
+#: function's, on every core) repays on this many rows (the LLVM route takes
+#: about 0.3 to 0.7 s for 1e6 rows of the built-in robots).
 KERNEL_COMPILE_ROWS = 1_000_000
 
 
 class LazyKernel:
     """The kernel of :func:`compile_columns` ``(args, outputs, **options)``,
     looked up or compiled on first need: :meth:`for_rows` gives it for a call
-    of ``rows`` rows where that pays (see :data:`KERNEL_MIN_ROWS` and
-    :data:`KERNEL_COMPILE_ROWS`), else None."""
+    of ``rows`` rows where that pays, else None: calls of
+    :data:`KERNEL_MIN_ROWS` rows or more take it if it is compiled, and it is
+    compiled once such calls have asked for :data:`KERNEL_COMPILE_ROWS` rows
+    in all (one large call, or a caller's many chunks)."""
 
     def __init__(self, args: Sequence, outputs: Sequence, **options):
         self.args, self.outputs, self.options = list(args), list(outputs), options
         self._kernel = None
         self._looked_up = False  # the disk cache was searched
         self._compiled = False  # a compilation was attempted
+        self._rows = 0  # rows asked for by calls of KERNEL_MIN_ROWS or more
 
     def get(self, compile: bool = True) -> ColumnKernel | None:
         """The kernel, compiled if need be (``compile``) or only if in the cache."""
@@ -883,7 +887,8 @@ class LazyKernel:
     def for_rows(self, rows: int) -> ColumnKernel | None:
         if rows < KERNEL_MIN_ROWS:
             return None
-        return self.get(compile=rows >= KERNEL_COMPILE_ROWS)
+        self._rows += rows
+        return self.get(compile=self._rows >= KERNEL_COMPILE_ROWS)
 
 
 def _kernel_or_none(

@@ -234,7 +234,8 @@ MAX_LLVM_DAG_SIZE = 4000
 
 #: Calls of the default route of at least this many rows take the compiled
 #: column kernel where it is compiled (:mod:`kinerr.numeric.compiled`; it is
-#: compiled for calls of :data:`kinerr.numeric.compiled.KERNEL_COMPILE_ROWS`).
+#: compiled once such calls have asked for
+#: :data:`kinerr.numeric.compiled.KERNEL_COMPILE_ROWS` rows in all).
 KERNEL_MIN_ROWS = compiled.KERNEL_MIN_ROWS
 
 
@@ -242,8 +243,8 @@ class Vectorized:
     """A compiled function of argument rows (``f(rows, out=None)``, as a
     SymEngine ``Lambdify``): large calls take the column kernel of ``outputs``
     in ``args`` (:class:`kinerr.numeric.compiled.LazyKernel`: from
-    :data:`KERNEL_MIN_ROWS` rows where it is compiled, compiling it from
-    ``KERNEL_COMPILE_ROWS``; threads ``$KINERR_THREADS`` or every core), the
+    :data:`KERNEL_MIN_ROWS` rows where it is compiled, compiling it once such
+    calls have asked for ``KERNEL_COMPILE_ROWS`` rows in all; threads ``$KINERR_THREADS`` or every core), the
     others ``small`` (the LLVM or NumPy function), as do all calls where the
     kernel cannot be had (no compiler: said once). Both give the same numbers
     to about 1e-14."""
