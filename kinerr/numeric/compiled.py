@@ -5,11 +5,17 @@ outputs (:func:`kinerr.symbolic.cse.common_subexpressions`) as a C99 kernel
 over **columns** (structure of arrays): rows are taken ``BLOCK_ROWS`` at a
 time, and in a loop ``for (i = 0; i < BLOCK_ROWS; ++i)`` marked ``#pragma omp
 simd`` every temporary is a local ``double`` computed from the input columns
-``x[k][i]``, every output written to ``out[k][i]``. The compiler turns the loop
-into SIMD code; ``sin`` and ``cos`` are declared ``#pragma omp declare simd``
-so that it calls glibc's vector versions (libmvec, accurate to a few ulp:
-``-fno-builtin-sin -fno-builtin-cos``, no ``-ffast-math``). It is compiled by
-the system compiler (``cc``) into a shared library, loaded with :mod:`ctypes`.
+``x[k * xc + i]``, every output written to its group's ``o[j * oc + i]``. The
+compiler turns the loop into SIMD code; ``sin``, ``cos`` (and ``atan2`` from
+glibc 2.35) are declared ``#pragma omp declare simd`` so that it calls glibc's
+vector versions (libmvec, accurate to a few ulp: ``-fno-builtin-sin
+-fno-builtin-cos``, no ``-ffast-math``). It is compiled by the system compiler
+(``cc``) into a shared library, loaded with :mod:`ctypes`. The kernel reads
+the caller's columns by pointer and stride (a stride of 0: one value for every
+row) and can, in the same pass, evaluate the outputs a second time with some
+arguments at 0 (the nominal model) and further expressions of both (deltas,
+norms): see :func:`c_source`. :class:`LazyKernel` compiles a kernel only where
+it pays (:data:`KERNEL_MIN_ROWS`, :data:`KERNEL_COMPILE_ROWS`).
 
 Numbers. The arguments and outputs are those of
 :class:`kinerr.numeric.Evaluator` (its ``args`` and the model's
@@ -25,11 +31,11 @@ Threads, not processes, and not OpenMP's. Rows are split into chunks (whole
 blocks) that Python threads pass to the kernel; :mod:`ctypes` releases the
 GIL during the call, so the chunks run on all cores at once. The kernel is
 compiled with ``-fopenmp-simd`` (the SIMD pragmas only), not ``-fopenmp``: no
-OpenMP runtime is loaded into the process, so nothing breaks when kinerr's
-batch code forks worker processes (libgomp's thread pool does not survive a
-``fork``), the thread count is chosen per call (``threads=``, else the
-environment variable ``KINERR_THREADS``, else the cores this process may run
-on), and no second thread pool competes with NumPy's.
+OpenMP runtime is loaded into the process (libgomp's thread pool does not
+survive a ``fork``, which the CLI's tests and users' code may do), the thread
+count is chosen per call (``threads=``, else the environment variable
+``KINERR_THREADS``, else the cores this process may run on), and no second
+thread pool competes with NumPy's.
 
 The cache. The library is kept in ``$KINERR_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/kinerr/kernels``, else ``~/.cache/kinerr/kernels``, named by
