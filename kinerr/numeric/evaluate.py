@@ -30,6 +30,7 @@ from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.symbolic.cse import dag_size
 
 from . import compiled
+from .deltas import LABELS
 from .inputs import STANDARD_GRAVITY, Inputs
 from .lambdify import lambdify
 
@@ -298,7 +299,9 @@ class Evaluator:
     common subexpressions of all outputs.
 
     By default (``backend`` None) calls of at least :data:`KERNEL_MIN_ROWS`
-    rows take the compiled column kernel (:class:`Vectorized`). By default a
+    rows take the compiled column kernel where it is compiled, and it is
+    compiled once such calls have asked for 1e6 rows in all
+    (:class:`Vectorized`). By default a
     model whose outputs have more than :data:`MAX_LLVM_DAG_SIZE`
     distinct subexpressions (a chain of about 50 joints or more; no built-in
     robot in any error model) takes the NumPy route: its size is counted on the
@@ -465,15 +468,9 @@ class Analysis:
         ``{0}``: nominal, real and delta = nominal - real of the position (mm),
         v (mm/s), omega (deg/s), v_dot (mm/s^2) and omega_dot (deg/s^2), and the
         orientation error, the angle (deg) of ``R_nominal^T R_real``."""
-        labels = {
-            "position": "position",
-            "v": "linear velocity v",
-            "omega": "angular velocity w",
-            "v_dot": "linear acceleration vd",
-            "omega_dot": "angular acceleration wd",
-        }
         rows = []
-        for name, label in labels.items():
+        for name in ("position", "v", "omega", "v_dot", "omega_dot"):
+            label = LABELS[name]
             for k, axis in enumerate("xyz"):
                 first = k == 0
                 values = (self.nominal[name][k], self.real[name][k], self.delta[name][k])
