@@ -305,23 +305,34 @@ def test_large_calls_of_the_default_route_take_the_kernel(monkeypatch):
 
 
 def test_raw_numbers_scaled_in_the_kernel_are_numpys_samples():
-    """draw_raw + raw_to_sample give sample_columns' numbers exactly: the
-    kernel's u A + B is NumPy's uniform(-t, t) and normal(0, sigma)."""
+    """draw_raw + raw_to_sample (what the kernel computes, u A + B) give exactly
+    NumPy's uniform(-t, t) and normal(0, sigma) drawn in the same order; so
+    does sample_columns, the NumPy route's samples."""
     model = derive_model(load_robot("puma-560"))
     errors = error_symbols(model)
     tolerances = model_tolerances(
         model, bounds={e.name: 0.05 for e in errors[::3]}, sigmas={e.name: 0.02 for e in errors[1::3]}
     )
-    expected = tolerance_module.sample_columns(tolerances, 1000, tolerance_module.chunk_generator(3, 1))
+    rng = tolerance_module.chunk_generator(3, 1)
+    expected = []
+    for t in tolerances.entries:
+        if t.value == 0:
+            expected.append(None)
+        elif t.distribution is tolerance_module.Distribution.UNIFORM:
+            expected.append(rng.uniform(-t.value, t.value, 1000))
+        else:
+            expected.append(rng.normal(0.0, t.value, 1000))
     buffers = [np.empty(2000) for _ in errors]
     raw = tolerance_module.draw_raw(tolerances, 1000, tolerance_module.chunk_generator(3, 1), buffers)
+    columns = tolerance_module.sample_columns(tolerances, 1000, tolerance_module.chunk_generator(3, 1))
     A, B = tolerance_module.raw_to_sample(tolerances)
     for k, t in enumerate(tolerances.entries):
         if t.value == 0:
             assert raw[k] == 0.0
-            assert expected[k] == 0.0
+            assert columns[k] == 0.0
         else:
             assert np.array_equal(raw[k] * A[k] + B[k], expected[k]), errors[k].name
+            assert np.array_equal(columns[k], expected[k]), errors[k].name
 
 
 @needs_cc

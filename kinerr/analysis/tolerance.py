@@ -154,6 +154,11 @@ class Tolerances:
         """True when every tolerance is a bound (the worst case is then a true bound)."""
         return all(t.distribution is Distribution.UNIFORM or t.value == 0 for t in self.entries)
 
+    def given(self) -> list[tuple[str, str, str]]:
+        """``(error, tolerance in words with its unit, origin)`` of every error
+        whose tolerance is above zero, as the tables show them."""
+        return [(e.name, t.describe(e.unit), t.origin) for e, t in zip(self.errors, self.entries) if t.value > 0]
+
     def to_dict(self) -> list:
         return [
             {
@@ -235,19 +240,14 @@ def chunk_generator(seed: int, chunk: int) -> np.random.Generator:
 
 def sample_columns(tolerances: Tolerances, size: int, rng: np.random.Generator) -> list:
     """The Monte Carlo's errors as columns (interface units): for each error a
-    float64 array of ``size`` samples, uniform in ``[-t, t]`` for a bound
-    (``rng.uniform(-t, t)``) or normal ``sigma z`` (``rng.normal(0, sigma)``),
+    float64 array of ``size`` samples, uniform in ``[-t, t]`` for a bound (as
+    ``rng.uniform(-t, t)``) or normal ``sigma z`` (as ``rng.normal(0, sigma)``),
     drawn column after column in the order of the errors; ``0.0`` for an
-    error without a tolerance (not drawn)."""
-    columns = []
-    for t in tolerances.entries:
-        if t.value == 0:
-            columns.append(0.0)
-        elif t.distribution is Distribution.UNIFORM:
-            columns.append(rng.uniform(-t.value, t.value, size))
-        else:
-            columns.append(rng.normal(0.0, t.value, size))
-    return columns
+    error without a tolerance (not drawn). The raw numbers of :func:`draw_raw`
+    made samples as the Monte Carlo kernel makes them (:func:`raw_to_sample`)."""
+    raw = draw_raw(tolerances, size, rng, [np.empty(size) for _ in tolerances.entries])
+    A, B = raw_to_sample(tolerances)
+    return [u if np.ndim(u) == 0 else u * a + b for u, a, b in zip(raw, A, B)]
 
 
 def norms_kernel_outputs(n_outputs: int = 24) -> tuple[list, list]:
@@ -316,10 +316,8 @@ class MonteCarloKernel:
     value for every row) and the ``A``, ``B`` of every error; output columns
     the 24 real outputs (not kept) and the six norms."""
 
-    def __init__(self, evaluator: Evaluator, compile: bool = True):
+    def __init__(self, evaluator: Evaluator):
         self.evaluator = evaluator
-        #: False: only a kernel already in the disk cache was looked for
-        self.tried_compiling = compile
         nominal, norm_outputs = norms_kernel_outputs(evaluator.n_outputs)
         m = len(evaluator.errors)
         coefficients = [se.Symbol(f"kinerr_sample_{kind}{j}") for kind in "AB" for j in range(m)]
@@ -330,9 +328,15 @@ class MonteCarloKernel:
         first = len(evaluator.args) + len(nominal)
         start = evaluator.error_columns.start
         affine = {start + j: (first + j, first + m + j) for j in range(m)}
-        self.kernel = compiled.compile_columns(
-            args, evaluator.model.flat_outputs(), scales=scales, extra=norm_outputs, affine=affine, compile=compile
+        #: compiled (or found in the disk cache) on first need
+        self.lazy = compiled.LazyKernel(
+            args, evaluator.model.flat_outputs(), scales=scales, extra=norm_outputs, affine=affine
         )
+
+    @property
+    def kernel(self):
+        """The compiled kernel if it was found or compiled, else None."""
+        return self.lazy._kernel
 
     def norms(
         self, inputs: Inputs, nominal_row: np.ndarray, raw: list, coefficients: tuple, out: list, size: int
@@ -455,11 +459,7 @@ class ToleranceAnalysis:
         """Jupyter: the tolerances, then per delta quantity the statistics of
         ``|delta|`` over the samples beside the first-order worst case, in the
         quantity's unit (the table of ``kinerr tolerance``)."""
-        given = [
-            [e.name, t.describe(e.unit), t.origin]
-            for e, t in zip(self.tolerances.errors, self.tolerances.entries)
-            if t.value > 0
-        ]
+        given = [list(entry) for entry in self.tolerances.given()]
         rows = []
         for name in DELTA_QUANTITIES:
             s, bound = self.statistics[name], self.worst_case[name]
@@ -516,11 +516,12 @@ KERNEL_MIN_SAMPLES = compiled.KERNEL_COMPILE_ROWS
 
 
 def _monte_carlo_kernel(evaluator: Evaluator, compile: bool = True) -> MonteCarloKernel | None:
-    fast = _KERNELS.get(evaluator)
-    if fast is None or (fast.kernel is None and compile and not fast.tried_compiling):
-        fast = MonteCarloKernel(evaluator, compile=compile)
-        _KERNELS[evaluator] = fast
-    return fast if fast.kernel is not None else None
+    """The evaluator's Monte Carlo kernel, compiled if need be (``compile``) or
+    only if it is in the disk cache; None where it cannot be had."""
+    if evaluator not in _KERNELS:
+        _KERNELS[evaluator] = MonteCarloKernel(evaluator)
+    fast = _KERNELS[evaluator]
+    return fast if fast.lazy.get(compile) is not None else None
 
 
 def monte_carlo(

@@ -321,11 +321,7 @@ class TorqueToleranceAnalysis:
     def _repr_html_(self) -> str:
         """Jupyter: the tolerances, then per joint the statistics of ``|delta tau_i|``
         over the samples beside the first-order worst case (N m or N)."""
-        given = [
-            [e.name, t.describe(e.unit), t.origin]
-            for e, t in zip(self.tolerances.errors, self.tolerances.entries)
-            if t.value > 0
-        ]
+        given = [list(entry) for entry in self.tolerances.given()]
         rows = []
         for i, (unit, s) in enumerate(zip(self.units, self.statistics)):
             bound = float(self.worst_case[i])

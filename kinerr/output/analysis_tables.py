@@ -76,12 +76,7 @@ def tolerance_table(analysis: ToleranceAnalysis, title: str) -> str:
         f"{title}: Monte Carlo tolerance analysis, end effector in frame {{0}}",
         *_configuration(analysis.inputs),
         f"  {analysis.samples} samples, seed {analysis.seed}",
-        "  tolerances: "
-        + ", ".join(
-            f"{e.name} {t.describe(e.unit)}"
-            for e, t in zip(analysis.tolerances.errors, analysis.tolerances.entries)
-            if t.value > 0
-        ),
+        "  tolerances: " + ", ".join(f"{name} {tolerance}" for name, tolerance, _ in analysis.tolerances.given()),
         "",
     ]
     header = (
@@ -157,12 +152,7 @@ def torque_tolerance_table(analysis: TorqueToleranceAnalysis, robot: Robot) -> s
     lines = [
         *_torque_heading(robot, analysis.inputs, analysis.payload, "Monte Carlo tolerance analysis, joint torques"),
         f"  {analysis.samples} samples, seed {analysis.seed}",
-        "  tolerances: "
-        + ", ".join(
-            f"{e.name} {t.describe(e.unit)}"
-            for e, t in zip(analysis.tolerances.errors, analysis.tolerances.entries)
-            if t.value > 0
-        ),
+        "  tolerances: " + ", ".join(f"{name} {tolerance}" for name, tolerance, _ in analysis.tolerances.given()),
         "",
     ]
     header = (

@@ -583,9 +583,7 @@ def _tolerance_section(report: Report) -> str:
                 f"{bound / st.max:.3f}" if st.max > 0 else "–",
             ]
         )
-    described = ", ".join(
-        f"{e.name} {tol.describe(e.unit)}" for e, tol in zip(t.tolerances.errors, t.tolerances.entries) if tol.value > 0
-    )
+    described = ", ".join(f"{name} {tolerance}" for name, tolerance, _ in t.tolerances.given())
     strict = "" if t.tolerances.strict else " Normal tolerances enter the bound at 3 σ, so it is not strict."
     return "".join(
         [
