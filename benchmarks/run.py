@@ -54,7 +54,8 @@ import c_reference
 import naive
 import speed
 
-from kinerr.numeric import BatchEvaluator, Evaluator, batch, error_symbols, evaluate_batch
+from kinerr.numeric import BatchEvaluator, Evaluator, error_symbols, evaluate_batch
+from kinerr.numeric import compiled as compiled_module
 from kinerr.robot import load_robot, to_symengine
 from kinerr.symbolic import derive_model
 
@@ -287,7 +288,7 @@ def bench_robot(name: str, quick: bool) -> dict:
         "eval_kinerr/c_reference": e["kinerr"] / e["c_reference"],
         "eval_kinerr_one_core/c_reference": e["kinerr_one_core"] / e["c_reference"],
     }
-    row["default_run_used_the_column_kernel"] = bool(compiled._kernel) and n_eval >= batch.KERNEL_MIN_ROWS
+    row["default_run_used_the_column_kernel"] = bool(compiled._kernel) and n_eval >= compiled_module.KERNEL_MIN_ROWS
     return row
 
 

@@ -6,7 +6,8 @@ requested output for the nominal geometry (errors 0), the real one, and delta
 = nominal - real, as arrays. It runs the model compiled once
 (:class:`kinerr.numeric.evaluate.Evaluator`: SymEngine's LLVM JIT with the common
 subexpressions of all outputs shared) over chunks of rows, so the work space
-stays bounded whatever N is, or, on batches of :data:`KERNEL_MIN_ROWS` rows
+stays bounded whatever N is, or, on batches of
+:data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` rows
 or more, the compiled column kernel (:mod:`kinerr.numeric.compiled`), which
 splits the rows between the machine's cores by threads (no processes, no
 shared memory); the LLVM route runs on one thread.
@@ -45,13 +46,6 @@ _SIZES = {"position": 3, "rotation": 9, "v": 3, "omega": 3, "v_dot": 3, "omega_d
 _ANGULAR = ("omega", "omega_dot")
 #: Rows per chunk: small enough for the work space to stay in cache.
 DEFAULT_CHUNK = 4096
-#: From this many rows on, :func:`evaluate_batch` takes the compiled column
-#: kernel by default (:mod:`kinerr.numeric.compiled`) where it is compiled, and
-#: compiles it once such batches have asked for ``KERNEL_COMPILE_ROWS`` (1e6)
-#: rows: compiling costs about 0.3 to 2 s once per model (then it is found in
-#: the disk cache), which the kernel's speed (2 to 5 times the LLVM function's,
-#: on every core) repays on that many rows.
-KERNEL_MIN_ROWS = _compiled.KERNEL_MIN_ROWS
 
 
 def _raw_columns() -> dict:
@@ -382,6 +376,8 @@ def _run_kernel(kernel, batch: _Batch, result: BatchResult, start: int, stop: in
         if name == "rotation_angle":
             outputs[_KERNEL_ANGLE] = block[start:stop, c0]
             continue
+        if full:  # mapped above, column for column
+            continue
         o0 = _KERNEL_BASE[res] + _RAW_COLUMNS[name][0]
         for j in range(c1 - c0):
             outputs[o0 + j] = block[start:stop, c0 + j]
@@ -455,7 +451,7 @@ def evaluate_batch(
         Evaluate with the compiled column kernel (:mod:`kinerr.numeric.compiled`:
         nominal, real, delta and the rotation angle in one pass over the rows,
         on ``workers`` threads). Default: for batches of at least
-        :data:`KERNEL_MIN_ROWS` rows where the kernel is compiled, compiling it
+        :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` (50,000) rows where the kernel is compiled, compiling it
         once such batches have asked for ``KERNEL_COMPILE_ROWS`` (1e6) rows; otherwise,
         or where the kernel cannot be had (said once), the LLVM function.
 

@@ -279,7 +279,7 @@ class TorqueBatch:
 
 
 #: Rows per chunk of :func:`batch_torques` (work space: about 0.5 KB a row),
-#: enough for the column kernel (:data:`kinerr.numeric.evaluate.KERNEL_MIN_ROWS`).
+#: enough for the column kernel (:data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS`).
 TORQUE_CHUNK = 65536
 
 
@@ -318,7 +318,7 @@ def batch_torques(
         Gravity along ``-z`` of ``{0}``, mm/s^2 (as :attr:`Inputs.g`).
     chunk_size : int
         Rows evaluated at once (the work space is ``chunk_size`` rows); chunks
-        of at least :data:`kinerr.numeric.evaluate.KERNEL_MIN_ROWS` rows take the
+        of at least :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` rows take the
         compiled column kernel, on every core.
 
     Returns

@@ -233,18 +233,11 @@ def numpy_function(args, outputs):
 MAX_LLVM_DAG_SIZE = 4000
 
 
-#: Calls of the default route of at least this many rows take the compiled
-#: column kernel where it is compiled (:mod:`kinerr.numeric.compiled`; it is
-#: compiled once such calls have asked for
-#: :data:`kinerr.numeric.compiled.KERNEL_COMPILE_ROWS` rows in all).
-KERNEL_MIN_ROWS = compiled.KERNEL_MIN_ROWS
-
-
 class Vectorized:
     """A compiled function of argument rows (``f(rows, out=None)``, as a
     SymEngine ``Lambdify``): large calls take the column kernel of ``outputs``
     in ``args`` (:class:`kinerr.numeric.compiled.LazyKernel`: from
-    :data:`KERNEL_MIN_ROWS` rows where it is compiled, compiling it once such
+    :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` rows where it is compiled, compiling it once such
     calls have asked for ``KERNEL_COMPILE_ROWS`` rows in all; threads ``$KINERR_THREADS`` or every core), the
     others ``small`` (the LLVM or NumPy function), as do all calls where the
     kernel cannot be had (no compiler: said once). Both give the same numbers
@@ -298,7 +291,8 @@ class Evaluator:
     fallback) or ``"lambda"`` (SymEngine's interpreter); all three share the
     common subexpressions of all outputs.
 
-    By default (``backend`` None) calls of at least :data:`KERNEL_MIN_ROWS`
+    By default (``backend`` None) calls of at least
+    :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS`
     rows take the compiled column kernel where it is compiled, and it is
     compiled once such calls have asked for 1e6 rows in all
     (:class:`Vectorized`). By default a

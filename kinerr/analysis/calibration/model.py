@@ -218,7 +218,7 @@ class ToolPoseDerivatives:
         ``"errors"`` or ``"joints"``.
     backend : str, optional
         ``"llvm"`` (default where available) or ``"lambda"``. By default, calls
-        of :data:`kinerr.numeric.evaluate.KERNEL_MIN_ROWS` poses or more take the
+        of :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` poses or more take the
         compiled column kernel (:class:`kinerr.numeric.evaluate.Vectorized`).
     """
 
