@@ -21,7 +21,7 @@ def skew(w):
 
 def derive(T_parent, joints, qd, qdd, gravity=None):
     """Return the base-frame outputs [position, rotation, v, omega, v_dot, omega_dot]
-    as a flat list of SymPy expressions (row by row), following SPEC.md section 2.
+    as a flat list of SymPy expressions (row by row), following docs/concepts.md#the-direct-kinematic-model.
 
     ``T_parent``: SymPy 4x4 matrices T(i-1,i), i = 1..n+1; ``joints``: per joint
     (is_revolute, axis) ; ``qd``, ``qdd``: SymPy symbols."""

@@ -1,8 +1,8 @@
 """Calibration from Python: the API behind ``kinerr simulate-measurements``,
 ``identifiability``, ``plan-poses``, ``calibrate`` and ``compensate``.
 
-The measurement model is SPEC.md section 6's ``p_meas = B · T(0,n+1)(q + dq,
-l + dl) · t`` (and, for pose data, the orientation ``R_B R(0,n+1) R_t``); the
+The measurement model is ``p_meas = B · T(0,n+1)(q + dq, l + dl) · t``
+(docs/concepts.md#calibration-the-measurement-model) (and, for pose data, the orientation ``R_B R(0,n+1) R_t``); the
 identification Jacobian is the exact derivative of the symbolic model. The
 functions live in :mod:`kinerr.analysis.calibration`; this module gathers
 them for users:

@@ -1,6 +1,6 @@
 """Independent routes to kinerr's numbers, for the tests.
 
-* :func:`numeric_recursion`: the recursion of SPEC.md section 2 written again
+* :func:`numeric_recursion`: the recursion of docs/concepts.md#the-direct-kinematic-model written again
   with plain NumPy floats (no symbols), from the robot description.
 * :func:`pinocchio_tool_state`: the same quantities from Pinocchio, a trusted
   rigid-body library, with the chain built joint by joint.

@@ -18,7 +18,7 @@ from kinerr.robot import load_robot, robot_from_dict
 from kinerr.symbolic import QUANTITIES, derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
-#: σ definitions the seed study needed for the FANUC end effector in {0} (SPEC.md section 5).
+#: σ definitions the seed study needed for the FANUC end effector in {0} (docs/concepts.md#the-compact-sigma-form).
 STUDY_SIGMAS = {"v": 9, "omega": 7, "v_dot": 21, "omega_dot": 12}
 
 

@@ -55,7 +55,7 @@ def test_library_lists_at_least_seven_robots_with_sources(capsys):
     assert len(listed) >= 7
     for name in ROBOTS:
         text = resources.files("kinerr.robot.builtin").joinpath(name + ".toml").read_text("utf-8")
-        assert "Source" in text or "SPEC.md" in text, f"{name}: no source of its numbers"
+        assert "Source" in text or "docs/concepts.md#" in text, f"{name}: no source of its numbers"
         robot = load_robot(name)
         assert robot.example.qd != (0.0,) * robot.n, f"{name}: no [example]"
     types = {name: "".join("R" if r else "P" for r in load_robot(name).joint_is_revolute()) for name in ROBOTS}

@@ -2,7 +2,7 @@
 
 For the errors ``e = (e_1 .. e_m)`` of :func:`kinerr.numeric.evaluate.error_symbols`
 and the joint torques ``tau(e)`` of the dynamic model
-(:class:`kinerr.symbolic.DynamicModel`, SPEC.md section 7), the torque delta
+(:class:`kinerr.symbolic.DynamicModel`, docs/concepts.md#the-inverse-dynamic-model-newton-euler), the torque delta
 ``delta tau = tau(0) - tau(e)`` (nominal - real) is, to first order,
 
 .. math::

@@ -40,7 +40,7 @@ The CSV output (:func:`results_csv`, :func:`contributions_csv`) is also
 available in pieces (:func:`results_csv_blocks`, :func:`contributions_csv_blocks`),
 a block of rows at a time, to write a long trajectory without its whole text.
 
-:func:`trajectory_torques` gives the joint torques (SPEC.md section 7)
+:func:`trajectory_torques` gives the joint torques (docs/concepts.md#the-inverse-dynamic-model-newton-euler)
 nominal, real and delta along the motion, from the trajectory's own ``q, qd,
 qdd`` (:func:`kinerr.numeric.batch_torques`), N m for revolute joints and N
 for prismatic ones; :func:`torques_csv` writes them.
@@ -631,7 +631,7 @@ def contributions_csv_blocks(result: TrajectoryResult) -> Iterator[str]:
 
 @dataclass(frozen=True)
 class TrajectoryTorques:
-    """Joint torques at every sample of a trajectory (SPEC.md section 7).
+    """Joint torques at every sample of a trajectory (docs/concepts.md#the-inverse-dynamic-model-newton-euler).
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""The compact sigma-form of a symbolic vector or matrix (SPEC.md section 5).
+"""The compact sigma-form of a symbolic vector or matrix (docs/concepts.md#the-compact-sigma-form).
 
 The full expressions of a kinerr model are long. :func:`compact_form` rewrites
 a matrix exactly into a short top-level expression plus a list of named

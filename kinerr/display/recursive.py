@@ -3,7 +3,8 @@
 The closed form of a 6- or 7-joint robot's ``v``, ``v_dot`` or joint torques
 runs to hundreds of ``σ`` definitions: exact, but not readable. The recursive
 form (Khalil's "customized" symbolic model, as SYMORO writes it) is the
-recursion of SPEC.md sections 2 and 7 written out as a straight-line program:
+recursion of docs/concepts.md#the-direct-kinematic-model and
+docs/concepts.md#the-inverse-dynamic-model-newton-euler written out as a straight-line program:
 named intermediate variables, each a small expression of the model's symbols
 and earlier variables, link by link, with every product by 0 or 1 and every
 term that vanishes removed, and the outputs last.
@@ -16,7 +17,7 @@ fed with the variables of the previous step; never from the expanded closed
 form. Each step costs the same whatever ``n``: the program's length and its
 operation count grow linearly with the number of joints.
 
-Names (frames as in SPEC.md: ``{0}`` base, ``{i}`` link ``i``, ``{n+1}`` tool;
+Names (frames as in docs/concepts.md#frames: ``{0}`` base, ``{i}`` link ``i``, ``{n+1}`` tool;
 ``c`` a component ``x``, ``y``, ``z``; ``ab`` a matrix entry, rows and columns 1..3):
 
 ==================  =====================================================================
@@ -647,7 +648,7 @@ def recursive_form(model: KinematicModel | DynamicModel, frame: int = 0, quantit
 
 
 def recursive_dynamics(model: DynamicModel, g=None) -> RecursiveForm:
-    """The joint torques as the Newton-Euler recursion (SPEC.md section 7).
+    """The joint torques as the Newton-Euler recursion (docs/concepts.md#the-inverse-dynamic-model-newton-euler).
 
     Forward, link by link: the kinematic recursion with ``vd_0 = [0, 0, g]``,
     then ``F_i = m_i a_ci``, ``N_i = I_i wd_i + w_i x (I_i w_i)`` in ``{i}``

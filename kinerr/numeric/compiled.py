@@ -53,7 +53,8 @@ compilation stays within seconds) makes :func:`compile_columns` return
 :class:`~kinerr.numeric.Evaluator` (LLVM), with one warning per process.
 
 Equation, frames, units: the kernel computes exactly the model's expressions
-(SPEC.md sections 2 to 4 for the kinematics, 7 for the torques), frame
+(docs/concepts.md#the-direct-kinematic-model for the kinematics,
+docs/concepts.md#the-inverse-dynamic-model-newton-euler for the torques), frame
 ``{0}``, internal units as in :class:`kinerr.numeric.Evaluator`.
 """
 

@@ -1,4 +1,4 @@
-"""Joint torques in numbers: nominal, real and delta (SPEC.md section 7).
+"""Joint torques in numbers: nominal, real and delta (docs/concepts.md#the-inverse-dynamic-model-newton-euler).
 
 The dynamic model (:class:`kinerr.symbolic.DynamicModel`) is compiled by the
 same :class:`kinerr.numeric.Evaluator` as the kinematic one: its outputs are
@@ -299,7 +299,7 @@ def batch_torques(
     .. math:: \\tau = \\tau_{NE}(q, \\dot q, \\ddot q, g) + I_a \\ddot q + f_v \\dot q
               + f_c \\operatorname{sign}(\\dot q), \\qquad \\delta\\tau = \\tau_{nominal} - \\tau_{real}
 
-    (SPEC.md section 7; ``qd``, ``qdd`` in rad/s, rad/s^2 or m/s, m/s^2 in the
+    (docs/concepts.md#the-inverse-dynamic-model-newton-euler; ``qd``, ``qdd`` in rad/s, rad/s^2 or m/s, m/s^2 in the
     drive terms), per row the same numbers as :func:`analyze_dynamics`.
 
     Parameters

@@ -1,4 +1,4 @@
-"""Numbers from the symbolic model: nominal, real and delta (SPEC.md section 3).
+"""Numbers from the symbolic model: nominal, real and delta (docs/concepts.md#nominal-real-and-delta).
 
 The derived model is compiled once into a single function of every symbol
 (SymEngine ``Lambdify`` with common-subexpression elimination, LLVM backend

@@ -2,7 +2,7 @@
 
 The numbers come from the symbolic model itself: the location matrices
 ``T(0,i) = T(0,1) T(1,2) ... T(i-1,i)`` of :attr:`kinerr.symbolic.KinematicModel.T_base`
-(SPEC.md section 1), compiled once with the arguments of
+(docs/concepts.md#the-direct-geometric-model), compiled once with the arguments of
 :class:`kinerr.numeric.evaluate.Evaluator` and called with the errors as given
 (**real**) and with every error at zero (**nominal**), as :func:`kinerr.numeric.analyze`
 does for the end effector; the last frame's origin is the end-effector position.

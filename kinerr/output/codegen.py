@@ -18,7 +18,7 @@ for a model derived with gravity.
 * ``c``: C99 and libm only, a header (:func:`generate_c_header`) and a source.
 * ``matlab``: a plain ``.m`` function (runs in MATLAB and GNU Octave).
 
-The joint torques (:func:`generate_dynamics`, SPEC.md section 7) are one
+The joint torques (:func:`generate_dynamics`, docs/concepts.md#the-inverse-dynamic-model-newton-euler) are one
 function of their own: from ``q, qd, qdd, params, errors`` and ``g`` in
 interface units (deg, deg/s, deg/s^2 for revolute joints; mm, mm/s, mm/s^2
 for prismatic ones and lengths; angle parameters and errors in deg; gravity
@@ -470,7 +470,7 @@ def generate(model: KinematicModel, lang: str, header_name: str | None = None, n
 
 # ---------------------------------------------------------------- dynamics
 #
-# The joint torques of a DynamicModel (SPEC.md section 7) as one function:
+# The joint torques of a DynamicModel (docs/concepts.md#the-inverse-dynamic-model-newton-euler) as one function:
 # nominal (every error 0) and real, their common subexpressions shared, and
 # tau_delta = tau_nominal - tau_real. Unlike the kinematic function above,
 # it takes interface units and converts them itself (the factors of

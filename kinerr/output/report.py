@@ -16,8 +16,8 @@ once, with a static PNG of the same picture beside it); ``interactive=False``
 writes a page without any script.
 
 The equations are the base-frame position, rotation, v, w, vd, wd of the
-tool, either in the compact sigma form of :mod:`kinerr.display.compact` (SPEC.md
-section 5), or in full.
+tool, either in the compact sigma form of :mod:`kinerr.display.compact`
+(docs/concepts.md#the-compact-sigma-form), or in full.
 """
 
 from __future__ import annotations

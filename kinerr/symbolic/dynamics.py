@@ -1,5 +1,5 @@
 """The inverse dynamic model: Newton-Euler joint torques with the geometric
-errors built in (SPEC.md section 7).
+errors built in (docs/concepts.md#the-inverse-dynamic-model-newton-euler).
 
 The forward half is the kinematic recursion of :mod:`kinerr.symbolic.kinematics`,
 run by :func:`kinerr.symbolic.derive_model` with gravity (``vd_0 = [0, 0, g]``:

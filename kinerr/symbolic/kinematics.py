@@ -1,5 +1,5 @@
 """The direct kinematic model: base-to-tool propagation of velocities and
-accelerations (SPEC.md section 2).
+accelerations (docs/concepts.md#the-direct-kinematic-model).
 
 Every vector of step ``i`` is expressed in frame ``{i}``; ``R = R(i,i-1)`` and
 ``r = r(i-1,i)`` (the origin of ``{i}`` in ``{i-1}``, mm). Angular quantities are

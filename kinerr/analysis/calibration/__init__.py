@@ -1,7 +1,7 @@
 """Calibration: identify a robot's errors from measurements, say what can be identified, compensate.
 
-The measurement model ``p_meas = B · T(0,n+1)(q + dq, l + dl) · t`` (SPEC.md
-section 6), its unknowns and their order are described in :mod:`.model`.
+The measurement model ``p_meas = B · T(0,n+1)(q + dq, l + dl) · t``
+(docs/concepts.md#calibration-the-measurement-model), its unknowns and their order are described in :mod:`.model`.
 
 Modules: :mod:`.model` (the compiled measurement model and its Jacobian),
 :mod:`.simulate` (random poses, simulated data), :mod:`.identifiability`

@@ -1,7 +1,7 @@
 """Compensation: joint commands with which the real robot reaches the nominal pose.
 
 Given nominal joint commands ``q`` and the (identified) errors ``e`` of the
-robot, find ``q_c`` with (SPEC.md section 6)
+robot, find ``q_c`` with (docs/concepts.md#calibration-the-measurement-model)
 
 .. math::
 

@@ -1,6 +1,6 @@
 """Calibration: the measurement model, identifiability and the identification of the errors.
 
-The model of one position measurement (SPEC.md section 6) is
+The model of one position measurement (docs/concepts.md#calibration-the-measurement-model) is
 
 .. math::
 
