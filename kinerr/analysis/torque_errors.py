@@ -41,8 +41,9 @@ import symengine as se
 
 from kinerr import _html
 from kinerr.errors import KinerrError
-from kinerr.numeric import MM_PER_M, DynamicsEvaluator, Inputs, analyze_dynamics, dynamics_inputs_dict, error_symbols
+from kinerr.numeric import DynamicsEvaluator, Inputs, analyze_dynamics, dynamics_inputs_dict, error_symbols
 from kinerr.symbolic import DynamicModel
+from kinerr.units import MM_PER_M
 
 from .sensitivity import compile_derivatives, derivatives_at_zero, error_values
 from .tolerance import CHUNK, NORMAL_BOUND_SIGMAS, Statistics, Tolerances, check_sampling, sample_errors

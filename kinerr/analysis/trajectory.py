@@ -60,7 +60,6 @@ from kinerr.errors import KinerrError
 from kinerr.limits import MIN_TIME
 from kinerr.numeric import (
     DELTA_QUANTITIES,
-    MM_PER_M,
     DynamicsEvaluator,
     Evaluator,
     Inputs,
@@ -71,6 +70,7 @@ from kinerr.numeric import (
 )
 from kinerr.robot import number_from_text
 from kinerr.symbolic import DynamicModel, KinematicModel
+from kinerr.units import MM_PER_M
 
 from .csvdata import csv_blocks, csv_text, numeric_table, read_numeric_table
 from .sensitivity import SensitivityEvaluator, error_values, first_order_model

@@ -9,8 +9,9 @@ import symengine as se
 
 from kinerr.errors import KinerrError
 from kinerr.limits import check_positive
-from kinerr.numeric import MM_PER_M, STANDARD_GRAVITY, Inputs
+from kinerr.numeric import Inputs
 from kinerr.robot import Inertial, Robot, exact_number
+from kinerr.units import MM_PER_M, STANDARD_GRAVITY
 
 from ._analysis_args import inputs_from_args
 from ._common import number, vector

@@ -20,12 +20,10 @@ from kinerr.limits import require_finite
 from kinerr.output import check_workspace_path, frame0_strings, save_workspace
 from kinerr.robot import exact_number
 from kinerr.symbolic import derive_dynamics, derive_model
+from kinerr.units import MM_PER_M
 
 from ._common import add_robot_argument, number, print_json, robot_from_args
 from ._dynamics_args import require_inertial_data
-
-#: Millimetres per metre, exact: ``--g`` (m/s^2) times this is the model's ``g`` (mm/s^2).
-MM_PER_M = 1000
 
 FORMATS = ("text", "latex", "markdown", "json")
 FORMS = ("closed", "recursive")

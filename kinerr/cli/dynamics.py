@@ -5,10 +5,11 @@ from __future__ import annotations
 import sys
 
 from kinerr.limits import require_finite
-from kinerr.numeric import MM_PER_M, STANDARD_GRAVITY, analyze_dynamics
+from kinerr.numeric import analyze_dynamics
 from kinerr.output import check_dynamics_path, dynamics_dict, dynamics_json, dynamics_text, save_dynamics
 from kinerr.robot import exact_number
 from kinerr.symbolic import derive_dynamics
+from kinerr.units import MM_PER_M, STANDARD_GRAVITY
 
 from ._analysis_args import add_configuration_arguments
 from ._common import add_robot_argument, robot_from_args

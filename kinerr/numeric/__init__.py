@@ -23,7 +23,6 @@ from .deltas import (
 )
 from .dynamics import (
     DYNAMICS_UNITS,
-    MM_PER_M,
     TORQUE_TERMS,
     DynamicsAnalysis,
     DynamicsEvaluator,
@@ -47,7 +46,7 @@ from .evaluate import (
     outputs_from_raw,
     rotation_angle,
 )
-from .inputs import STANDARD_GRAVITY, Inputs, example_inputs, with_overrides
+from .inputs import Inputs, example_inputs, with_overrides
 from .lambdify import lambdify
 
 __all__ = [
@@ -55,8 +54,6 @@ __all__ = [
     "DELTA_UNITS",
     "DYNAMICS_UNITS",
     "LABELS",
-    "MM_PER_M",
-    "STANDARD_GRAVITY",
     "TORQUE_TERMS",
     "UNITS",
     "Analysis",

@@ -36,9 +36,10 @@ import symengine as se
 
 from kinerr.errors import KinerrError
 from kinerr.symbolic import QUANTITIES, KinematicModel
+from kinerr.units import STANDARD_GRAVITY
 
 from . import compiled as _compiled
-from .evaluate import STANDARD_GRAVITY, Evaluator, numpy_function
+from .evaluate import Evaluator, numpy_function
 from .lambdify import lambdify
 
 RESULTS = ("nominal", "real", "delta")

@@ -25,7 +25,6 @@ delta as ``(N, n)`` arrays, chunk by chunk, the same numbers as
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,13 +32,12 @@ import numpy as np
 from kinerr import _html
 from kinerr.errors import KinerrError
 from kinerr.symbolic import DynamicModel
+from kinerr.units import DEG, MM_PER_M, STANDARD_GRAVITY
 
 from .batch import _validate
 from .evaluate import Evaluator
-from .inputs import STANDARD_GRAVITY, Inputs
+from .inputs import Inputs
 
-#: Millimetres per metre, for gravity shown in m/s^2 and prismatic rates in m/s.
-MM_PER_M = 1000.0
 #: The parts of the torque, in the order :func:`torque_terms` returns them.
 TORQUE_TERMS = ("inertial", "coriolis", "gravity", "friction")
 DYNAMICS_UNITS = {
@@ -63,7 +61,7 @@ class DynamicsEvaluator:
         self.evaluator = Evaluator(model, backend)
         revolute = np.array(model.robot.joint_is_revolute(), dtype=bool)
         #: interface rates (deg/s, mm/s) to SI (rad/s, m/s), per joint
-        self.si_scale = np.where(revolute, math.pi / 180.0, 1.0 / MM_PER_M)
+        self.si_scale = np.where(revolute, DEG, 1.0 / MM_PER_M)
         #: an SI unit rate (1 rad/s^2, 1 m/s^2) in the model's internal units (rad/s^2, mm/s^2)
         self.internal_unit = np.where(revolute, 1.0, MM_PER_M)
 

@@ -28,10 +28,11 @@ from kinerr import _html
 from kinerr.errors import KinerrError, KinerrNote
 from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.symbolic.cse import dag_size
+from kinerr.units import DEG, STANDARD_GRAVITY
 
 from . import compiled
 from .deltas import LABELS
-from .inputs import STANDARD_GRAVITY, Inputs
+from .inputs import Inputs
 from .lambdify import lambdify
 
 _SHAPES = {"position": (3,), "rotation": (3, 3), "v": (3,), "omega": (3,), "v_dot": (3,), "omega_dot": (3,)}
@@ -73,9 +74,9 @@ def error_symbols(model: KinematicModel) -> tuple[ErrorSymbol, ...]:
     for angles; radians inside the model)."""
     out = []
     for symbol, revolute in zip(model.symbols.dq, model.robot.joint_is_revolute()):
-        out.append(ErrorSymbol(symbol, "deg" if revolute else "mm", math.pi / 180 if revolute else 1.0))
+        out.append(ErrorSymbol(symbol, "deg" if revolute else "mm", DEG if revolute else 1.0))
     for symbol, (_, unit) in zip(model.symbols.dparams, model.robot.error_units):
-        out.append(ErrorSymbol(symbol, unit, math.pi / 180 if unit == "deg" else 1.0))
+        out.append(ErrorSymbol(symbol, unit, DEG if unit == "deg" else 1.0))
     return tuple(out)
 
 
@@ -335,9 +336,9 @@ class Evaluator:
         if self.vectorized:
             self._function = Vectorized(self.args, outputs, self._function)
         revolute = np.array(model.robot.joint_is_revolute(), dtype=bool)
-        self._joint_scale = np.where(revolute, math.pi / 180.0, 1.0)
+        self._joint_scale = np.where(revolute, DEG, 1.0)
         angles = model.robot.angle_parameters
-        self._parameter_scale = np.array([math.pi / 180.0 if p in angles else 1.0 for p in model.robot.parameter_names])
+        self._parameter_scale = np.array([DEG if p in angles else 1.0 for p in model.robot.parameter_names])
         self._error_scale = np.array([e.to_internal for e in self.errors])
 
     @property

@@ -14,9 +14,7 @@ from dataclasses import dataclass, replace
 from kinerr.errors import KinerrError
 from kinerr.limits import check_number
 from kinerr.robot import Robot, error_name
-
-#: Standard gravity, mm/s^2, the value of ``g`` unless told otherwise.
-STANDARD_GRAVITY = 9806.65
+from kinerr.units import STANDARD_GRAVITY
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,9 @@ from kinerr.analysis import (
     TorqueToleranceAnalysis,
     TrajectoryResult,
 )
-from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS, MM_PER_M
+from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS
 from kinerr.robot import Robot
+from kinerr.units import MM_PER_M
 
 
 def _values(values) -> str:

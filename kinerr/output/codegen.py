@@ -51,6 +51,7 @@ from kinerr.numeric import error_symbols
 from kinerr.robot import to_sympy
 from kinerr.symbolic import QUANTITIES, DynamicModel, KinematicModel
 from kinerr.symbolic.cse import common_subexpressions, substitute_together
+from kinerr.units import DEG, MM_PER_M, STANDARD_GRAVITY_SI
 
 LANGUAGES = ("python", "c", "matlab")
 #: Names the generated code uses itself, and words of Python, C and MATLAB.
@@ -476,16 +477,12 @@ def generate(model: KinematicModel, lang: str, header_name: str | None = None, n
 # it takes interface units and converts them itself (the factors of
 # DynamicsProgram.scales, the same as kinerr.numeric.Evaluator's).
 
-#: Gravity of the generated dynamics when the caller gives none, m/s^2, along -z of {0}.
-STANDARD_GRAVITY_SI = 9.80665
 #: What the generated dynamics returns, each of n values (N m; N for prismatic joints).
 DYNAMICS_OUTPUTS = ("tau_nominal", "tau_real", "tau_delta")
 #: Longer chains are eliminated in linear time (kinerr.symbolic.cse.common_subexpressions):
 #: SymEngine's cse can take time exponential in the depth of a long chain's
 #: graph (see kinerr.symbolic.cse); up to 40 joints it takes well under a second.
 MAX_SYMENGINE_CSE_JOINTS = 60
-_DEG = math.pi / 180.0  # deg -> rad, the factor kinerr.numeric.Evaluator multiplies by
-_MM_PER_M = 1000.0
 
 
 @dataclass(frozen=True)
@@ -521,7 +518,7 @@ def dynamics_program(model: DynamicModel, name: str | None = None) -> DynamicsPr
     errors = error_symbols(model.kinematic)
     revolute = robot.joint_is_revolute()
     angles = robot.angle_parameters
-    joint_scale = tuple(_DEG if r else 1.0 for r in revolute)
+    joint_scale = tuple(DEG if r else 1.0 for r in revolute)
     inputs = {
         "q": s.q,
         "qd": s.qd,
@@ -534,9 +531,9 @@ def dynamics_program(model: DynamicModel, name: str | None = None) -> DynamicsPr
         "q": joint_scale,
         "qd": joint_scale,
         "qdd": joint_scale,
-        "params": tuple(_DEG if p in angles else 1.0 for p in robot.parameter_names),
+        "params": tuple(DEG if p in angles else 1.0 for p in robot.parameter_names),
         "errors": tuple(e.to_internal for e in errors),
-        "g": (_MM_PER_M,),
+        "g": (float(MM_PER_M),),
     }
     joint_units = [("deg", "deg/s", "deg/s^2") if r else ("mm", "mm/s", "mm/s^2") for r in revolute]
     units = {

@@ -24,7 +24,8 @@ from matplotlib.figure import Figure
 from kinerr.analysis import ToleranceAnalysis, TrajectoryResult
 from kinerr.analysis.error_map import ErrorMap
 from kinerr.analysis.trajectory import TrajectoryTorques
-from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS, MM_PER_M
+from kinerr.numeric import DELTA_QUANTITIES, DELTA_UNITS, LABELS
+from kinerr.units import MM_PER_M
 
 _DPI = 110
 #: Where a legend inside the axes goes (never ``"best"``: its cost grows with the points drawn).

@@ -53,7 +53,6 @@ from kinerr.numeric import (
     DELTA_QUANTITIES,
     DELTA_UNITS,
     LABELS,
-    MM_PER_M,
     UNITS,
     Analysis,
     DynamicsAnalysis,
@@ -67,6 +66,7 @@ from kinerr.numeric import (
 from kinerr.numeric.frames import chain_frames
 from kinerr.robot import JointType, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel, derive_dynamics
+from kinerr.units import MM_PER_M
 
 if TYPE_CHECKING:
     from .robot_figure import RobotFigure

@@ -34,8 +34,9 @@ import symengine as se
 
 from kinerr.errors import KinerrError
 from kinerr.numeric import Inputs, example_inputs
-from kinerr.robot import MM_PER_M, JointType, Robot, yourdfpy_module
+from kinerr.robot import JointType, Robot, yourdfpy_module
 from kinerr.symbolic import fixed_location, make_symbols, matrix_from_axis_angle, model_terms
+from kinerr.units import DEG, MM_PER_M
 
 
 def _motion(joint, dq: float) -> np.ndarray:
@@ -51,9 +52,7 @@ def _motion(joint, dq: float) -> np.ndarray:
 
 def _parameter_values(robot: Robot, symbols, inputs: Inputs) -> dict:
     """The parameter symbols at the values of ``inputs`` (mm; rad for angle parameters)."""
-    return dict(
-        zip(symbols.params, (v * (math.pi / 180 if p in robot.angle_parameters else 1.0) for p, v in inputs.parameters))
-    )
+    return dict(zip(symbols.params, (v * (DEG if p in robot.angle_parameters else 1.0) for p, v in inputs.parameters)))
 
 
 def body_numbers(robot: Robot, inputs: Inputs) -> list[tuple[float, np.ndarray, np.ndarray] | None]:
@@ -110,7 +109,7 @@ def fixed_locations(robot: Robot, inputs: Inputs, real: bool) -> list[np.ndarray
     units = dict(robot.error_units)
     for symbol in symbols.dparams:
         name = str(symbol)
-        scale = math.pi / 180 if units[name] == "deg" else 1.0
+        scale = DEG if units[name] == "deg" else 1.0
         values[symbol] = named.get(name, 0.0) * scale if real else 0.0
     fixed = [joint.fixed for joint in robot.joints] + [robot.tool]
     out = []
@@ -121,7 +120,7 @@ def fixed_locations(robot: Robot, inputs: Inputs, real: bool) -> list[np.ndarray
         M = np.array(T.subs(values).tolist(), dtype=float)
         if real and i < robot.n:
             joint = robot.joints[i]
-            dq = inputs.dq[i] * (math.pi / 180 if joint.type is JointType.REVOLUTE else 1.0)
+            dq = inputs.dq[i] * (DEG if joint.type is JointType.REVOLUTE else 1.0)
             M = M @ _motion(joint, dq)
         out.append(M)
     return out

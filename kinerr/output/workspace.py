@@ -40,6 +40,7 @@ from kinerr.limits import require_finite
 from kinerr.numeric import Analysis, Inputs
 from kinerr.robot import parse_printed_expression, read_bounded, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
+from kinerr.units import STANDARD_GRAVITY
 
 from .files import check_destination, write_atomically
 from .matfile import mat_bytes, read_mat
@@ -55,8 +56,6 @@ MAX_EXPRESSION_CHARS = MAX_BYTES
 #: Longest robot name, source or parameter name (characters).
 MAX_TEXT_CHARS = 4096
 MAX_NAME_CHARS = 128
-#: Gravity when a saved analysis gives none (mm/s^2).
-STANDARD_GRAVITY = 9806.65
 
 
 def frame0_strings(model: KinematicModel) -> dict:

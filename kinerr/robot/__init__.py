@@ -28,11 +28,10 @@ from .inertial import check_inertia
 from .library import builtin_robot_names, load_robot, robot_file_text
 from .names import error_name, joint_symbol_names, reserved_names
 from .schema import robot_from_dict, robot_from_toml_text
-from .urdf import MM_PER_M, robot_text_from_urdf, rpy_from_matrix, yourdfpy_module
+from .urdf import robot_text_from_urdf, rpy_from_matrix, yourdfpy_module
 
 __all__ = [
     "FRAME_ERRORS",
-    "MM_PER_M",
     "CalibrationRecord",
     "Drive",
     "ErrorModel",

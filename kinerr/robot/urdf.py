@@ -59,10 +59,10 @@ import numpy as np
 
 from ..errors import KinerrError
 from ..limits import MAX_MAGNITUDE
+from ..units import MM_PER_M
 from .files import read_bounded
 from .inertial import TRIANGLE_TOLERANCE, check_inertia
 
-MM_PER_M = 1000.0
 #: Largest URDF file read (bytes).
 MAX_FILE_BYTES = 64 * 1024 * 1024
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}

@@ -64,8 +64,9 @@ import numpy as np
 from kinerr import _html
 from kinerr.errors import KinerrError
 from kinerr.symbolic import KinematicModel
+from kinerr.units import DEG
 
-from .model import _DEG, ToolPoseDerivatives, _vee, rotation_log
+from .model import ToolPoseDerivatives, _vee, rotation_log
 
 #: With fewer than six joints, the weight of the position in the merit of the backtracking (per mm^2, deg^2 = 1).
 _POSITION_WEIGHT = 1e6
@@ -195,7 +196,7 @@ def _limits(limits, n: int):
 
 def _residuals(p_target, R_target, p, R):
     """``e_p`` (mm) and ``e_w = log(R_target R^T)`` (deg), (N, 3) each."""
-    e_w = rotation_log(R_target @ np.transpose(R, (0, 2, 1))) / _DEG
+    e_w = rotation_log(R_target @ np.transpose(R, (0, 2, 1))) / DEG
     return p_target - p, e_w
 
 
@@ -335,7 +336,7 @@ def compensate(
         q_accepted[rows] = qc[rows]
         merit_accepted[rows] = merit[good]
         e_p, e_w, dp, dR, R = e_p[good], e_w[good], dp[good], dR[good], R[good]
-        Jw = _vee(np.einsum("nabk,ncb->nkac", dR, R)) / _DEG  # (N, n, 3): spatial, deg per unit
+        Jw = _vee(np.einsum("nabk,ncb->nkac", dR, R)) / DEG  # (N, n, 3): spatial, deg per unit
         Jw = np.transpose(Jw, (0, 2, 1))
         d = np.zeros((rows.size, n))  # (a pull towards q, s -= (I - J^+ J) d, is not used)
         free = np.ones((rows.size, n), dtype=bool)

@@ -11,10 +11,10 @@ import scipy.optimize
 
 from kinerr import _html
 from kinerr.errors import KinerrError
+from kinerr.units import DEG
 
 from .identifiability import Identifiability, _analyse, identifiability, row_weights
 from .model import (
-    _DEG,
     _frame,
     _jacobian,
     _pose_jacobian,
@@ -201,7 +201,7 @@ def _fit(
         # log(R_meas^T R_pred), rad: the negative of the documented residual log(R_pred^T R_meas)
         _, R, _, _ = terms
         B = corrected_base_frame(B0, values[m : m + 6])
-        Rt = Rt0 @ rotation_exp(values[m + 9 : m + 12] * _DEG)
+        Rt = Rt0 @ rotation_exp(values[m + 9 : m + 12] * DEG)
         R_pred = B[:3, :3] @ R @ Rt
         return rotation_log(np.transpose(measured_rotation, (0, 2, 1)) @ R_pred)
 
@@ -210,7 +210,7 @@ def _fit(
         terms = terms_of(values)
         r = position_residual(values, terms)
         if pose:
-            r = np.hstack([r, rotation_residual(values, terms) / _DEG])
+            r = np.hstack([r, rotation_residual(values, terms) / DEG])
         r = r.reshape(-1)
         r = r if weights is None else r * weights
         if prior_columns.size:
@@ -276,11 +276,11 @@ def _fit(
     distances = np.linalg.norm(position, axis=1)
     extra = {}
     if pose:
-        rotation = -rotation_residual(values, terms) / _DEG
+        rotation = -rotation_residual(values, terms) / DEG
         angles = np.linalg.norm(rotation, axis=1)
         extra = {
             "pose": True,
-            "target_rotation": Rt0 @ rotation_exp(values[m + 9 :] * _DEG),
+            "target_rotation": Rt0 @ rotation_exp(values[m + 9 :] * DEG),
             "orientation_residuals": rotation,
             "rms_deg": float(np.sqrt(np.mean(angles**2))),
             "max_residual_deg": float(angles.max()),

@@ -59,6 +59,7 @@ from kinerr.errors import KinerrError
 from kinerr.numeric import error_symbols, lambdify
 from kinerr.numeric.evaluate import Vectorized
 from kinerr.symbolic import KinematicModel
+from kinerr.units import DEG
 
 #: Names of the instrument-frame correction ``b`` and of the target ``t``.
 FRAME_UNKNOWNS = ("B_tx", "B_ty", "B_tz", "B_rx", "B_ry", "B_rz", "t_x", "t_y", "t_z")
@@ -66,7 +67,6 @@ FRAME_UNKNOWNS = ("B_tx", "B_ty", "B_tz", "B_rx", "B_ry", "B_rz", "t_x", "t_y", 
 POSE_FRAME_UNKNOWNS = (*FRAME_UNKNOWNS, "t_rx", "t_ry", "t_rz")
 _FRAME_UNITS = ("mm", "mm", "mm", "deg", "deg", "deg", "mm", "mm", "mm")
 _POSE_FRAME_UNITS = (*_FRAME_UNITS, "deg", "deg", "deg")
-_DEG = math.pi / 180.0
 
 
 def _skew(w) -> np.ndarray:
@@ -163,7 +163,7 @@ def corrected_base_frame(base_frame, correction) -> np.ndarray:
     B0 = np.asarray(base_frame, dtype=float)
     b = np.asarray(correction, dtype=float)
     step = np.eye(4)
-    step[:3, :3] = rotation_exp(b[3:6] * _DEG)
+    step[:3, :3] = rotation_exp(b[3:6] * DEG)
     step[:3, 3] = b[:3]
     return B0 @ step
 
@@ -181,7 +181,7 @@ def corrected_target_frame(target, correction) -> np.ndarray:
     """The target frame ``[R_t0 exp([c]x), t]`` (4, 4) in ``{n+1}`` from a ``target``
     (3-vector, mm, or 4x4 with the estimate ``R_t0``) and ``correction = c`` (deg)."""
     t, Rt0 = _pose_target(target)
-    return frame_matrix(Rt0 @ rotation_exp(np.asarray(correction, dtype=float).reshape(3) * _DEG), t)
+    return frame_matrix(Rt0 @ rotation_exp(np.asarray(correction, dtype=float).reshape(3) * DEG), t)
 
 
 def unknown_names(model, pose: bool = False) -> tuple[str, ...]:
@@ -240,11 +240,11 @@ class ToolPoseDerivatives:
         if vectorized:  # calls of many poses: the compiled column kernel
             self._function = Vectorized(self.args, outputs, self._function)
         robot = model.robot
-        self._joint_scale = np.where(np.array(robot.joint_is_revolute(), dtype=bool), _DEG, 1.0)
+        self._joint_scale = np.where(np.array(robot.joint_is_revolute(), dtype=bool), DEG, 1.0)
         self._error_scale = np.array([e.to_internal for e in self.errors])
         self._variable_scale = self._error_scale if wrt == "errors" else self._joint_scale
         angles = robot.angle_parameters
-        self._parameter_scale = np.array([_DEG if p in angles else 1.0 for p in robot.parameter_names])
+        self._parameter_scale = np.array([DEG if p in angles else 1.0 for p in robot.parameter_names])
         self.parameters = np.array([v for _, v in robot.parameters], dtype=float)
 
     @property
@@ -449,16 +449,16 @@ def _jacobian(terms, B0, b, t) -> np.ndarray:
     p, R, dp, dR = terms
     N, m = dp.shape[0], dp.shape[2]
     R0 = B0[:3, :3]
-    E = rotation_exp(b[3:6] * _DEG)
+    E = rotation_exp(b[3:6] * DEG)
     RB = R0 @ E
     y = p + R @ t
     de = np.einsum("ab,nbj->naj", RB, dp + np.einsum("nbcj,c->nbj", dR, t))
     J = np.empty((N, 3, m + 9))
     J[:, :, :m] = de
     J[:, :, m : m + 3] = R0
-    Jr = _right_jacobian(b[3:6] * _DEG)
+    Jr = _right_jacobian(b[3:6] * DEG)
     for k in range(3):
-        J[:, :, m + 3 + k] = np.cross(Jr[:, k], y) @ RB.T * _DEG
+        J[:, :, m + 3 + k] = np.cross(Jr[:, k], y) @ RB.T * DEG
     J[:, :, m + 6 : m + 9] = np.einsum("ab,nbc->nac", RB, R)
     return J.reshape(3 * N, m + 9)
 
@@ -469,13 +469,13 @@ def _pose_jacobian(terms, B0, b, t, Rt0, c) -> np.ndarray:
     N, m = dp.shape[0], dp.shape[2]
     J = np.zeros((N, 6, m + 12))
     J[:, :3, : m + 9] = _jacobian(terms, B0, b, t).reshape(N, 3, m + 9)
-    Rt = Rt0 @ rotation_exp(c * _DEG)
+    Rt = Rt0 @ rotation_exp(c * DEG)
     # vee(R^T dR/de_j): the body angular change of {n+1}, rad per unit
     w = _vee(np.einsum("nba,nbcj->njac", R, dR))  # (N, m, 3)
-    J[:, 3:, :m] = np.einsum("ba,njb->naj", Rt, w) / _DEG
+    J[:, 3:, :m] = np.einsum("ba,njb->naj", Rt, w) / DEG
     RRt = R @ Rt
-    J[:, 3:, m + 3 : m + 6] = np.transpose(RRt, (0, 2, 1)) @ _right_jacobian(b[3:6] * _DEG)
-    J[:, 3:, m + 9 : m + 12] = _right_jacobian(c * _DEG)
+    J[:, 3:, m + 3 : m + 6] = np.transpose(RRt, (0, 2, 1)) @ _right_jacobian(b[3:6] * DEG)
+    J[:, 3:, m + 9 : m + 12] = _right_jacobian(c * DEG)
     return J.reshape(6 * N, m + 12)
 
 

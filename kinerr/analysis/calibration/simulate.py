@@ -7,17 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from kinerr.errors import KinerrError
+from kinerr.units import DEG
 
-from .model import (
-    _DEG,
-    MeasurementModel,
-    _frame,
-    _pose_target,
-    frame_matrix,
-    measurement_model,
-    predict,
-    rotation_exp_rows,
-)
+from .model import MeasurementModel, _frame, _pose_target, frame_matrix, measurement_model, predict, rotation_exp_rows
 
 
 def random_poses(model, count: int, limits=None, seed=None) -> np.ndarray:
@@ -140,7 +132,7 @@ def simulate(
     exact_rotation = predict(mm, q, e, B, frame, pose=True)[:, :3, :3]
     measured_rotation = exact_rotation
     if noise_deg:
-        noise = rng.normal(0.0, float(noise_deg), size=(q.shape[0], 3)) * _DEG
+        noise = rng.normal(0.0, float(noise_deg), size=(q.shape[0], 3)) * DEG
         measured_rotation = exact_rotation @ rotation_exp_rows(noise)
     return SimulatedData(
         q, measured, exact, e, B, t, float(noise_mm), True, measured_rotation, exact_rotation, Rt, float(noise_deg)

@@ -26,6 +26,7 @@ import numpy as np
 
 from kinerr import _html
 from kinerr.errors import KinerrError
+from kinerr.units import DEG
 
 from .identifiability import identifiability
 from .identify import Calibration, identify, register
@@ -199,7 +200,7 @@ def _residual_distances(mm: MeasurementModel, data: Measurements, fit: Calibrati
 
 def _rotations(data: Measurements) -> np.ndarray:
     """The measured orientations of pose data as rotation matrices (N, 3, 3)."""
-    return rotation_exp_rows(data.rotation * (math.pi / 180.0))
+    return rotation_exp_rows(data.rotation * DEG)
 
 
 def _robust_scale(residuals: np.ndarray) -> float:
