@@ -13,7 +13,12 @@ or run without bound:
 * seeds: whole numbers from 0 to :data:`MAX_SEED`;
 * time steps and durations: at least :data:`MIN_TIME` (1 ns);
 * robots: at most :data:`MAX_JOINTS` joints (and robot files of at most
-  16 MiB, :data:`kinerr.robot.library.MAX_FILE_BYTES`).
+  16 MiB, :data:`MAX_ROBOT_FILE_BYTES`).
+
+Every other user-facing limit is defined here too, once, and imported by the
+module that enforces it: the expressions of robot file cells, the sizes of
+the files kinerr reads, the counts of samples, rows and poses, and the
+calibration options' ranges.
 
 The message of every refusal names where the value came from (``where``: the
 option, the file and field, or the row and column) and the rule it broke.
@@ -37,6 +42,68 @@ MAX_SEED = 2**64 - 1
 MIN_TIME = 1e-9
 #: The most joints a robot may have (far beyond any serial robot; checked before any symbolic work).
 MAX_JOINTS = 500
+
+_MIB = 1024 * 1024
+
+# Expressions in robot file cells (kinerr.robot.expr).
+#: Longest expression text in a robot file, in characters.
+MAX_EXPRESSION_LENGTH = 10_000
+#: Deepest nesting of parentheses, function calls, unary signs and powers
+#: (``((l1))`` has 2 levels, ``--l1`` 2, ``2**3**4`` 2).
+MAX_NESTING_DEPTH = 100
+#: Most digits in a number (its mantissa, leading zeros not counted).
+MAX_LITERAL_DIGITS = 30
+#: Largest magnitude of a numeric exponent (``l1**64``, ``l1**-64``, ``l1**0.5``),
+#: also of the powers a power makes (``(l1**8)**16`` is ``l1**128``: refused).
+MAX_EXPONENT = 64
+#: Most decimal digits of an exact number that a power makes (``10**64`` has 65).
+MAX_POWER_DIGITS = 1_000
+
+# Files read, in bytes (refused before reading).
+#: Largest robot file read.
+MAX_ROBOT_FILE_BYTES = 16 * _MIB
+#: Largest URDF file read.
+MAX_URDF_BYTES = 64 * _MIB
+#: Largest workspace file read; also the most that the compressed parts of a
+#: ``.mat`` file may expand to.
+MAX_WORKSPACE_BYTES = 256 * _MIB
+#: Largest dynamics result read: a result of 1000 joints is about 100 kB. A
+#: larger file is not taken for one (``kinerr show`` reads it as a workspace).
+MAX_DYNAMICS_RESULT_BYTES = 16 * _MIB
+#: Largest calibration result file read: a result holds a few numbers per error.
+MAX_CALIBRATION_RESULT_BYTES = 16 * _MIB
+#: Largest CSV file read (trajectories, measurements, poses, joint commands).
+MAX_CSV_BYTES = 512 * _MIB
+#: Longest robot name, source or parameter name in a workspace (characters).
+MAX_TEXT_CHARS = 4096
+#: Longest name of a quantity or error in a workspace (characters).
+MAX_NAME_CHARS = 128
+
+# Counts.
+#: Most Monte Carlo samples (every ``|delta|`` is kept for the percentiles: 48 bytes a sample).
+MAX_MONTE_CARLO_SAMPLES = 100_000_000
+#: Most samples a trajectory may have, from waypoints or a CSV file (each is
+#: evaluated and written to the CSV files).
+MAX_TRAJECTORY_SAMPLES = 10_000_000
+#: Most rows of data in a CSV file (the header not counted), counted while it is
+#: read: as many as a trajectory may have samples, since each row is evaluated and
+#: written again.
+MAX_CSV_ROWS = MAX_TRAJECTORY_SAMPLES
+#: Most simulated measurement poses (``simulate-measurements --poses``).
+MAX_SIMULATED_POSES = 1_000_000
+#: Most random poses of ``identifiability --poses``.
+MAX_IDENTIFIABILITY_POSES = 100_000
+#: Most poses ``plan-poses`` chooses (``--count``).
+MAX_PLANNED_POSES = 10_000
+#: Most candidate poses ``plan-poses`` chooses from (``--candidates``).
+MAX_CANDIDATE_POSES = 200_000
+
+# Calibration options.
+#: Largest noise standard deviations simulated (a tracker's noise is hundredths of a mm or deg).
+MAX_NOISE_MM = 1000.0
+MAX_NOISE_DEG = 90.0
+#: Largest coordinate of a frame or target given on the command line (mm): 1 km.
+MAX_COORDINATE_MM = 1e6
 
 
 def _shown(value) -> str:

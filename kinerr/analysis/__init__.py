@@ -42,7 +42,6 @@ from .sensitivity import (
     sensitivity_analysis,
 )
 from .tolerance import (
-    MAX_SAMPLES,
     NORMAL_BOUND_SIGMAS,
     Distribution,
     Statistics,
@@ -90,7 +89,6 @@ from .trajectory import (
 __all__ = [
     "FRAME_UNKNOWNS",
     "LOSSES",
-    "MAX_SAMPLES",
     "MAX_TORQUE_NUMBERS",
     "NORMAL_BOUND_SIGMAS",
     "Calibration",

@@ -7,10 +7,10 @@ a finite number within :data:`kinerr.limits.MAX_MAGNITUDE` (read by
 line and the column (a row's line is the line where it ends: a quoted cell may
 hold a line break).
 
-Limits, checked while reading: a file of at most :data:`MAX_BYTES`; a cell of
+Limits, checked while reading: a file of at most :data:`MAX_CSV_BYTES`; a cell of
 at most :data:`MAX_CELL_CHARS` characters (a longer one is refused, naming its
-line and column); at most :data:`MAX_ROWS` rows of data (10 million, the limit
-of waypoint trajectories, :data:`kinerr.analysis.trajectory.MAX_SAMPLES`),
+line and column); at most :data:`MAX_CSV_ROWS` rows of data (10 million, the limit
+of waypoint trajectories, :data:`kinerr.limits.MAX_TRAJECTORY_SAMPLES`),
 counted as the rows come, before more memory is taken.
 
 Large files are streamed: the rows are parsed :data:`BLOCK_ROWS` at a time
@@ -33,14 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from kinerr.errors import KinerrError
-from kinerr.limits import MAX_MAGNITUDE
+from kinerr.limits import MAX_CSV_BYTES, MAX_CSV_ROWS, MAX_MAGNITUDE
 from kinerr.robot import number_from_text, read_bounded, read_bounded_text
 
-#: Largest CSV file read (bytes); larger ones are refused before reading.
-MAX_BYTES = 512 * 1024 * 1024
-#: Most rows of data (the header not counted) in a CSV file: the limit of a
-#: waypoint trajectory's samples, since each row is evaluated and written again.
-MAX_ROWS = 10_000_000
 #: Longest cell (characters): the ``csv`` module's field limit. A number never needs more.
 MAX_CELL_CHARS = csv.field_size_limit()
 #: Rows parsed (read) and formatted (written) per block.
@@ -50,10 +45,10 @@ BLOCK_ROWS = 16384
 def read_text(path: str | Path, what: str) -> str:
     """The text of the CSV file at ``path``; ``what`` names it in messages ("trajectory file").
 
-    Only regular files of at most :data:`MAX_BYTES` are read (not ``/dev/zero``, a FIFO, ...).
+    Only regular files of at most :data:`MAX_CSV_BYTES` are read (not ``/dev/zero``, a FIFO, ...).
     The readers here do not need it: :func:`read_numeric_table` streams the file.
     """
-    return read_bounded_text(path, what, MAX_BYTES, "utf-8-sig")
+    return read_bounded_text(path, what, MAX_CSV_BYTES, "utf-8-sig")
 
 
 #: A cell of a CSV record: quoted (doubled quotes inside) or plain, up to the next comma.
@@ -186,7 +181,7 @@ def _table(
     records: _Records, allowed: Collection[str], columns_help: str, max_rows: int | None
 ) -> tuple[list[str], np.ndarray, np.ndarray]:
     source = records.source
-    max_rows = MAX_ROWS if max_rows is None else max_rows
+    max_rows = MAX_CSV_ROWS if max_rows is None else max_rows
     header: list[str] = []
     while _is_blank(header):
         rows, lines = records.block(1)
@@ -231,7 +226,7 @@ def numeric_table(
     Returns the column names (in file order), the numbers as an array
     (rows, columns) and the line number of each row (an integer array). A column
     not in ``allowed`` is an error whose message lists ``columns_help``; more
-    than ``max_rows`` rows of data (None: :data:`MAX_ROWS`) are refused, counted
+    than ``max_rows`` rows of data (None: :data:`MAX_CSV_ROWS`) are refused, counted
     while the rows are read.
     """
     text = text.removeprefix("\ufeff")
@@ -243,10 +238,10 @@ def read_numeric_table(
 ) -> tuple[list[str], np.ndarray, np.ndarray]:
     """:func:`numeric_table` of the CSV file at ``path`` (``what`` names it in
     messages: "trajectory file"), streamed: the file's bytes are read with
-    :func:`kinerr.robot.read_bounded` (a regular file of at most :data:`MAX_BYTES`),
+    :func:`kinerr.robot.read_bounded` (a regular file of at most :data:`MAX_CSV_BYTES`),
     then decoded (UTF-8, a byte-order mark dropped) and parsed a block of rows at
     a time, never held as one text nor as a list of rows."""
-    content = read_bounded(path, what, MAX_BYTES)
+    content = read_bounded(path, what, MAX_CSV_BYTES)
 
     def open_lines():
         return io.TextIOWrapper(io.BytesIO(content), encoding="utf-8-sig", newline="")

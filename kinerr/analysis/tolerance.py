@@ -47,7 +47,7 @@ import symengine as se
 
 from kinerr import _html
 from kinerr.errors import KinerrError
-from kinerr.limits import check_seed
+from kinerr.limits import MAX_MONTE_CARLO_SAMPLES, check_seed
 from kinerr.numeric import (
     DELTA_QUANTITIES,
     DELTA_UNITS,
@@ -70,9 +70,6 @@ NORMAL_BOUND_SIGMAS = 3.0
 
 #: Samples evaluated per batch (fixed, so a seed gives the same numbers always).
 CHUNK = 65536
-
-#: Largest number of samples (every ``|delta|`` is kept for the percentiles: 48 bytes a sample).
-MAX_SAMPLES = 100_000_000
 
 
 class Distribution(enum.Enum):
@@ -486,10 +483,12 @@ def worst_case_bounds(sensitivity: dict, half_widths: np.ndarray) -> dict:
 
 
 def check_sampling(robot: str, tolerances: Tolerances, samples: int, seed: int) -> int:
-    """Check a Monte Carlo run's ``samples`` (1 to :data:`MAX_SAMPLES`), ``seed``
+    """Check a Monte Carlo run's ``samples`` (1 to :data:`MAX_MONTE_CARLO_SAMPLES`), ``seed``
     and that some tolerance is above zero; returns the seed."""
-    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_SAMPLES:
-        raise KinerrError(f"the number of samples must be an integer from 1 to {MAX_SAMPLES}, got {samples!r}")
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= MAX_MONTE_CARLO_SAMPLES:
+        raise KinerrError(
+            f"the number of samples must be an integer from 1 to {MAX_MONTE_CARLO_SAMPLES}, got {samples!r}"
+        )
     seed = check_seed(seed, "seed")
     if not tolerances.any:
         raise KinerrError(

@@ -5,7 +5,7 @@ joint coordinates ``q`` (deg for revolute joints, mm for prismatic ones), the
 velocities ``qd`` (per s) and the accelerations ``qdd`` (per s^2). It comes
 from a CSV file (:func:`read_trajectory_csv`) or from joint-space waypoints
 with a motion profile (:func:`waypoint_trajectory`). Either way it has at most
-:data:`MAX_SAMPLES` (10 million) samples: a CSV file's rows are counted while it
+:data:`MAX_TRAJECTORY_SAMPLES` (10 million) samples: a CSV file's rows are counted while it
 is read (streamed, :mod:`kinerr.analysis.csvdata`), a waypoint trajectory's
 samples before they are made. CSV times increase by at least
 :data:`kinerr.limits.MIN_TIME` (1 ns) from row to row and every cell is a
@@ -57,7 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from kinerr.errors import KinerrError
-from kinerr.limits import MIN_TIME
+from kinerr.limits import MAX_CSV_ROWS, MAX_TRAJECTORY_SAMPLES, MIN_TIME
 from kinerr.numeric import (
     DELTA_QUANTITIES,
     DynamicsEvaluator,
@@ -81,9 +81,6 @@ SPLINE_MIN_SAMPLES = 4
 #: Rows evaluated per batch.
 CHUNK = 8192
 
-#: Most samples a trajectory may have, from waypoints or a CSV file (each is
-#: evaluated and written to the CSV files).
-MAX_SAMPLES = 10_000_000
 
 _VECTOR_QUANTITIES = ("position", "v", "omega", "v_dot", "omega_dot")
 
@@ -209,12 +206,6 @@ def spline_derivatives(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 # ------------------------------------------------------------------ CSV input
-
-
-#: Most rows of samples in a trajectory CSV file: as many as a waypoint
-#: trajectory may have (:data:`MAX_SAMPLES`, 10 million), counted while the file
-#: is read (:func:`kinerr.analysis.csvdata.read_numeric_table`).
-MAX_CSV_ROWS = MAX_SAMPLES
 
 
 def _columns(n: int) -> tuple[dict, set, str]:
@@ -400,10 +391,10 @@ def waypoint_trajectory(
         raise KinerrError(f"the acceleration fraction must be in (0, 0.5], got {accel_fraction:g}")
     with np.errstate(over="ignore"):  # the number of steps of each segment, checked before any allocation
         ratios = times / dt
-    if not np.all(np.isfinite(ratios)) or float(np.sum(np.ceil(ratios))) > MAX_SAMPLES:
+    if not np.all(np.isfinite(ratios)) or float(np.sum(np.ceil(ratios))) > MAX_TRAJECTORY_SAMPLES:
         total = float(np.sum(times))
         raise KinerrError(
-            f"{total:g} s of motion sampled every {dt:g} s would be more than {MAX_SAMPLES:,} samples; "
+            f"{total:g} s of motion sampled every {dt:g} s would be more than {MAX_TRAJECTORY_SAMPLES:,} samples; "
             "give a larger time step (--dt) or shorter segments"
         )
     t_parts, q_parts, qd_parts, qdd_parts = [], [], [], []

@@ -75,7 +75,7 @@ def integer(text: str, label: str) -> int:
 
 
 def samples_and_seed(args) -> tuple[int, int]:
-    """``--samples`` (a whole number; its range, 1 to :data:`kinerr.analysis.MAX_SAMPLES`,
+    """``--samples`` (a whole number; its range, 1 to :data:`kinerr.limits.MAX_MONTE_CARLO_SAMPLES`,
     is checked, and said, by :func:`kinerr.analysis.check_sampling`) and ``--seed``."""
     bound = int(MAX_MAGNITUDE)  # any number the option may hold: the range is the library's to say
     return whole_number(args.samples, "--samples", -bound, bound), seed(args.seed)

@@ -6,11 +6,9 @@ import numpy as np
 
 from kinerr.analysis.calibration import corrected_base_frame
 from kinerr.errors import KinerrError
+from kinerr.limits import MAX_COORDINATE_MM
 
 from ._common import vector, whole_number
-
-#: Largest coordinate of a frame or target given on the command line (mm): 1 km.
-MAX_COORDINATE_MM = 1e6
 
 
 def _bounded(values, label: str):

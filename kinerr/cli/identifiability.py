@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 from kinerr.analysis.calibration import identifiability, pose_limits, random_poses, read_poses
-from kinerr.limits import require_finite
+from kinerr.limits import MAX_IDENTIFIABILITY_POSES, require_finite
 from kinerr.output.calibration_tables import identifiability_dict, identifiability_table
 from kinerr.symbolic import derive_model
 
 from ._calibration_args import point_from_text, positive_integer
 from ._common import add_robot_argument, print_json, robot_from_args, seed
-
-MAX_POSES = 100_000
 
 
 def register(sub) -> None:
@@ -40,7 +38,12 @@ def run(args) -> int:
     if args.poses:
         q = read_poses(args.poses, robot)
     else:
-        q = random_poses(model, positive_integer(args.count, "--poses", MAX_POSES), pose_limits(robot), seed(args.seed))
+        q = random_poses(
+            model,
+            positive_integer(args.count, "--poses", MAX_IDENTIFIABILITY_POSES),
+            pose_limits(robot),
+            seed(args.seed),
+        )
     target = point_from_text(args.target, "--target")
     result = identifiability(model, q, target=target, pose=args.pose)
     require_finite(identifiability_dict(result, robot.name, robot.error_model, len(q), pose=args.pose), "the result")

@@ -6,15 +6,12 @@ from pathlib import Path
 
 from kinerr.analysis.calibration import PLAN_CRITERIA, plan_poses, pose_limits, poses_csv
 from kinerr.errors import KinerrError
-from kinerr.limits import require_finite
+from kinerr.limits import MAX_CANDIDATE_POSES, MAX_PLANNED_POSES, require_finite
 from kinerr.output import check_destination, write_atomically
 from kinerr.symbolic import derive_model
 
 from ._calibration_args import point_from_text, positive_integer
 from ._common import add_robot_argument, print_json, robot_from_args, seed
-
-MAX_POSES = 10_000
-MAX_CANDIDATES = 200_000
 
 
 def register(sub) -> None:
@@ -42,8 +39,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     robot = robot_from_args(args)
-    count = positive_integer(args.count, "--count", MAX_POSES)
-    candidates = positive_integer(args.candidates, "--candidates", MAX_CANDIDATES)
+    count = positive_integer(args.count, "--count", MAX_PLANNED_POSES)
+    candidates = positive_integer(args.candidates, "--candidates", MAX_CANDIDATE_POSES)
     if candidates < count:
         raise KinerrError(f"--candidates: the pool of {candidates} is smaller than --count {count}")
     out = Path(args.output) if args.output is not None else None

@@ -18,18 +18,13 @@ from kinerr.analysis.calibration import (
     truth_dict,
 )
 from kinerr.errors import KinerrError
-from kinerr.limits import require_finite
+from kinerr.limits import MAX_NOISE_DEG, MAX_NOISE_MM, MAX_SIMULATED_POSES, require_finite
 from kinerr.numeric import example_inputs, with_overrides
 from kinerr.output import check_destinations, write_files_atomically
 from kinerr.symbolic import derive_model
 
 from ._calibration_args import frame_from_text, point_from_text, positive_integer
 from ._common import add_robot_argument, assignments, number, robot_from_args, seed, vector
-
-MAX_POSES = 1_000_000
-#: Largest noise standard deviations accepted (a tracker's noise is hundredths of a mm or deg).
-MAX_NOISE_MM = 1000.0
-MAX_NOISE_DEG = 90.0
 
 
 def register(sub) -> None:
@@ -66,7 +61,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     robot = robot_from_args(args)
-    count = positive_integer(args.poses, "--poses", MAX_POSES) if args.poses is not None else None
+    count = positive_integer(args.poses, "--poses", MAX_SIMULATED_POSES) if args.poses is not None else None
     rng_seed = seed(args.seed)
     noise = number(args.noise, "--noise", bounded=False)
     if not 0 <= noise <= MAX_NOISE_MM:

@@ -36,7 +36,7 @@ import numpy as np
 
 from kinerr.analysis.calibration import LOSSES, CalibrationRun, measurement_model, predict
 from kinerr.errors import KinerrError
-from kinerr.limits import require_finite
+from kinerr.limits import MAX_CALIBRATION_RESULT_BYTES, require_finite
 from kinerr.robot import read_bounded_text
 
 #: The residual sets, in the order of the report's tables.
@@ -68,9 +68,6 @@ _STATUSES = ("identified", "fixed")
 _UNITS = ("deg", "mm")
 #: How closely the saved RMS and largest residuals must match the saved lists (relative).
 _CONSISTENCY = 1e-9
-
-#: The largest calibration result file read (bytes): a result holds a few numbers per error.
-MAX_RESULT_BYTES = 16 * 1024 * 1024
 
 
 def residual_distances(run: CalibrationRun, model) -> dict:
@@ -313,10 +310,10 @@ def calibration_result_from_dict(data, source: str = "<calibration result>") -> 
 
 def read_calibration_result(path: str | Path) -> dict:
     """Read and check a saved calibration result file (:func:`calibration_result_from_dict`):
-    a regular file of at most :data:`MAX_RESULT_BYTES`."""
+    a regular file of at most :data:`MAX_CALIBRATION_RESULT_BYTES`."""
     if Path(path).is_dir():
         raise KinerrError(f"calibration result {str(path)!r} is a folder; give the path of a .json file")
-    text = read_bounded_text(path, "calibration result", MAX_RESULT_BYTES, encoding="utf-8-sig")
+    text = read_bounded_text(path, "calibration result", MAX_CALIBRATION_RESULT_BYTES, encoding="utf-8-sig")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

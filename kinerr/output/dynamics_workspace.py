@@ -26,7 +26,7 @@ mm), ``g`` (m/s^2), ``parameters``, ``errors`` (structs by name), ``wrench``,
 
 Reading (:func:`load_dynamics`, for ``kinerr show``) is defensive, as for a
 workspace (:mod:`kinerr.output.workspace`, whose checks it uses): a regular
-file of at most :data:`MAX_BYTES`; every field checked (types, lengths as
+file of at most :data:`MAX_DYNAMICS_RESULT_BYTES`; every field checked (types, lengths as
 many as ``q``, finite numbers, ``delta = nominal - real``) before anything is
 printed, a bad one refused in one line naming it: ``'d.json' is not a valid
 kinerr dynamics workspace: nominal.tau: expected 6 numbers, got 5``.
@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from kinerr.errors import KinerrError
-from kinerr.limits import require_finite
+from kinerr.limits import MAX_DYNAMICS_RESULT_BYTES, require_finite
 from kinerr.numeric import TORQUE_TERMS, DynamicsAnalysis, Inputs
 from kinerr.robot import Robot, read_bounded
 
@@ -66,9 +66,6 @@ from .workspace import (
 )
 from .workspace import _mapping as _checked_mapping
 
-#: Largest dynamics result read (bytes): a result of 1000 joints is about 100 kB.
-#: A larger file is not taken for one (``kinerr show`` reads it as a workspace).
-MAX_BYTES = 16 * 1024 * 1024
 #: The results a file holds, and the parts each may have besides ``tau``.
 RESULTS = ("nominal", "real", "delta")
 PARTS = ("tau", *TORQUE_TERMS)
@@ -256,7 +253,7 @@ def _read_mat(content: bytes, name: str) -> tuple[dict, dict] | None:
     a damaged file), after refusing a compression bomb."""
     from scipy.io import loadmat
 
-    _check_expanded_size(content, name, MAX_BYTES)
+    _check_expanded_size(content, name, MAX_DYNAMICS_RESULT_BYTES)
     return _isolated(_mat_structure, name, loadmat, content, name)
 
 
@@ -313,18 +310,18 @@ def _is_small_regular_file(path: str | Path) -> bool:
         info = os.stat(path)
     except (OSError, ValueError):
         return False
-    return stat.S_ISREG(info.st_mode) and info.st_size <= MAX_BYTES
+    return stat.S_ISREG(info.st_mode) and info.st_size <= MAX_DYNAMICS_RESULT_BYTES
 
 
 def load_dynamics(path: str | Path) -> dict | None:
     """The checked result (:func:`check_dynamics`) of a file written by
     ``kinerr dynamics --save``, or None when the file is not one (a workspace,
-    a file that is not JSON or MATLAB, larger than :data:`MAX_BYTES`, or
+    a file that is not JSON or MATLAB, larger than :data:`MAX_DYNAMICS_RESULT_BYTES`, or
     missing: :func:`kinerr.output.load_workspace` then says what it is).
     A dynamics result with a bad field raises a :class:`KinerrError` naming it."""
     if not _is_small_regular_file(path):
         return None
-    content = read_bounded(path, "workspace", MAX_BYTES)
+    content = read_bounded(path, "workspace", MAX_DYNAMICS_RESULT_BYTES)
     name = repr(str(path))
     variables: dict = {}
     if Path(path).suffix.lower() == ".mat":

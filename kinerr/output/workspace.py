@@ -12,7 +12,7 @@ kinerr's own safe parser, never with ``eval``. Files are written atomically
 (:func:`kinerr.output.files.write_atomically`), so a failed or killed run
 leaves no partial file.
 
-Reading is defensive: only a regular file of at most :data:`MAX_BYTES` is read,
+Reading is defensive: only a regular file of at most :data:`MAX_WORKSPACE_BYTES` is read,
 and its content, whether JSON or a ``.mat`` file (which
 :func:`kinerr.output.matfile.read_mat` turns into the same structure first), goes
 through one checker, :func:`workspace_from_dict`. A file of the wrong shape is
@@ -36,7 +36,7 @@ import sympy
 
 from kinerr.display import require_printable
 from kinerr.errors import KinerrError
-from kinerr.limits import require_finite
+from kinerr.limits import MAX_NAME_CHARS, MAX_TEXT_CHARS, MAX_WORKSPACE_BYTES, require_finite
 from kinerr.numeric import Analysis, Inputs
 from kinerr.robot import parse_printed_expression, read_bounded, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
@@ -46,16 +46,10 @@ from .files import check_destination, write_atomically
 from .matfile import mat_bytes, read_mat
 
 FORMAT_VERSION = 1
-#: Largest workspace file read (bytes), refused before reading; also the most
-#: that the compressed parts of a ``.mat`` file may expand to.
-MAX_BYTES = 256 * 1024 * 1024
 #: Longest saved expression read back (characters): as large as a file may be, since
 #: kinerr itself writes expressions of tens of millions of characters (the Panda's
 #: full error model: 38 million in one v_dot component, 160 MB in all).
-MAX_EXPRESSION_CHARS = MAX_BYTES
-#: Longest robot name, source or parameter name (characters).
-MAX_TEXT_CHARS = 4096
-MAX_NAME_CHARS = 128
+MAX_EXPRESSION_CHARS = MAX_WORKSPACE_BYTES
 
 
 def frame0_strings(model: KinematicModel) -> dict:
@@ -470,9 +464,9 @@ def analysis_from_dict(data: dict) -> Analysis:
 
 def read_workspace_bytes(path: str | Path) -> bytes:
     """The bytes of the workspace file at ``path``: a regular file (not
-    ``/dev/zero``, a FIFO, a directory) of at most :data:`MAX_BYTES`, both
+    ``/dev/zero``, a FIFO, a directory) of at most :data:`MAX_WORKSPACE_BYTES`, both
     checked before reading (:func:`kinerr.robot.read_bounded`)."""
-    return read_bounded(path, "workspace", MAX_BYTES)
+    return read_bounded(path, "workspace", MAX_WORKSPACE_BYTES)
 
 
 def _json_int(text: str):
@@ -502,7 +496,7 @@ def load_workspace(path: str | Path, *, keep_expressions: bool = True) -> Worksp
     name = repr(str(path))
     variables: dict = {}
     if Path(path).suffix.lower() == ".mat":
-        data, variables = read_mat(path, content, MAX_BYTES)
+        data, variables = read_mat(path, content, MAX_WORKSPACE_BYTES)
     else:
         try:
             data = json.loads(content.decode("utf-8-sig"), parse_int=_json_int)

@@ -48,25 +48,21 @@ import symengine as se
 import sympy
 
 from kinerr.errors import KinerrError
-from kinerr.limits import MAX_MAGNITUDE, check_number
+from kinerr.limits import (
+    MAX_EXPONENT,
+    MAX_EXPRESSION_LENGTH,
+    MAX_LITERAL_DIGITS,
+    MAX_MAGNITUDE,
+    MAX_NESTING_DEPTH,
+    MAX_POWER_DIGITS,
+    check_number,
+)
 
-#: Longest expression text in a robot file, in characters.
-MAX_EXPRESSION_LENGTH = 10_000
 #: Longest expression read back from a saved workspace, in characters. kinerr's
 #: own full error models print long entries (the Panda's longest has 38 million
 #: characters), so this bound is the largest workspace file (256 MiB); the other
 #: limits are those of robot files.
 MAX_PRINTED_EXPRESSION_LENGTH = 256 * 1024 * 1024
-#: Deepest nesting of parentheses, function calls, unary signs and powers
-#: (``((l1))`` has 2 levels, ``--l1`` 2, ``2**3**4`` 2).
-MAX_NESTING_DEPTH = 100
-#: Most digits in a number (its mantissa, leading zeros not counted).
-MAX_LITERAL_DIGITS = 30
-#: Largest magnitude of a numeric exponent (``l1**64``, ``l1**-64``, ``l1**0.5``),
-#: also of the powers a power makes (``(l1**8)**16`` is ``l1**128``: refused).
-MAX_EXPONENT = 64
-#: Most decimal digits of an exact number that a power makes (``10**64`` has 65).
-MAX_POWER_DIGITS = 1_000
 _EXPONENT_RULE = f"powers are limited to |exponent| <= {MAX_EXPONENT}"
 #: The largest finite float, as an integer: integers beyond it are not finite numbers.
 FLOAT_MAX_INT = int(sys.float_info.max)

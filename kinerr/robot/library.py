@@ -8,13 +8,12 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from kinerr.limits import MAX_ROBOT_FILE_BYTES
+
 from ..errors import KinerrError
 from .description import Robot
 from .files import read_bounded_text
 from .schema import robot_from_toml_text
-
-#: Largest robot file read (bytes).
-MAX_FILE_BYTES = 16 * 1024 * 1024
 
 
 def builtin_robot_names() -> tuple[str, ...]:
@@ -34,7 +33,7 @@ def robot_file_text(spec: str | Path) -> tuple[str, str]:
         return text, f"builtin:{spec_text}"
     path = Path(spec_text)
     if path.suffix.lower() == ".toml" or path.exists() or "/" in spec_text:
-        return read_bounded_text(path, "robot file", MAX_FILE_BYTES), spec_text
+        return read_bounded_text(path, "robot file", MAX_ROBOT_FILE_BYTES), spec_text
     raise KinerrError(
         f"unknown robot {spec_text!r}; built-in robots: {', '.join(builtin_robot_names())} "
         "(or give the path of a .toml robot file)"

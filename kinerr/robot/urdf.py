@@ -58,13 +58,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KinerrError
-from ..limits import MAX_MAGNITUDE
+from ..limits import MAX_MAGNITUDE, MAX_URDF_BYTES
 from ..units import MM_PER_M
 from .files import read_bounded
 from .inertial import TRIANGLE_TOLERANCE, check_inertia
 
-#: Largest URDF file read (bytes).
-MAX_FILE_BYTES = 64 * 1024 * 1024
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _NAMED_AXES = {(1, 0, 0): "x", (0, 1, 0): "y", (0, 0, 1): "z", (-1, 0, 0): "-x", (0, -1, 0): "-y", (0, 0, -1): "-z"}
 #: Rounding of imported numbers (mm, deg): far below any tolerance of interest,
@@ -85,7 +83,7 @@ def _load(path: str | Path):
     from lxml import etree
 
     path = Path(path)
-    data = read_bounded(path, "URDF file", MAX_FILE_BYTES)
+    data = read_bounded(path, "URDF file", MAX_URDF_BYTES)
     try:
         root = etree.fromstring(data)
     except etree.XMLSyntaxError as exc:

@@ -14,7 +14,7 @@ Every cell must be a finite number within :data:`kinerr.limits.MAX_MAGNITUDE`
 (1e12) and every ``q`` within the robot's joint limits; messages name the file,
 the line and the column. Files are read with the streamed CSV reader of
 :mod:`kinerr.analysis.csvdata` (a byte-order mark ignored, at most
-:data:`kinerr.analysis.csvdata.MAX_ROWS` rows).
+:data:`kinerr.limits.MAX_CSV_ROWS` rows).
 """
 
 from __future__ import annotations
