@@ -18,7 +18,8 @@ import time
 
 import numpy as np
 
-from kinerr.analysis import CHUNK, SensitivityEvaluator, first_order_model, model_tolerances, monte_carlo, sample_errors
+from kinerr.analysis import SensitivityEvaluator, first_order_model, model_tolerances, monte_carlo, sample_errors
+from kinerr.analysis.tolerance import CHUNK
 from kinerr.numeric import Evaluator, deltas, example_inputs, norms, outputs_from_rows
 from kinerr.robot import load_robot
 from kinerr.symbolic import derive_model

@@ -6,11 +6,10 @@ requested output for the nominal geometry (errors 0), the real one, and delta
 = nominal - real, as arrays. It runs the model compiled once
 (:class:`kinerr.numeric.evaluate.Evaluator`: SymEngine's LLVM JIT with the common
 subexpressions of all outputs shared) over chunks of rows, so the work space
-stays bounded whatever N is, or, on batches of
-:data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` rows
-or more, the compiled column kernel (:mod:`kinerr.numeric.compiled`), which
-splits the rows between the machine's cores by threads (no processes, no
-shared memory); the LLVM route runs on one thread.
+stays bounded whatever N is, or, on large batches, the compiled column kernel
+(:mod:`kinerr.numeric.compiled`), which splits the rows between the machine's
+cores by threads (no processes, no shared memory); the LLVM route runs on one
+thread. Which route, when: the table of :class:`kinerr.numeric.Evaluator`.
 
 Units as in :mod:`kinerr.numeric.evaluate`: deg and mm in; mm, mm/s, mm/s^2, deg/s,
 deg/s^2 out; every vector in frame ``{0}``.
@@ -39,8 +38,9 @@ from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.units import STANDARD_GRAVITY
 
 from . import compiled as _compiled
-from .evaluate import Evaluator, numpy_function
+from .evaluate import Evaluator
 from .lambdify import lambdify
+from .numpy_route import numpy_function
 
 RESULTS = ("nominal", "real", "delta")
 _SIZES = {"position": 3, "rotation": 9, "v": 3, "omega": 3, "v_dot": 3, "omega_dot": 3}
@@ -92,17 +92,37 @@ class BatchEvaluator:
 
     Built from an :class:`~kinerr.numeric.evaluate.Evaluator` (same arguments:
     internal units, errors in one block), it is one SymEngine LLVM function
-    with the common subexpressions of all outputs shared (``cse=True``):
-    position (mm), rotation (row by row), v (mm/s), omega (deg/s), v_dot
-    (mm/s^2), omega_dot (deg/s^2), 24 numbers per row. A chunk of rows is
-    evaluated with its errors (real), then by the same function with the
-    errors set to 0 (nominal), so that the nominal model is exactly the real
-    one with zero errors; then ``delta = nominal - real`` and the rotation angle
+    (NumPy where the Evaluator takes the NumPy route) with the common
+    subexpressions of all outputs shared (``cse=True``): position (mm),
+    rotation (row by row), v (mm/s), omega (deg/s), v_dot (mm/s^2), omega_dot
+    (deg/s^2) of the end effector in frame ``{0}``, 24 numbers per row. A
+    chunk of rows is evaluated with its errors (real), then by the same
+    function with the errors set to 0 (nominal), so that the nominal model is
+    exactly the real one with zero errors; then ``delta = nominal - real`` and
+    the rotation angle
 
     .. math:: \\theta = \\operatorname{atan2}\\left(\\tfrac12 \\lVert \\operatorname{vee}(M - M^T) \\rVert,
               \\tfrac12 (\\operatorname{tr} M - 1)\\right), \\quad M = R_{nom}^T R_{real}
 
-    (degrees) follow with NumPy.
+    (degrees) follow with NumPy. Large batches take its column kernel instead,
+    which computes all of it in one pass (:func:`kernel_extra_outputs`; when:
+    the table of routes of :class:`kinerr.numeric.Evaluator`). Nothing is
+    compiled before the first call.
+
+    Parameters
+    ----------
+    evaluator : Evaluator
+        The model's evaluator (``Evaluator(model)``), whose argument layout
+        and route are taken.
+
+    Attributes
+    ----------
+    evaluator : Evaluator
+        ``evaluator``.
+    args : list of symengine.Symbol
+        The arguments (``evaluator.args``), internal units (rad, mm).
+    lazy : kinerr.numeric.compiled.LazyKernel
+        The column kernel, looked up or compiled on first need.
     """
 
     def __init__(self, evaluator: Evaluator):
@@ -154,13 +174,38 @@ class BatchEvaluator:
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Outputs of :func:`evaluate_batch`, every vector in frame ``{0}``.
+    """Outputs of :func:`evaluate_batch` and :func:`iter_batches`, every vector
+    in frame ``{0}``, interface units.
 
     ``nominal[name]`` and ``real[name]`` are arrays of shape ``(N, 3)``
     (``(N, 3, 3)`` for rotation); ``delta[name]`` is nominal - real for the
     vector quantities and ``delta["rotation_angle"]`` the angle (deg) of
     ``R_nominal^T R_real``, shape ``(N,)``. All are views of the dense blocks
     ``blocks[result]`` (one per result, shape ``(N, width)``).
+
+    Parameters
+    ----------
+    quantities : tuple of str
+        The quantities computed, in the order of
+        :data:`kinerr.symbolic.QUANTITIES` (``position`` mm, ``rotation``,
+        ``v`` mm/s, ``omega`` deg/s, ``v_dot`` mm/s^2, ``omega_dot`` deg/s^2).
+    results : tuple of str
+        The results kept, among ``"nominal"``, ``"real"``, ``"delta"``.
+    blocks : dict of str to numpy.ndarray
+        One dense ``(N, width)`` float64 block per result.
+    columns : dict of (str, str) to (int, int)
+        The columns ``[a, b)`` of each ``(result, quantity)`` in its block.
+
+    Attributes
+    ----------
+    quantities, results, blocks, columns
+        As given (a frozen dataclass).
+    nominal, real, delta : dict of str to numpy.ndarray
+        Views of the blocks by quantity (above).
+    n_rows : int
+        N.
+
+    :attr:`invalid` marks the rows whose outputs are not finite.
     """
 
     quantities: tuple
@@ -449,18 +494,35 @@ def evaluate_batch(
     out : BatchResult, optional
         A previous result with the same rows and selection, overwritten.
     kernel : bool, optional
-        Evaluate with the compiled column kernel (:mod:`kinerr.numeric.compiled`:
+        True: evaluate with the compiled column kernel (:mod:`kinerr.numeric.compiled`:
         nominal, real, delta and the rotation angle in one pass over the rows,
-        on ``workers`` threads). Default: for batches of at least
-        :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` (50,000) rows where the kernel is compiled, compiling it
-        once such batches have asked for ``KERNEL_COMPILE_ROWS`` (1e6) rows; otherwise,
-        or where the kernel cannot be had (said once), the LLVM function.
+        on ``workers`` threads), or, where it cannot be had (said once), the
+        LLVM function; False: the LLVM function. Default (None): the rule of
+        the table of routes of :class:`kinerr.numeric.Evaluator` (large
+        batches take the kernel).
 
     Returns
     -------
     BatchResult
-        Its blocks are column-major (Fortran order) when the kernel computed
-        them: each output column is contiguous.
+        Nominal, real and delta of the end effector in frame ``{0}``, mm,
+        mm/s, mm/s^2, deg/s, deg/s^2 (the angle in deg). Its blocks are
+        column-major (Fortran order) when the kernel computed them: each
+        output column is contiguous.
+
+    Raises
+    ------
+    KinerrError
+        An unknown quantity or result, an empty selection, an array of the
+        wrong shape or type, rows that do not match, a ``g`` that is not a
+        finite number, a ``chunk_size`` or ``workers`` that is not a whole
+        number of at least 1, an ``evaluator`` of another model, or an
+        ``out`` of another selection or number of rows.
+
+    >>> import kinerr
+    >>> model = kinerr.derive_model(kinerr.load_robot("puma-560"))
+    >>> result = evaluate_batch(model, np.zeros((4, 6)), errors=np.full(24, 0.01))
+    >>> result.real["position"].shape, result.delta["rotation_angle"].shape
+    ((4, 3), (4,))
     """
     quantities, results = _check_selection(quantities, results)
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
@@ -505,7 +567,29 @@ def iter_batches(
 ) -> Iterator[tuple[slice, BatchResult]]:
     """Stream the outputs: yields ``(rows, result)`` for consecutive row slices,
     ``result`` a :class:`BatchResult` of those rows only. Memory stays bounded
-    by ``chunk_size`` rows, so any N fits."""
+    by ``chunk_size`` rows, so any N fits.
+
+    Parameters
+    ----------
+    model, q, qd, qdd, errors, parameters, g, quantities, results, evaluator :
+        As for :func:`evaluate_batch` (deg or mm; per s, per s^2; gravity
+        mm/s^2).
+    chunk_size : int
+        Rows per yielded result.
+
+    Yields
+    ------
+    rows : slice
+        The rows of the batch in ``result``.
+    result : BatchResult
+        Their nominal, real and delta, frame ``{0}``, interface units
+        (computed by the LLVM or NumPy function, on one thread).
+
+    Raises
+    ------
+    KinerrError
+        As :func:`evaluate_batch`, when the first result is asked for.
+    """
     quantities, results = _check_selection(quantities, results)
     compiled = evaluator or BatchEvaluator(Evaluator(model))
     batch = _validate(compiled.evaluator, q, qd, qdd, errors, parameters, g)

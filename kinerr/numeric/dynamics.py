@@ -54,15 +54,43 @@ DYNAMICS_UNITS = {
 
 class DynamicsEvaluator:
     """The dynamic model compiled once (:class:`kinerr.numeric.Evaluator` on
-    :meth:`kinerr.symbolic.DynamicModel.flat_outputs`)."""
+    :meth:`kinerr.symbolic.DynamicModel.flat_outputs`: ``tau_rigid, Ia, fv,
+    fc``, docs/concepts.md#the-inverse-dynamic-model-newton-euler).
+
+    Parameters
+    ----------
+    model : DynamicModel
+        The derived dynamic model (:func:`kinerr.derive_dynamics`).
+    backend : {None, "llvm", "numpy", "lambda"}, optional
+        The route of evaluation (the table of :class:`kinerr.numeric.Evaluator`).
+
+    Attributes
+    ----------
+    model : DynamicModel
+        ``model``.
+    evaluator : Evaluator
+        Its evaluator (arguments in internal units: rad, mm, and ``g`` in mm/s^2).
+    si_scale : numpy.ndarray, shape (n,)
+        Per joint, interface rates (deg/s, mm/s) to SI (rad/s, m/s).
+    internal_unit : numpy.ndarray, shape (n,)
+        An SI unit rate (1 rad/s^2, 1 m/s^2) in the model's internal units
+        (rad/s^2, mm/s^2).
+    n : int
+        The number of joints.
+
+    Raises
+    ------
+    KinerrError
+        An unknown ``backend``.
+    """
 
     def __init__(self, model: DynamicModel, backend: str | None = None):
         self.model = model
         self.evaluator = Evaluator(model, backend)
         revolute = np.array(model.robot.joint_is_revolute(), dtype=bool)
-        #: interface rates (deg/s, mm/s) to SI (rad/s, m/s), per joint
+        # interface rates (deg/s, mm/s) to SI (rad/s, m/s), per joint
         self.si_scale = np.where(revolute, DEG, 1.0 / MM_PER_M)
-        #: an SI unit rate (1 rad/s^2, 1 m/s^2) in the model's internal units (rad/s^2, mm/s^2)
+        # an SI unit rate (1 rad/s^2, 1 m/s^2) in the model's internal units (rad/s^2, mm/s^2)
         self.internal_unit = np.where(revolute, 1.0, MM_PER_M)
 
     @property
@@ -114,7 +142,38 @@ def torque_terms(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: bool
     With ``W = tau_NE(q, 0, 0, g=0)`` (the tool wrench of the model alone, zero without one):
     ``inertial = tau_NE(q, 0, qdd, g=0) - W + Ia qdd``, ``coriolis = tau_NE(q, qd, 0, g=0) - W``,
     ``gravity = tau_NE(q, 0, 0, g)`` (with the wrench), ``friction = fv qd + fc sign(qd)``, and
-    ``tau = tau_NE(q, qd, qdd, g) + Ia qdd + friction`` (one evaluation each).
+    ``tau = tau_NE(q, qd, qdd, g) + Ia qdd + friction`` (one evaluation each;
+    docs/concepts.md#the-inverse-dynamic-model-newton-euler).
+
+    Parameters
+    ----------
+    evaluator : DynamicsEvaluator
+        The compiled dynamic model.
+    inputs : Inputs
+        The configuration (deg or mm; deg/s, mm/s; deg/s^2, mm/s^2), the
+        parameters and errors (mm, deg) and gravity ``g`` (mm/s^2, along
+        ``-z`` of frame ``{0}``), interface units.
+    with_errors : bool
+        The real robot (errors of ``inputs``), or the nominal one (errors 0).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``"tau"`` and each name of :data:`TORQUE_TERMS`, shape (n,), N m for
+        revolute joints and N for prismatic ones.
+
+    Raises
+    ------
+    KeyError, ValueError
+        ``inputs`` made for another robot or error model.
+
+    >>> from kinerr.robot import load_robot
+    >>> from kinerr.symbolic import derive_dynamics
+    >>> from kinerr.numeric import example_inputs
+    >>> model = derive_dynamics(load_robot("puma-560"))
+    >>> parts = torque_terms(DynamicsEvaluator(model), example_inputs(model.robot))
+    >>> bool(np.allclose(sum(parts[k] for k in TORQUE_TERMS), parts["tau"]))
+    True
     """
     row = evaluator.rows(inputs, with_errors)
     v = evaluator.with_zeros
@@ -144,7 +203,29 @@ def torque_terms(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: bool
 def mass_matrix_at(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: bool = True) -> np.ndarray:
     """``M(q)`` (n, n) at ``inputs.q`` in SI (kg m^2, kg m, kg): column ``k`` is
     ``tau_NE(q, 0, e_k, g=0) - W`` for a unit SI acceleration of joint ``k`` (``W``
-    the tool wrench's torques, :func:`torque_terms`), plus ``Ia_k``."""
+    the tool wrench's torques, :func:`torque_terms`), plus ``Ia_k``.
+
+    Parameters
+    ----------
+    evaluator : DynamicsEvaluator
+        The compiled dynamic model.
+    inputs : Inputs
+        The configuration (only ``q``, deg or mm, the parameters and errors
+        are used), interface units.
+    with_errors : bool
+        The real robot (errors of ``inputs``), or the nominal one (errors 0).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+        ``M(q)``, SI: the torque (N m) or force (N) of joint ``i`` per unit
+        acceleration (rad/s^2 or m/s^2) of joint ``k``.
+
+    Raises
+    ------
+    KeyError, ValueError
+        ``inputs`` made for another robot or error model.
+    """
     row = evaluator.with_zeros(evaluator.rows(inputs, with_errors), False, False, False)
     n = evaluator.n
     rows = np.repeat(row[None, :], n + 1, axis=0)
@@ -154,7 +235,29 @@ def mass_matrix_at(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: bo
 
 
 def gravity_torques(evaluator: DynamicsEvaluator, inputs: Inputs, with_errors: bool = True) -> np.ndarray:
-    """``g(q)`` (n,), N m or N: the torques holding the robot still at ``inputs.q``."""
+    """``g(q)`` (n,), N m or N: the torques holding the robot still at ``inputs.q``.
+
+    Parameters
+    ----------
+    evaluator : DynamicsEvaluator
+        The compiled dynamic model.
+    inputs : Inputs
+        The configuration (``q`` deg or mm), parameters, errors and gravity
+        ``inputs.g`` (mm/s^2, along ``-z`` of frame ``{0}``), interface units.
+    with_errors : bool
+        The real robot (errors of ``inputs``), or the nominal one (errors 0).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The ``"gravity"`` part of :func:`torque_terms` (with the tool wrench of
+        the model, if any): N m for revolute joints, N for prismatic ones.
+
+    Raises
+    ------
+    KeyError, ValueError
+        ``inputs`` made for another robot or error model.
+    """
     return torque_terms(evaluator, inputs, with_errors)["gravity"]
 
 
@@ -169,12 +272,29 @@ def dynamics_inputs_dict(inputs: Inputs, payload: tuple | None = None) -> dict:
 
 @dataclass(frozen=True)
 class DynamicsAnalysis:
-    """Nominal, real and delta joint torques at one configuration.
+    """Nominal, real and delta joint torques at one configuration; made by
+    :func:`analyze_dynamics`.
 
-    ``nominal`` and ``real`` map ``tau`` (and, with terms, each name of
-    :data:`TORQUE_TERMS`) to an (n,) array, N m or N; ``delta`` is ``nominal - real``
-    of each. ``payload`` is ``(mass, cx, cy, cz)`` (kg, mm) when one was given
-    on top of the robot file, else None.
+    Parameters
+    ----------
+    robot : str
+        The robot's name.
+    inputs : Inputs
+        The configuration evaluated, interface units (gravity ``g`` mm/s^2).
+    nominal, real : dict of str to numpy.ndarray
+        ``tau`` (and, with terms, each name of :data:`TORQUE_TERMS`), shape
+        (n,), N m for revolute joints and N for prismatic ones; nominal with
+        every error 0, real with the errors of ``inputs``.
+    delta : dict of str to numpy.ndarray
+        ``nominal - real`` of each.
+    payload : tuple of float, optional
+        ``(mass, cx, cy, cz)`` (kg; mm in the tool frame) when one was given on
+        top of the robot file, else None.
+
+    Attributes
+    ----------
+    robot, inputs, nominal, real, delta, payload
+        As given (a frozen dataclass).
     """
 
     robot: str
@@ -240,7 +360,33 @@ def analyze_dynamics(
     payload: tuple | None = None,
 ) -> DynamicsAnalysis:
     """``tau`` nominal (errors 0), real, and delta = nominal - real at ``inputs``;
-    with ``terms``, its parts too (:func:`torque_terms`)."""
+    with ``terms``, its parts too (:func:`torque_terms`).
+
+    Parameters
+    ----------
+    model : DynamicModel
+        The derived dynamic model (:func:`kinerr.derive_dynamics`).
+    inputs : Inputs
+        The configuration (deg or mm; deg/s, mm/s; deg/s^2, mm/s^2), the
+        parameters and errors (mm, deg) and gravity ``g`` (mm/s^2, along
+        ``-z`` of frame ``{0}``), interface units.
+    evaluator : DynamicsEvaluator, optional
+        ``DynamicsEvaluator(model)`` to reuse between calls.
+    terms : bool
+        Also the parts :data:`TORQUE_TERMS` of ``tau``.
+    payload : tuple of float, optional
+        ``(mass, cx, cy, cz)`` (kg, mm) recorded in the result (already in ``model``).
+
+    Returns
+    -------
+    DynamicsAnalysis
+        Torques in N m (revolute joints) or N (prismatic ones).
+
+    Raises
+    ------
+    KeyError, ValueError
+        ``inputs`` made for another robot or error model.
+    """
     evaluator = evaluator or DynamicsEvaluator(model)
     keys = ("tau", *TORQUE_TERMS) if terms else ("tau",)
     nominal_all = torque_terms(evaluator, inputs, with_errors=False)
@@ -277,7 +423,7 @@ class TorqueBatch:
 
 
 #: Rows per chunk of :func:`batch_torques` (work space: about 0.5 KB a row),
-#: enough for the column kernel (:data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS`).
+#: enough for the column kernel (the table of routes of :class:`kinerr.numeric.Evaluator`).
 TORQUE_CHUNK = 65536
 
 
@@ -315,9 +461,9 @@ def batch_torques(
     g : float
         Gravity along ``-z`` of ``{0}``, mm/s^2 (as :attr:`Inputs.g`).
     chunk_size : int
-        Rows evaluated at once (the work space is ``chunk_size`` rows); chunks
-        of at least :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` rows take the
-        compiled column kernel, on every core.
+        Rows evaluated at once (the work space is ``chunk_size`` rows); large
+        chunks take the compiled column kernel, on every core (when: the table
+        of routes of :class:`kinerr.numeric.Evaluator`).
 
     Returns
     -------

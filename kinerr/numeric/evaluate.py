@@ -1,11 +1,11 @@
 """Numbers from the symbolic model: nominal, real and delta (docs/concepts.md#nominal-real-and-delta).
 
 The derived model is compiled once into a single function of every symbol
-(SymEngine ``Lambdify`` with common-subexpression elimination, LLVM backend
-where the installed SymEngine has it; for very large models, long chains,
-NumPy operations on the expression graph, see :class:`Evaluator`) and then called twice: with the errors
-as given (**real**) and with every error at zero (**nominal**), so the nominal
-model is exactly the real model with zero errors. ``delta = nominal - real``.
+(:class:`Evaluator`, whose docstring holds the table of the routes of
+evaluation: LLVM, NumPy, lambda, the column kernel) and then called twice:
+with the errors as given (**real**) and with every error at zero
+(**nominal**), so the nominal model is exactly the real model with zero
+errors. ``delta = nominal - real``.
 
 Units at this interface: lengths mm; revolute joint values in deg, deg/s,
 deg/s^2; prismatic joint values in mm, mm/s, mm/s^2; results in mm, mm/s,
@@ -19,7 +19,6 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
-from fractions import Fraction
 
 import numpy as np
 import symengine as se
@@ -34,6 +33,7 @@ from . import compiled
 from .deltas import LABELS
 from .inputs import Inputs
 from .lambdify import lambdify
+from .numpy_route import numpy_function
 
 _SHAPES = {"position": (3,), "rotation": (3, 3), "v": (3,), "omega": (3,), "v_dot": (3,), "omega_dot": (3,)}
 _ANGULAR = ("omega", "omega_dot")
@@ -68,162 +68,32 @@ class ErrorSymbol:
 
 
 def error_symbols(model: KinematicModel) -> tuple[ErrorSymbol, ...]:
-    """Every error of ``model`` in the order of ``model.symbols.errors``:
-    the joint errors ``dq_i`` (deg for revolute joints, mm for prismatic ones),
-    then the geometric errors of the robot's error model (mm for lengths, deg
-    for angles; radians inside the model)."""
+    """Every error of ``model`` in the order of ``model.symbols.errors``.
+
+    Parameters
+    ----------
+    model : KinematicModel or DynamicModel
+        The derived model.
+
+    Returns
+    -------
+    tuple of ErrorSymbol
+        The joint errors ``dq_i`` (deg for revolute joints, mm for prismatic
+        ones), then the geometric errors of the robot's error model (mm for
+        lengths, deg for angles; radians inside the model), each with its
+        interface unit and its factor to the internal unit.
+
+    >>> import kinerr
+    >>> errors = error_symbols(kinerr.derive_model(kinerr.load_robot("puma-560")))
+    >>> errors[0].name, errors[0].unit
+    ('dq1', 'deg')
+    """
     out = []
     for symbol, revolute in zip(model.symbols.dq, model.robot.joint_is_revolute()):
         out.append(ErrorSymbol(symbol, "deg" if revolute else "mm", DEG if revolute else 1.0))
     for symbol, (_, unit) in zip(model.symbols.dparams, model.robot.error_units):
         out.append(ErrorSymbol(symbol, unit, DEG if unit == "deg" else 1.0))
     return tuple(out)
-
-
-#: NumPy's functions for SymEngine's (by class name).
-_NUMPY_FUNCTIONS = {
-    "sin": np.sin,
-    "cos": np.cos,
-    "tan": np.tan,
-    "asin": np.arcsin,
-    "acos": np.arccos,
-    "atan": np.arctan,
-    "atan2": np.arctan2,
-    "sinh": np.sinh,
-    "cosh": np.cosh,
-    "tanh": np.tanh,
-    "log": np.log,
-    "Abs": np.abs,
-}
-#: Rows evaluated at once by :func:`numpy_function` are bounded so that its
-#: live intermediates hold about this many numbers.
-_BLOCK_NUMBERS = 1 << 22
-
-
-def _constant(x) -> float:
-    """An atom without symbols as a float, rationals correctly rounded."""
-    if isinstance(x, se.Integer):
-        return float(int(x))
-    if isinstance(x, se.Rational):
-        numerator, denominator = x.get_num_den()
-        return float(Fraction(int(numerator), int(denominator)))
-    try:
-        return float(x)
-    except (TypeError, ValueError, RuntimeError):
-        raise KinerrError(f"cannot evaluate the model with NumPy: {x} is not a real number") from None
-
-
-def _program(args, outputs):
-    """The expression graph of ``outputs`` as a list of operations on
-    registers, each distinct subexpression once (inputs before their users),
-    and after each operation the registers no later operation reads."""
-    index = {a: k for k, a in enumerate(args)}
-    register = {}  # node -> register number
-    constants = []  # (register, value)
-    columns = []  # (register, column of the arguments)
-    operations = []  # (kind, output register, input registers, extra)
-    stack = [(e, False) for e in reversed(outputs)]
-    while stack:
-        x, done = stack.pop()
-        if x in register:
-            continue
-        args_x = x.args
-        if not done and args_x:
-            stack.append((x, True))
-            stack.extend((a, False) for a in reversed(args_x) if a not in register)
-            continue
-        k = len(register)
-        register[x] = k
-        if not args_x:
-            if x in index:
-                columns.append((k, index[x]))
-            elif x.free_symbols:
-                raise KinerrError(f"cannot evaluate the model: {x} is not among its arguments")
-            else:
-                constants.append((k, _constant(x)))
-            continue
-        inputs = [register[a] for a in args_x]
-        if isinstance(x, se.Add):
-            operations.append(("add", k, inputs, None))
-        elif isinstance(x, se.Mul):
-            operations.append(("mul", k, inputs, None))
-        elif isinstance(x, se.Pow):
-            operations.append(("pow", k, inputs, None))
-        else:
-            function = _NUMPY_FUNCTIONS.get(type(x).__name__)
-            if function is None:
-                raise KinerrError(f"cannot evaluate the model with NumPy: no function for {type(x).__name__}")
-            operations.append(("call", k, inputs, function))
-    last_read = {}
-    for step, (_, _, inputs, _) in enumerate(operations):
-        for r in inputs:
-            last_read[r] = step
-    keep = {register[e] for e in outputs}
-    released = [[] for _ in operations]
-    for r, step in last_read.items():
-        if r not in keep:
-            released[step].append(r)
-    program = [
-        (kind, k, inputs, extra, tuple(released[step])) for step, (kind, k, inputs, extra) in enumerate(operations)
-    ]
-    live = peak = len(columns) + len(constants)
-    for _, _, _, _, gone in program:
-        live += 1
-        peak = max(peak, live)
-        live -= len(gone)
-    return len(register), peak, columns, constants, program, [register[e] for e in outputs]
-
-
-def _run(program, n_registers, columns, constants, results, rows):
-    values = [None] * n_registers
-    for k, c in columns:
-        values[k] = rows[:, c]
-    for k, v in constants:
-        values[k] = v
-    for kind, k, inputs, extra, released in program:
-        if kind == "add":
-            acc = values[inputs[0]] + values[inputs[1]]
-            for r in inputs[2:]:
-                acc += values[r]
-        elif kind == "mul":
-            acc = values[inputs[0]] * values[inputs[1]]
-            for r in inputs[2:]:
-                acc *= values[r]
-        elif kind == "pow":
-            acc = np.power(values[inputs[0]], values[inputs[1]])
-        else:
-            acc = extra(*[values[r] for r in inputs])
-        values[k] = acc
-        for r in released:
-            values[r] = None
-    return [values[r] for r in results]
-
-
-def numpy_function(args, outputs):
-    """The NumPy route of evaluation, called like a SymEngine ``Lambdify`` on
-    rows of arguments, shape ``(len(args),)`` or ``(N, len(args))``, with an
-    optional ``out`` of shape ``(N, len(outputs))``.
-
-    The expression graph is walked once (:func:`_program`): every distinct
-    subexpression becomes one NumPy operation on whole columns of rows, so the
-    preparation and the work per row are linear in the size of the graph; it
-    serves models too large for SymEngine's ``cse`` and for LLVM (see
-    :class:`Evaluator`). No code is generated.
-    """
-    n_registers, live, columns, constants, program, results = _program(list(args), list(outputs))
-    block = max(16, _BLOCK_NUMBERS // max(live, 1))
-
-    def call(arguments, out=None):
-        rows = np.atleast_2d(np.asarray(arguments, dtype=float))
-        if out is None:
-            out = np.empty((rows.shape[0], len(results)))
-        for start in range(0, rows.shape[0], block):
-            stop = min(start + block, rows.shape[0])
-            for k, column in enumerate(_run(program, n_registers, columns, constants, results, rows[start:stop])):
-                out[start:stop, k] = column
-        return out if np.ndim(arguments) == 2 else out[0]
-
-    return call
 
 
 #: Models with more distinct subexpressions than this (nodes of the expression
@@ -237,12 +107,10 @@ MAX_LLVM_DAG_SIZE = 4000
 class Vectorized:
     """A compiled function of argument rows (``f(rows, out=None)``, as a
     SymEngine ``Lambdify``): large calls take the column kernel of ``outputs``
-    in ``args`` (:class:`kinerr.numeric.compiled.LazyKernel`: from
-    :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` rows where it is compiled, compiling it once such
-    calls have asked for ``KERNEL_COMPILE_ROWS`` rows in all; threads ``$KINERR_THREADS`` or every core), the
-    others ``small`` (the LLVM or NumPy function), as do all calls where the
-    kernel cannot be had (no compiler: said once). Both give the same numbers
-    to about 1e-14."""
+    in ``args`` (:class:`kinerr.numeric.compiled.LazyKernel`), the others
+    ``small`` (the LLVM or NumPy function), as do all calls where the kernel
+    cannot be had (said once): the rule is the table of routes of
+    :class:`Evaluator`. Both give the same numbers to about 1e-14."""
 
     def __init__(self, args, outputs, small):
         self.small = small
@@ -283,28 +151,100 @@ class Evaluator:
 
     Its argument vector is ``q, qd, qdd`` (n each), every error of
     :func:`error_symbols` (``dq`` first), the parameters, and ``g`` with
-    gravity, in internal units (rad, mm); its output is the flattened
-    ``position (3), rotation (9, row by row), v, omega, v_dot, omega_dot (3 each)``.
+    gravity, in internal units (rad, mm; rad/s, mm/s; rad/s^2, mm/s^2); its
+    output is the flattened ``position (3), rotation (9, row by row), v,
+    omega, v_dot, omega_dot (3 each)`` of the end effector in frame ``{0}``,
+    internal units (mm, rad/s, mm/s, mm/s^2, rad/s^2;
+    docs/concepts.md#the-direct-kinematic-model). A
+    :class:`kinerr.symbolic.DynamicModel` gives its torques instead
+    (:class:`kinerr.numeric.DynamicsEvaluator`).
 
-    ``backend`` is ``"llvm"`` (SymEngine's LLVM JIT, the default where the
-    installed SymEngine has it), ``"numpy"`` (NumPy operations on whole
-    columns, one per distinct subexpression, :func:`numpy_function`, the
-    fallback) or ``"lambda"`` (SymEngine's interpreter); all three share the
-    common subexpressions of all outputs.
+    Parameters
+    ----------
+    model : KinematicModel or DynamicModel
+        The derived model (:func:`kinerr.derive_model`).
+    backend : {None, "llvm", "numpy", "lambda"}, optional
+        The route of evaluation (see the table below); None (the default)
+        chooses it, and lets calls of many rows take the column kernel.
 
-    By default (``backend`` None) calls of at least
-    :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS`
-    rows take the compiled column kernel where it is compiled, and it is
-    compiled once such calls have asked for 1e6 rows in all
-    (:class:`Vectorized`). By default a
-    model whose outputs have more than :data:`MAX_LLVM_DAG_SIZE`
-    distinct subexpressions (a chain of about 50 joints or more; no built-in
-    robot in any error model) takes the NumPy route: its size is counted on the
-    expression graph before anything is compiled. SymEngine's ``cse`` (which
-    ``Lambdify`` runs) can take time exponential in the depth of such a model
-    (:mod:`kinerr.symbolic.cse`), and LLVM's compilation time grows faster than
-    the model (measured on the chain of ``benchmarks/long_chains.py``: 0.4 s at
-    20 joints, 1.7 s at 60, 6.2 s at 149); the NumPy route is linear in its size.
+    Attributes
+    ----------
+    model : KinematicModel
+        ``model``.
+    errors : tuple of ErrorSymbol
+        The errors, in the order of their argument columns (:func:`error_symbols`).
+    args : list of symengine.Symbol
+        The arguments, in the order of the argument columns.
+    error_columns : slice
+        The columns of the errors in the argument vector.
+    n_outputs : int
+        The length of the output vector (24 for a kinematic model).
+    backend : str
+        The route taken: ``"llvm"``, ``"numpy"`` or ``"lambda"``
+        (``"columns"`` for a :class:`CompiledEvaluator` that has its kernel).
+    vectorized : bool
+        Whether calls of many rows may take the column kernel (``backend`` None).
+
+    Raises
+    ------
+    KinerrError
+        An unknown ``backend``.
+
+    Notes
+    -----
+    **The routes of evaluation** (the one description; the other docstrings
+    point here). Every route computes the same expressions, with the common
+    subexpressions of all outputs shared; they agree to about 1e-14 relative.
+
+    .. list-table::
+       :header-rows: 1
+
+       * - route
+         - chosen where, and when
+         - for
+       * - LLVM (``"llvm"``): SymEngine's ``Lambdify`` with its LLVM JIT
+         - here, with ``backend`` None, where SymEngine has LLVM
+           (``symengine.have_llvm``; else a note, once) and the outputs have at
+           most :data:`MAX_LLVM_DAG_SIZE` (4,000) distinct subexpressions,
+           counted on the expression graph before anything is compiled
+         - the default: one configuration, and batches below the kernel's
+           threshold; compiled in memory in about 0.1 to 1 s, one thread
+       * - NumPy (``"numpy"``): :func:`numpy_function`, one NumPy operation on
+           whole columns per distinct subexpression, no code generated
+         - here, with ``backend`` None, for a model over
+           :data:`MAX_LLVM_DAG_SIZE` (a chain of about 50 joints or more; no
+           built-in robot in any error model) or without LLVM
+         - very large models: SymEngine's ``cse`` (which ``Lambdify`` runs)
+           can take time exponential in their depth
+           (:mod:`kinerr.symbolic.cse`) and LLVM's compilation grows faster
+           than the model (the chain of ``benchmarks/long_chains.py``: 0.4 s
+           at 20 joints, 1.7 s at 60, 6.2 s at 149); this route is linear in
+           its size, about 3-4x slower per row than LLVM
+       * - lambda (``"lambda"``): SymEngine's interpreter
+         - only when asked (``backend="lambda"``)
+         - checks: nothing compiled, the slowest
+       * - column kernel (``"columns"``): the model as a C kernel over
+           columns, SIMD, on every core (:mod:`kinerr.numeric.compiled`)
+         - per call, with ``backend`` None (:class:`Vectorized`,
+           :func:`kinerr.numeric.evaluate_batch`;
+           :class:`kinerr.numeric.compiled.LazyKernel`): a call of at least
+           :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` (50,000) rows takes
+           it if it is compiled (in the disk cache), and it is compiled once
+           such calls have asked for
+           :data:`kinerr.numeric.compiled.KERNEL_COMPILE_ROWS` (1e6) rows in
+           all (the Monte Carlo of :func:`kinerr.analysis.monte_carlo`:
+           compiled from as many samples in one call); always with
+           ``evaluate_batch(kernel=True)`` or :class:`CompiledEvaluator`.
+           Not to be had, then the LLVM or NumPy
+           route with one warning per process: on Windows, without ``cc`` on
+           ``PATH``, a model over
+           :data:`kinerr.numeric.ccache.MAX_DAG_SIZE` (6,000) distinct
+           subexpressions, an expression with no C form, a failed compilation
+           (:mod:`kinerr.numeric.ccache`)
+         - large batches: 2 to 5 times the LLVM function's speed, on every
+           core (threads: ``$KINERR_THREADS``); compiled by the system
+           compiler in about 0.3 to 2 s once per model, then kept in the disk
+           cache
     """
 
     def __init__(self, model: KinematicModel, backend: str | None = None):
@@ -318,7 +258,7 @@ class Evaluator:
         self.error_columns = slice(3 * n, 3 * n + len(self.errors))
         outputs = model.flat_outputs()
         self.n_outputs = len(outputs)
-        #: calls of many rows take the column kernel (:class:`Vectorized`): the default route only
+        # calls of many rows take the column kernel (:class:`Vectorized`): the default route only
         self.vectorized = backend is None
         if backend is None:
             large = dag_size(outputs, cap=MAX_LLVM_DAG_SIZE + 1) > MAX_LLVM_DAG_SIZE
@@ -385,8 +325,9 @@ class Evaluator:
 
 class CompiledEvaluator(Evaluator):
     """:class:`kinerr.numeric.Evaluator` with the column kernel as its compiled
-    function (``backend == "columns"``), or, where the kernel cannot be had,
-    the Evaluator's own default route (one warning per process).
+    function for every call (``backend == "columns"``), or, where the kernel
+    cannot be had, the Evaluator's own default route (one warning per
+    process; the routes: the table of :class:`Evaluator`).
 
     Same arguments, outputs, units and methods (``arguments``,
     ``argument_vector``, ``raw``) as the Evaluator; ``raw`` of ``N`` rows
@@ -427,12 +368,31 @@ def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class Analysis:
-    """Nominal, real and delta of the end effector in ``{0}``, interface units.
+    """Nominal, real and delta of the end effector in ``{0}``, interface units
+    (docs/concepts.md#nominal-real-and-delta); made by :func:`analyze`.
 
-    ``nominal`` and ``real`` map each name of :data:`kinerr.symbolic.model.QUANTITIES`
-    to an array; ``delta`` holds ``nominal - real`` for ``position, v, omega,
-    v_dot, omega_dot`` and ``rotation_angle``, the angle (deg) of
-    ``R_nominal^T R_real``.
+    Parameters
+    ----------
+    robot : str
+        The robot's name.
+    inputs : Inputs
+        The configuration and errors evaluated (interface units).
+    gravity : bool
+        Whether the model was derived with gravity (``v_dot`` then includes it).
+    nominal, real : dict of str to numpy.ndarray
+        Each name of :data:`kinerr.symbolic.QUANTITIES`: ``position`` (3,) mm,
+        ``rotation`` (3, 3), ``v`` (3,) mm/s, ``omega`` (3,) deg/s, ``v_dot``
+        (3,) mm/s^2, ``omega_dot`` (3,) deg/s^2, every vector in frame ``{0}``;
+        nominal with every error 0, real with the errors of ``inputs``.
+    delta : dict of str to numpy.ndarray or float
+        ``nominal - real`` of ``position, v, omega, v_dot, omega_dot`` (same
+        units), and ``rotation_angle``, the angle (deg, a float) of
+        ``R_nominal^T R_real``.
+
+    Attributes
+    ----------
+    robot, inputs, gravity, nominal, real, delta
+        As given (a frozen dataclass).
     """
 
     robot: str
@@ -491,7 +451,36 @@ class Analysis:
 
 
 def analyze(model: KinematicModel, inputs: Inputs, evaluator: Evaluator | None = None) -> Analysis:
-    """Evaluate ``model`` at ``inputs``: nominal (errors 0), real, delta = nominal - real."""
+    """Evaluate ``model`` at ``inputs``: nominal (errors 0), real, delta = nominal - real.
+
+    Parameters
+    ----------
+    model : KinematicModel
+        The derived model (:func:`kinerr.derive_model`).
+    inputs : Inputs
+        The configuration (deg or mm; deg/s, mm/s; deg/s^2, mm/s^2), the
+        parameters and the errors (mm, deg), interface units: made for this
+        robot and error model (:func:`example_inputs`, :func:`with_overrides`).
+    evaluator : Evaluator, optional
+        ``Evaluator(model)`` to reuse between calls (built if not given).
+
+    Returns
+    -------
+    Analysis
+        The end effector in frame ``{0}``, interface units (mm, deg/s, ...).
+
+    Raises
+    ------
+    KeyError, ValueError
+        ``inputs`` made for another robot or error model (an error or a joint
+        missing).
+
+    >>> import kinerr
+    >>> model = kinerr.derive_model(kinerr.load_robot("puma-560"))
+    >>> result = analyze(model, kinerr.example_inputs(model.robot))
+    >>> result.nominal["position"].shape, result.delta["rotation_angle"] >= 0
+    ((3,), True)
+    """
     evaluator = evaluator or Evaluator(model)
     args = np.stack(
         [evaluator.argument_vector(inputs, with_errors=False), evaluator.argument_vector(inputs, with_errors=True)]

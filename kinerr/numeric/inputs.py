@@ -21,6 +21,15 @@ from kinerr.units import STANDARD_GRAVITY
 class Inputs:
     """One configuration with its errors, in interface units.
 
+    A frozen dataclass: its constructor takes the attributes below, in this
+    order, unchecked (:func:`example_inputs` and :func:`with_overrides` make
+    checked ones).
+
+    Parameters
+    ----------
+    q, qd, qdd, dq, parameters, errors, g
+        As the attributes.
+
     Attributes
     ----------
     q, qd, qdd, dq : tuple of float, length n
@@ -56,7 +65,25 @@ class Inputs:
 
 
 def example_inputs(robot: Robot) -> Inputs:
-    """The robot file's ``[example]``, with the nominal parameters."""
+    """The robot file's ``[example]``, with the nominal parameters.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (:func:`kinerr.load_robot`).
+
+    Returns
+    -------
+    Inputs
+        Its example configuration and errors (deg or mm; deg/s, mm/s;
+        deg/s^2, mm/s^2), its nominal parameters (mm, deg for angles) and
+        standard gravity (mm/s^2).
+
+    >>> from kinerr.robot import load_robot
+    >>> inputs = example_inputs(load_robot("puma-560"))
+    >>> len(inputs.q), inputs.g
+    (6, 9806.65)
+    """
     ex = robot.example
     return Inputs(q=ex.q, qd=ex.qd, qdd=ex.qdd, dq=ex.dq, parameters=robot.parameters, errors=ex.errors)
 
@@ -87,7 +114,35 @@ def with_overrides(
     """``inputs`` with joint vectors replaced and parameters or errors set by name,
     its cells checked at those values (:func:`check_geometry`).
 
-    ``values`` maps a parameter name (``l1``) or an error name (``dl1``) to mm.
+    Parameters
+    ----------
+    robot : Robot
+        The robot ``inputs`` is for.
+    inputs : Inputs
+        The inputs to start from (interface units).
+    q, qd, qdd, dq : sequence of float, length n, optional
+        New joint coordinates (deg or mm), velocities (deg/s or mm/s),
+        accelerations (deg/s^2 or mm/s^2), joint errors (deg or mm).
+    values : mapping of str to float, optional
+        A parameter name (``l1``) or an error name (``dl1``) to its value: mm
+        for lengths, deg for angles.
+
+    Returns
+    -------
+    Inputs
+        A new, checked ``Inputs`` (``inputs`` is not changed).
+
+    Raises
+    ------
+    KinerrError
+        A joint vector of the wrong length, a value that is not a finite number
+        within :data:`kinerr.limits.MAX_MAGNITUDE`, an unknown parameter or
+        error name, or a robot cell that is not finite and real at the new values.
+
+    >>> from kinerr.robot import load_robot
+    >>> robot = load_robot("puma-560")
+    >>> with_overrides(robot, example_inputs(robot), q=[0, 10, 20, 0, 0, 0]).q
+    (0.0, 10.0, 20.0, 0.0, 0.0, 0.0)
     """
     n = robot.n
     changes = {}
