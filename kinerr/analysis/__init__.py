@@ -41,19 +41,16 @@ from .sensitivity import (
     first_order_model,
     sensitivity_analysis,
 )
-from .tolerance import (
+from .tolerance import ToleranceAnalysis, check_sampling, monte_carlo, worst_case_bounds
+from .tolerance.sampling import sample_errors
+from .tolerance.statistics import Statistics
+from .tolerance.tolerances import (
     NORMAL_BOUND_SIGMAS,
     Distribution,
-    Statistics,
     Tolerance,
-    ToleranceAnalysis,
     Tolerances,
-    check_sampling,
     model_tolerances,
-    monte_carlo,
-    sample_errors,
     tolerance_from_entry,
-    worst_case_bounds,
 )
 from .torque_errors import (
     MAX_TORQUE_NUMBERS,

@@ -387,7 +387,33 @@ def sensitivity_analysis(
     sensitivity_evaluator: SensitivityEvaluator | None = None,
 ) -> SensitivityAnalysis:
     """Sensitivities at the configuration of ``inputs``, contributions of its
-    errors, and the exact delta (one nominal and one real evaluation)."""
+    errors, and the exact delta (one nominal and one real evaluation).
+
+    Parameters
+    ----------
+    model : KinematicModel
+    inputs : Inputs
+        The configuration (``q`` deg or mm, ``qd`` per s, ``qdd`` per s^2), the
+        parameters (mm), the errors (deg or mm) and ``g`` (mm/s^2) where the
+        model has gravity.
+    evaluator, sensitivity_evaluator : optional
+        Made from ``model`` when not given (to reuse their compiled code).
+
+    Returns
+    -------
+    SensitivityAnalysis
+        ``S`` of every delta quantity (frame ``{0}``, shape (3, m), per deg or
+        per mm of each error), the error values of ``inputs`` (deg or mm) and
+        the exact ``delta = nominal - real`` (units of
+        :mod:`kinerr.numeric.deltas`); its ``contributions`` are ``S_j e_j``.
+
+    Raises
+    ------
+    kinerr.errors.KinerrError
+        Not raised here: ``inputs`` are checked where they are made
+        (:mod:`kinerr.numeric.inputs`: unknown names, wrong lengths, numbers
+        out of range).
+    """
     evaluator = evaluator or Evaluator(model)
     sensitivity_evaluator = sensitivity_evaluator or SensitivityEvaluator(first_order_model(model), evaluator)
     rows = np.stack(

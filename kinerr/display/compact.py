@@ -48,7 +48,6 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 from fractions import Fraction
-from math import gcd
 
 import symengine as se
 import sympy
@@ -57,6 +56,7 @@ from kinerr.robot import to_symengine, to_sympy
 from kinerr.symbolic.cse import common_subexpressions, substitute_together, tree_size
 
 from . import trigpoly
+from .factoring import Factoring, factored_operations
 from .printing import latex_of, matlab_of, text_of
 
 #: A subexpression is named only if it has at least this many operations.
@@ -263,117 +263,25 @@ def _substituted(entries: list, substitution: dict) -> list:
     return substitute_together([to_symengine(e) for e in entries], se_sub)
 
 
-# ---------------------------------------------------------------- factoring
-
-
-def _content(poly: dict) -> Fraction:
-    """Positive gcd of the coefficients, signed like the leading term."""
-    numerators = 0
-    denominators = 1
-    for c in poly.values():
-        numerators = gcd(numerators, c.numerator)
-        denominators = denominators * c.denominator // gcd(denominators, c.denominator)
-    lead = poly[max(poly)]
-    value = Fraction(numerators, denominators)
-    return value if lead > 0 else -value
-
-
-def _gcd_monomial(monos) -> tuple:
-    monos = list(monos)
-    return tuple(min(m[j] for m in monos) for j in range(len(monos[0])))
-
-
-def _divide(mono: tuple, by: tuple) -> tuple:
-    return tuple(a - b for a, b in zip(mono, by))
-
-
-def _key(poly: dict) -> frozenset:
-    return frozenset(poly.items())
-
-
-@dataclass
-class _Factoring:
-    """Greedy factoring of primitive polynomials, memoized by polynomial."""
-
-    n_vars: int
-
-    def __post_init__(self):
-        self.structure = {}  # key -> list of (Fraction, monomial, child key or None)
-
-    def normalize(self, poly: dict) -> tuple[Fraction, tuple, dict]:
-        """``poly = c * m * primitive`` with ``primitive``'s gcd monomial 1 and
-        content 1 (leading coefficient positive)."""
-        m = _gcd_monomial(poly)
-        c = _content(poly)
-        return c, m, {_divide(k, m): v / c for k, v in poly.items()}
-
-    def factor(self, primitive: dict) -> frozenset:
-        """Factor a primitive polynomial; returns its key (structure stored)."""
-        key = _key(primitive)
-        if key in self.structure:
-            return key
-        if len(primitive) == 1:
-            self.structure[key] = [(c, m, None) for m, c in primitive.items()]
-            return key
-        best = None
-        for v in range(self.n_vars):
-            having = [m for m in primitive if m[v] > 0]
-            if len(having) < 2:
-                continue
-            g = _gcd_monomial(having)
-            saving = (len(having) - 1) * sum(g)
-            rank = (saving, len(having), -v)
-            if best is None or rank > best[0]:
-                best = (rank, g, having)
-        if best is None:
-            self.structure[key] = [(c, m, None) for m, c in sorted(primitive.items())]
-            return key
-        _, g, having = best
-        inner = {_divide(m, g): primitive[m] for m in having}
-        rest = {m: c for m, c in primitive.items() if m not in having}
-        items = [self._scaled_child(inner, g)]
-        if rest:
-            c, m, rest_primitive = self.normalize(rest)
-            if c == 1 and sum(m) == 0 and len(rest_primitive) > 1:
-                items.extend(self.structure[self.factor(rest_primitive)])  # flatten the sum
-            else:
-                items.append(self._scaled_child(rest, None))
-        self.structure[key] = items
-        return key
-
-    def _scaled_child(self, poly: dict, outer) -> tuple:
-        c, m, primitive = self.normalize(poly)
-        if outer is not None:
-            m = tuple(a + b for a, b in zip(m, outer))
-        if len(primitive) == 1:
-            ((pm, pc),) = primitive.items()
-            return (c * pc, tuple(a + b for a, b in zip(m, pm)), None)
-        return (c, m, self.factor(primitive))
-
-
-def _operations(structure: dict, key, memo: dict) -> int:
-    """Operation count of a factored polynomial (children counted fully)."""
-    if key in memo:
-        return memo[key]
-    total = len(structure[key]) - 1
-    for c, m, child in structure[key]:
-        factors = sum(m) + (child is not None) + (abs(c) != 1)
-        total += max(factors - 1, 0) + (_operations(structure, child, memo) if child is not None else 0)
-    memo[key] = total
-    return total
-
-
 # ---------------------------------------------------------------- the form
 
 
 def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> CompactForm:
     """The compact ``σ``-form of a SymPy or SymEngine matrix (or vector).
 
+    The steps are those of the module docstring: the real values ``x + dx``,
+    the trigonometric canonical form in the best angles, the greedy factoring
+    (:class:`kinerr.display.factoring.Factoring`), then the names: the angle
+    sums first, then the repeated subexpressions. Beyond the size budget
+    (module docstring) only the common subexpressions are named.
+
     Parameters
     ----------
     matrix : sympy.Matrix or symengine.Matrix
         Any shape; entries polynomial in symbols and in ``sin``/``cos`` of
         integer combinations of symbols (other parts are kept as they are).
+        The units are the expressions' own (kinerr's models: lengths in mm,
+        angles in rad).
     min_sigma_operations : int
         A repeated subexpression is named only if it has at least this many
         arithmetic operations.
@@ -382,26 +290,95 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
     -------
     CompactForm
         Exactly equal to ``matrix`` once the ``σ`` are substituted back.
+
+    Raises
+    ------
+    kinerr.errors.KinerrError
+        Not raised: an input beyond the size budget gives the form with only
+        the common subexpressions named, and :attr:`CompactForm.note` says why.
+        A caller that prints the result checks its size first
+        (:func:`kinerr.display.printing.require_printable`).
     """
     rows, cols = matrix.shape
     entries = [to_symengine(e) for row in matrix.tolist() for e in row]
     if tree_size(entries, cap=MAX_SIGMA_TREE_SIZE + 1) > MAX_SIGMA_TREE_SIZE:
         return _cse_form(rows, cols, entries, f"more than {MAX_SIGMA_TREE_SIZE:,} nodes written out as trees")
+    preferred, substitution, shown = _real_values(entries)
+    substituted = _substituted(entries, substitution)
+    note = sigma_budget_note(substituted)
+    if note is not None:
+        return _cse_form(rows, cols, entries, note)
+    trig = _trig_polynomials(substituted, preferred)
+    if trig is None:
+        return _cse_form(rows, cols, entries, f"more than {MAX_SIGMA_SPECTRUM:,} Fourier terms")
+    angle_exprs = trig.angle_expressions(shown)
+    var_symbols = [sympy.Symbol(f"_kinerr_v{j}") for j in range(trig.n_vars)]
+    factoring = Factoring(trig.n_vars)
+    tops = [factoring._scaled_child(poly, None) if poly else None for poly in trig.polys]
+    named = _repeated_subexpressions(factoring, tops, min_sigma_operations)
+    where, display = _sigma_display(trig, angle_exprs, var_symbols, shown)
+    builder = _Builder(factoring.structure, var_symbols)
+    for key in named:
+        definition = builder.build(key).xreplace(display)
+        symbol = sigma_symbol(len(where) + 1)
+        where.append((symbol.name, definition))
+        builder.sigma_of[key] = symbol
+    out = [sympy.Integer(0) if top is None else builder.term(*top).xreplace(display) for top in tops]
+    return CompactForm(expr=sympy.Matrix(rows, cols, out), where=tuple(where))
+
+
+def _real_values(entries: list) -> tuple[list, dict, dict]:
+    """Every pair ``x``, ``dx`` of the entries' symbols as one real value
+    ``_kinerr_real_x``: the real values (the preferred angles), the
+    substitution ``x -> real - dx`` and how each real value is printed, ``dx + x``."""
     free = {to_sympy(s) for e in entries for s in e.free_symbols}
     pairs = _real_value_pairs(free)
     real = {x: sympy.Symbol(f"_kinerr_real_{x.name}") for x, _ in pairs}
     substitution = {x: real[x] - dx for x, dx in pairs}
     shown = {real[x]: dx + x for x, dx in pairs}  # how a real value is printed
+    return [real[x] for x, _ in pairs], substitution, shown
 
-    substituted = _substituted(entries, substitution)
-    note = sigma_budget_note(substituted)
-    if note is not None:
-        return _cse_form(rows, cols, entries, note)
+
+@dataclass(frozen=True)
+class _TrigPolynomials:
+    """The entries as polynomials in generators, then ``cos`` and ``sin`` of the chosen angles.
+
+    ``A`` (one row per angle ``psi_j``: its integer combination of
+    ``variables.angles``); a monomial's exponents are those of the
+    ``n_gens`` generators, then of ``cos(psi_j)``, then of ``sin(psi_j)``.
+    """
+
+    variables: object
+    A: list
+    polys: list
+    n_gens: int
+    n_angles: int
+
+    @property
+    def n_vars(self) -> int:
+        return self.n_gens + 2 * self.n_angles
+
+    def angle_expressions(self, shown: dict) -> list:
+        """Each ``psi_j`` as a sum of the angles, the real values printed as ``shown``."""
+        angles = self.variables.angles
+        return [
+            sum((k * angles[j] for j, k in enumerate(row) if k), sympy.Integer(0)).xreplace(shown) for row in self.A
+        ]
+
+    def uses_angle(self, mono: tuple, j: int) -> int:
+        return mono[self.n_gens + j] or mono[self.n_gens + self.n_angles + j]
+
+
+def _trig_polynomials(substituted: list, preferred: list) -> _TrigPolynomials | None:
+    """The expanded entries in their exact canonical form, with the angles
+    changed to the integer combinations in which it is shortest
+    (:mod:`kinerr.display.trigpoly`); None beyond :data:`MAX_SIGMA_SPECTRUM`
+    Fourier terms."""
     expanded = [to_sympy(se.expand(e)) for e in substituted]
-    variables = trigpoly.trig_variables(expanded, preferred=[real[x] for x, _ in pairs])
+    variables = trigpoly.trig_variables(expanded, preferred=preferred)
     forms = _fourier_forms(expanded, variables)
     if forms is None:
-        return _cse_form(rows, cols, entries, f"more than {MAX_SIGMA_SPECTRUM:,} Fourier terms")
+        return None
     n_gens, n_angles = len(variables.gens), len(variables.angles)
     A = trigpoly.choose_angle_basis(forms, n_angles)
     pairs_opaque = trigpoly.pythagorean_pairs(variables.gens)
@@ -409,19 +386,12 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
         trigpoly.pythagorean_reduce(trigpoly.product_form(trigpoly.change_angles(f, A), n_gens, n_angles), pairs_opaque)
         for f in forms
     ]
+    return _TrigPolynomials(variables=variables, A=A, polys=polys, n_gens=n_gens, n_angles=n_angles)
 
-    # the display of each variable: generators, then cos(psi_j), then sin(psi_j)
-    angle_exprs = [
-        sum((k * variables.angles[j] for j, k in enumerate(row) if k), sympy.Integer(0)).xreplace(shown) for row in A
-    ]
-    n_vars = n_gens + 2 * n_angles
-    var_symbols = [sympy.Symbol(f"_kinerr_v{j}") for j in range(n_vars)]
 
-    factoring = _Factoring(n_vars)
-    tops = []
-    for poly in polys:
-        tops.append(factoring._scaled_child(poly, None) if poly else None)
-
+def _repeated_subexpressions(factoring: Factoring, tops: list, min_sigma_operations: int) -> list:
+    """The keys of the factored polynomials met more than once with at least
+    ``min_sigma_operations`` operations, inner before outer."""
     # count occurrences: a repeated polynomial is defined once, so its
     # children are counted on its first visit only
     counts = defaultdict(int)
@@ -439,17 +409,23 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
         if top is not None and top[2] is not None:
             visit(top[2])
     memo = {}
-    named = [k for k in order if counts[k] > 1 and _operations(factoring.structure, k, memo) >= min_sigma_operations]
+    return [
+        k for k in order if counts[k] > 1 and factored_operations(factoring.structure, k, memo) >= min_sigma_operations
+    ]
 
-    # angle sums used anywhere become sigmas first
+
+def _sigma_display(trig: _TrigPolynomials, angle_exprs: list, var_symbols: list, shown: dict) -> tuple[list, dict]:
+    """The angle sums used anywhere, named ``σ1, σ2, ...`` first (in the order
+    first used), and how each polynomial variable is printed: its generator,
+    or ``cos``/``sin`` of its angle (or of the angle's ``σ``)."""
     used_angles = set()
-    for poly in polys:
+    for poly in trig.polys:
         for mono in poly:
-            for j in range(n_angles):
-                if mono[n_gens + j] or mono[n_gens + n_angles + j]:
+            for j in range(trig.n_angles):
+                if trig.uses_angle(mono, j):
                     used_angles.add(j)
-    angle_sigmas = [j for j in range(n_angles) if j in used_angles and sum(abs(k) for k in A[j]) > 1]
-    angle_sigmas.sort(key=lambda j: _first_use(polys, n_gens, n_angles, j))
+    angle_sigmas = [j for j in range(trig.n_angles) if j in used_angles and sum(abs(k) for k in trig.A[j]) > 1]
+    angle_sigmas.sort(key=lambda j: _first_use(trig.polys, trig.n_gens, trig.n_angles, j))
 
     where = []
     angle_shown = list(angle_exprs)
@@ -457,50 +433,44 @@ def compact_form(matrix, min_sigma_operations: int = MIN_SIGMA_OPERATIONS) -> Co
         symbol = sigma_symbol(len(where) + 1)
         where.append((symbol.name, angle_exprs[j]))
         angle_shown[j] = symbol
+    # the display of each variable: generators, then cos(psi_j), then sin(psi_j)
     display = {}
-    for j, g in enumerate(variables.gens):
+    for j, g in enumerate(trig.variables.gens):
         display[var_symbols[j]] = g.xreplace(shown)
-    for j in range(n_angles):
-        display[var_symbols[n_gens + j]] = sympy.cos(angle_shown[j])
-        display[var_symbols[n_gens + n_angles + j]] = sympy.sin(angle_shown[j])
+    for j in range(trig.n_angles):
+        display[var_symbols[trig.n_gens + j]] = sympy.cos(angle_shown[j])
+        display[var_symbols[trig.n_gens + trig.n_angles + j]] = sympy.sin(angle_shown[j])
+    return where, display
 
-    def monomial(m):
+
+class _Builder:
+    """The SymPy expressions of factored polynomials (``structure`` of
+    :class:`Factoring`) in the variables ``var_symbols``; a polynomial in
+    ``sigma_of`` is its ``σ``."""
+
+    def __init__(self, structure: dict, var_symbols: list):
+        self.structure = structure
+        self.var_symbols = var_symbols
+        self.built = {}
+        self.sigma_of = {}
+
+    def monomial(self, m: tuple):
         out = sympy.Integer(1)
         for j, e in enumerate(m):
             if e:
-                out *= var_symbols[j] ** e
+                out *= self.var_symbols[j] ** e
         return out
 
-    built = {}
-    sigma_of = {}
+    def term(self, c: Fraction, m: tuple, child):
+        """``c * m * child``, one term of a factored polynomial."""
+        return _coefficient(c) * self.monomial(m) * (self.build(child) if child is not None else 1)
 
-    def build(key):
-        if key in sigma_of:
-            return sigma_of[key]
-        if key not in built:
-            built[key] = sympy.Add(
-                *[
-                    _coefficient(c) * monomial(m) * (build(child) if child is not None else 1)
-                    for c, m, child in factoring.structure[key]
-                ]
-            )
-        return built[key]
-
-    for key in named:
-        definition = build(key).xreplace(display)
-        symbol = sigma_symbol(len(where) + 1)
-        where.append((symbol.name, definition))
-        sigma_of[key] = symbol
-
-    out = []
-    for top in tops:
-        if top is None:
-            out.append(sympy.Integer(0))
-            continue
-        c, m, child = top
-        e = _coefficient(c) * monomial(m) * (build(child) if child is not None else 1)
-        out.append(e.xreplace(display))
-    return CompactForm(expr=sympy.Matrix(rows, cols, out), where=tuple(where))
+    def build(self, key):
+        if key in self.sigma_of:
+            return self.sigma_of[key]
+        if key not in self.built:
+            self.built[key] = sympy.Add(*[self.term(c, m, child) for c, m, child in self.structure[key]])
+        return self.built[key]
 
 
 def _fourier_forms(expanded: list, variables) -> list | None:

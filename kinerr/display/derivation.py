@@ -313,7 +313,31 @@ def _latex_comment(text: str) -> str:
 
 
 def derivation(model: KinematicModel, frame: int = 0, quantities=QUANTITIES) -> Derivation:
-    """The compact forms of ``quantities`` of ``frame`` (0: tool in ``{0}``)."""
+    """The compact forms of ``quantities`` of ``frame`` (0: tool in ``{0}``).
+
+    Parameters
+    ----------
+    model : KinematicModel
+    frame : int
+        0: the tool frame ``{n+1}`` in ``{0}`` (its location, and ``v``,
+        ``omega``, ``v_dot``, ``omega_dot`` expressed in ``{0}``); ``i`` in
+        1..n+1: frame ``{i}``'s location in ``{0}`` and its own velocities and
+        accelerations expressed in ``{i}``.
+    quantities : sequence of str
+        Of :data:`kinerr.symbolic.QUANTITIES` (all by default).
+
+    Returns
+    -------
+    Derivation
+        The matrices and their σ-forms (:func:`compact_form`): lengths in mm,
+        angles in rad, velocities in mm/s and rad/s, accelerations in mm/s^2
+        and rad/s^2; printed as text, LaTeX, Markdown or JSON.
+
+    Raises
+    ------
+    kinerr.errors.KinerrError
+        ``frame`` out of range.
+    """
     matrices = frame_matrices(model, frame)
     quantities = tuple(quantities)
     forms = {q: compact_form(matrices[q]) for q in quantities}

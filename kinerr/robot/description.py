@@ -204,9 +204,16 @@ class CalibrationRecord:
 class Robot:
     """A serial robot with revolute and prismatic joints.
 
+    A frozen dataclass: its constructor takes the attributes below, in this
+    order, as keywords (``robot_from_dict`` and :func:`kinerr.robot.load_robot`
+    make one from a robot file and check it; the constructor checks nothing).
+    Frames as in docs/concepts.md#frames: ``{0}`` the base, ``{i}`` link
+    ``i``, ``{n+1}`` the tool.
+
     Attributes
     ----------
     name, title : str
+        The short name (``kinerr`` commands, file names) and the one shown.
     parameters : tuple of (str, float)
         Geometric parameters and their nominal values, mm, in file order.
     joints : tuple of Joint
@@ -214,6 +221,7 @@ class Robot:
     tool : FixedTransform
         Frame {n+1} in frame {n}.
     example : Example
+        The example configuration (deg or mm, per s, per s^2) and errors (deg or mm).
     source : str
         Where the description came from (a path, or ``builtin:<name>``).
     error_model : str

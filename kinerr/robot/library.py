@@ -17,7 +17,20 @@ from .schema import robot_from_toml_text
 
 
 def builtin_robot_names() -> tuple[str, ...]:
-    """Names of the robots shipped with kinerr, sorted."""
+    """Names of the robots shipped with kinerr, sorted.
+
+    Returns
+    -------
+    tuple of str
+        Each one a name :func:`load_robot` takes (the file ``<name>.toml`` of
+        :mod:`kinerr.robot.builtin`).
+
+    Raises
+    ------
+    OSError
+        Not in an intact installation: only if the package's own folder of
+        robot files cannot be listed.
+    """
     folder = resources.files("kinerr.robot.builtin")
     return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
 
@@ -43,6 +56,30 @@ def robot_file_text(spec: str | Path) -> tuple[str, str]:
 def load_robot(spec: str | Path, error_model: str | None = None) -> Robot:
     """A built-in robot by name, or a robot file by path.
 
+    Parameters
+    ----------
+    spec : str or Path
+        A name of :func:`builtin_robot_names` (optionally ``builtin:<name>``),
+        or the path of a TOML robot file (docs/robot-files.md).
+    error_model : str, optional
+        ``"parameters"``, ``"dh"`` or ``"full"``, instead of the file's
+        ``errors`` choice (:mod:`kinerr.robot.errormodels`).
+
+    Returns
+    -------
+    Robot
+        The checked description: lengths in mm, angles in deg at the interface.
+
+    Raises
+    ------
+    kinerr.errors.KinerrError
+        An unknown name, a file that cannot be read or is larger than
+        :data:`kinerr.limits.MAX_ROBOT_FILE_BYTES`, TOML that does not parse,
+        anything that does not follow the robot file schema
+        (:mod:`kinerr.robot.schema`), or an error model this robot cannot have.
+
+    Examples
+    --------
     >>> load_robot("fanuc-lr-mate-100ib").n
     5
     """

@@ -269,103 +269,28 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
     ``error_model`` replaces the file's ``errors`` choice; with another model
     than the file's, its ``exclude_errors`` are dropped and its example errors
     kept only where the chosen model has errors of those names.
+
+    The tables are read in this order (so an error message is about the first
+    wrong one): name and title, the joints' table, the error model, the
+    parameters, the joints, the tool (and the DH joints), the errors, the
+    example, the tolerances, the calibration record, the payload.
     """
     _check_keys(data, _TOP_KEYS, source)
-    name = data.get("name", Path(source).stem)
-    if not isinstance(name, str) or not name:
-        raise KinerrError(f"{source}: name: expected a non-empty string")
-    title = data.get("title", name)
-    if not isinstance(title, str):
-        raise KinerrError(f"{source}: title: expected a string")
-
-    dh_data = dh.table_in(data, source)
-    joints_data = data.get("joints") if dh_data is None else dh_data[1]
-    if not isinstance(joints_data, list) or not joints_data:
-        raise KinerrError(
-            f"{source}: joints: expected at least one [[joints]] table (or a [[dh]] or [[modified_dh]] table)"
-        )
+    name, title = _name_and_title(data, source)
+    dh_data, joints_data = _joint_tables(data, source)
     n = len(joints_data)
-    if n > MAX_JOINTS:
-        raise KinerrError(f"{source}: joints: {n} joints; kinerr takes at most {MAX_JOINTS}")
     file_model = errormodels.read_error_model(data, source)
     error_model, excluded = errormodels.chosen_model(file_model, error_model, source)
-
-    params_table = data.get("parameters", {})
-    if not isinstance(params_table, Mapping):
-        raise KinerrError(f"{source}: parameters: expected a table")
-    reserved = reserved_names(n)
-    parameters = []
-    for pname, value in params_table.items():
-        where = f"{source}: parameters.{pname}"
-        if not pname.isidentifier() or not pname.isascii():
-            raise KinerrError(f"{where}: a parameter name must be a plain identifier")
-        if pname in reserved:
-            raise KinerrError(f"{where}: the name is reserved for a joint symbol, gravity or pi")
-        parameters.append((pname, _finite_number(value, where)))
+    parameters, reserved = _parameters(data, n, source)
     names = dict(parameters)
-    clashes = sorted(set(names) & {error_name(p) for p in names})
-    if clashes:
-        raise KinerrError(f"{source}: parameters.{clashes[0]}: the name is the error of parameter {clashes[0][1:]!r}")
     symbols = {pname: se.Symbol(pname) for pname in names}
-
-    joints = []
-    for i, jtable in enumerate(joints_data if dh_data is None else [], start=1):
-        where = f"{source}: joint {i}"
-        _check_keys(jtable, _JOINT_KEYS, where)
-        joint_name = _joint_name(jtable, where)
-        body, drive = _link_inertial(jtable, symbols, names, f"{source}: {_label(i, joint_name)}")
-        jtype_text = jtable.get("type")
-        try:
-            jtype = JointType(jtype_text)
-        except ValueError:
-            raise KinerrError(f"{where}: unknown joint type {jtype_text!r} (use revolute or prismatic)") from None
-        if "axis" not in jtable:
-            raise KinerrError(f"{where}: axis is missing")
-        joints.append(
-            Joint(
-                type=jtype,
-                axis=_axis(jtable["axis"], f"{where}: axis"),
-                fixed=_fixed(jtable, symbols, names, where),
-                limits=_limits(jtable, jtype is JointType.REVOLUTE, where),
-                inertial=body,
-                drive=drive,
-                name=joint_name,
-            )
-        )
-
+    joints = _listed_joints(joints_data if dh_data is None else [], symbols, names, source)
     tool_table = data.get("tool", {})
     _check_keys(tool_table, _TOOL_KEYS, f"{source}: tool")
     tool = _fixed(tool_table, symbols, names, f"{source}: tool")
     angle_parameters, dh_errors = frozenset(), None
     if dh_data is not None:
-        key, rows = dh_data
-        table, angle_names, length_names = dh.read_table(key, rows, symbols, source, names)
-        length_names |= {str(s) for c in tool.origin for s in c.free_symbols}
-        both = sorted(angle_names & length_names)
-        if both:
-            raise KinerrError(f"{source}: parameters.{both[0]}: used both as an angle and as a length")
-        angle_parameters = frozenset(angle_names)
-        nominal = {symbols[p]: math.radians(v) if p in angle_parameters else v for p, v in names.items()}
-        joints = []
-        for i, row in enumerate(table.rows, start=1):
-            body, drive = _link_inertial(rows[i - 1], symbols, names, f"{source}: {_label(i, row.name)}")
-            if body is not None:
-                body = inertial.in_parent_frame(body, *dh.link_frame(table, i))
-            joints.append(
-                Joint(
-                    type=JointType.REVOLUTE if row.revolute else JointType.PRISMATIC,
-                    axis=(se.Integer(0), se.Integer(0), se.Integer(1)),
-                    fixed=FixedTransform(
-                        origin=(se.Integer(0),) * 3, rpy=(se.Integer(0),) * 3, steps=dh.fixed_steps(table, i, nominal)
-                    ),
-                    limits=_limits(rows[i - 1], row.revolute, f"{source}: {key} row {i}"),
-                    inertial=body,
-                    drive=drive,
-                    name=row.name,
-                )
-            )
-        tool = FixedTransform(origin=tool.origin, rpy=tool.rpy, steps=dh.tool_steps(table))
-        dh_errors = dh.error_units(table, nominal)
+        joints, tool, angle_parameters, dh_errors = _dh_joints(dh_data, tool, symbols, names, source)
     parameter_units = [(p, "deg" if p in angle_parameters else "mm") for p in names]
     geometric_errors = errormodels.model_errors(error_model, excluded, n, parameter_units, dh_errors, source)
     if error_model is not errormodels.ErrorModel.PARAMETERS:
@@ -399,6 +324,118 @@ def robot_from_dict(data: Mapping, source: str = "<memory>", error_model: str | 
         calibration=calibration,
         payload=payload,
     )
+
+
+def _name_and_title(data: Mapping, source: str) -> tuple[str, str]:
+    """``name`` (default: the file's stem) and ``title`` (default: the name)."""
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str) or not name:
+        raise KinerrError(f"{source}: name: expected a non-empty string")
+    title = data.get("title", name)
+    if not isinstance(title, str):
+        raise KinerrError(f"{source}: title: expected a string")
+    return name, title
+
+
+def _joint_tables(data: Mapping, source: str) -> tuple[tuple | None, list]:
+    """``(dh_data, joint tables)``: the ``[[dh]]`` or ``[[modified_dh]]`` table
+    (:func:`kinerr.robot.dh.table_in`, None without one) and the tables of the
+    joints, its rows or the ``[[joints]]``; 1 to :data:`MAX_JOINTS` of them."""
+    dh_data = dh.table_in(data, source)
+    joints_data = data.get("joints") if dh_data is None else dh_data[1]
+    if not isinstance(joints_data, list) or not joints_data:
+        raise KinerrError(
+            f"{source}: joints: expected at least one [[joints]] table (or a [[dh]] or [[modified_dh]] table)"
+        )
+    n = len(joints_data)
+    if n > MAX_JOINTS:
+        raise KinerrError(f"{source}: joints: {n} joints; kinerr takes at most {MAX_JOINTS}")
+    return dh_data, joints_data
+
+
+def _parameters(data: Mapping, n: int, source: str) -> tuple[list, set]:
+    """The ``[parameters]`` as ``[(name, value), ...]`` in the file's order,
+    and the names reserved for the symbols of ``n`` joints."""
+    params_table = data.get("parameters", {})
+    if not isinstance(params_table, Mapping):
+        raise KinerrError(f"{source}: parameters: expected a table")
+    reserved = reserved_names(n)
+    parameters = []
+    for pname, value in params_table.items():
+        where = f"{source}: parameters.{pname}"
+        if not pname.isidentifier() or not pname.isascii():
+            raise KinerrError(f"{where}: a parameter name must be a plain identifier")
+        if pname in reserved:
+            raise KinerrError(f"{where}: the name is reserved for a joint symbol, gravity or pi")
+        parameters.append((pname, _finite_number(value, where)))
+    names = dict(parameters)
+    clashes = sorted(set(names) & {error_name(p) for p in names})
+    if clashes:
+        raise KinerrError(f"{source}: parameters.{clashes[0]}: the name is the error of parameter {clashes[0][1:]!r}")
+    return parameters, reserved
+
+
+def _listed_joints(tables: list, symbols, names, source: str) -> list[Joint]:
+    """The joints of ``[[joints]]`` tables: type, axis, fixed transform, limits, inertial data."""
+    joints = []
+    for i, jtable in enumerate(tables, start=1):
+        where = f"{source}: joint {i}"
+        _check_keys(jtable, _JOINT_KEYS, where)
+        joint_name = _joint_name(jtable, where)
+        body, drive = _link_inertial(jtable, symbols, names, f"{source}: {_label(i, joint_name)}")
+        jtype_text = jtable.get("type")
+        try:
+            jtype = JointType(jtype_text)
+        except ValueError:
+            raise KinerrError(f"{where}: unknown joint type {jtype_text!r} (use revolute or prismatic)") from None
+        if "axis" not in jtable:
+            raise KinerrError(f"{where}: axis is missing")
+        joints.append(
+            Joint(
+                type=jtype,
+                axis=_axis(jtable["axis"], f"{where}: axis"),
+                fixed=_fixed(jtable, symbols, names, where),
+                limits=_limits(jtable, jtype is JointType.REVOLUTE, where),
+                inertial=body,
+                drive=drive,
+                name=joint_name,
+            )
+        )
+    return joints
+
+
+def _dh_joints(dh_data: tuple, tool: FixedTransform, symbols, names, source: str) -> tuple:
+    """``(joints, tool, angle parameters, DH errors)`` of a ``[[dh]]`` or
+    ``[[modified_dh]]`` table (:mod:`kinerr.robot.dh`): each joint about its
+    ``z``, the table's steps as its fixed transform, the tool after the last row."""
+    key, rows = dh_data
+    table, angle_names, length_names = dh.read_table(key, rows, symbols, source, names)
+    length_names |= {str(s) for c in tool.origin for s in c.free_symbols}
+    both = sorted(angle_names & length_names)
+    if both:
+        raise KinerrError(f"{source}: parameters.{both[0]}: used both as an angle and as a length")
+    angle_parameters = frozenset(angle_names)
+    nominal = {symbols[p]: math.radians(v) if p in angle_parameters else v for p, v in names.items()}
+    joints = []
+    for i, row in enumerate(table.rows, start=1):
+        body, drive = _link_inertial(rows[i - 1], symbols, names, f"{source}: {_label(i, row.name)}")
+        if body is not None:
+            body = inertial.in_parent_frame(body, *dh.link_frame(table, i))
+        joints.append(
+            Joint(
+                type=JointType.REVOLUTE if row.revolute else JointType.PRISMATIC,
+                axis=(se.Integer(0), se.Integer(0), se.Integer(1)),
+                fixed=FixedTransform(
+                    origin=(se.Integer(0),) * 3, rpy=(se.Integer(0),) * 3, steps=dh.fixed_steps(table, i, nominal)
+                ),
+                limits=_limits(rows[i - 1], row.revolute, f"{source}: {key} row {i}"),
+                inertial=body,
+                drive=drive,
+                name=row.name,
+            )
+        )
+    tool = FixedTransform(origin=tool.origin, rpy=tool.rpy, steps=dh.tool_steps(table))
+    return joints, tool, angle_parameters, dh.error_units(table, nominal)
 
 
 def _joint_name(table: Mapping, where: str) -> str | None:

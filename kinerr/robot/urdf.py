@@ -228,6 +228,27 @@ def robot_text_from_urdf(path: str | Path, base: str | None = None, tip: str | N
     Without ``base``, the URDF's root link; without ``tip``, follow the
     chain from ``base`` while it does not branch. The notes of
     :func:`import_urdf` are comments in the text.
+
+    Parameters
+    ----------
+    path : str or Path
+        The URDF file (lengths in m, angles in rad, masses in kg).
+    base, tip : str, optional
+        The names of the first and the last link of the chain.
+
+    Returns
+    -------
+    str
+        A robot file with ``[[joints]]`` tables (mm and deg, the file's units),
+        the links' inertial data where the URDF has them, and joint limits.
+
+    Raises
+    ------
+    kinerr.errors.KinerrError
+        A file that cannot be read, is too large or is not URDF; an unknown
+        ``base`` or ``tip``; a chain that branches, has no moving joint, or
+        holds a joint other than revolute, continuous, prismatic or fixed; a
+        number that is not finite or out of range.
     """
     return import_urdf(path, base, tip)[0]
 

@@ -160,6 +160,11 @@ def drive_torque(drive: Drive, joint_type: JointType, qd, qdd, coulomb: bool = T
 class DynamicModel:
     """Symbolic inverse dynamic model of one robot, nominal and real (SymEngine).
 
+    A frozen dataclass made by :func:`derive_dynamics`: its constructor takes
+    the attributes below, in this order. Its ``robot``, ``symbols`` and
+    ``gravity`` (always True) are the kinematic model's. Inside, lengths are in
+    m (SI), the symbol ``g`` in mm/s^2 as in the kinematic model.
+
     Attributes
     ----------
     kinematic : KinematicModel
@@ -226,6 +231,21 @@ def derive_dynamics(
         The wrench the tool exerts on its surroundings, in ``{n+1}``, N and N m
         (the moment about the origin of ``{n+1}``); zero by default.
 
+    Returns
+    -------
+    DynamicModel
+        ``tau`` of every joint (N m for a revolute joint, N for a prismatic
+        one) as an expression of ``q, qd, qdd``, the parameters, the errors and
+        ``g``, by the Newton-Euler recursion
+        (docs/concepts.md#the-inverse-dynamic-model-newton-euler).
+
+    Raises
+    ------
+    kinerr.errors.KinerrError
+        The robot has no inertial data, or ``kinematic`` was derived without gravity.
+
+    Examples
+    --------
     >>> from kinerr.robot import load_robot
     >>> model = derive_dynamics(load_robot("puma-560"))
     >>> len(model.tau), len(model.forces)

@@ -28,7 +28,10 @@ from .geometry import fixed_location, forward_chain, inverse_location, joint_loc
 from .kinematics import LinkState, base_frame_state, base_state, propagate
 from .symbols import ModelSymbols, make_symbols
 
-#: The base-frame quantities of a model, in this order everywhere.
+#: The base-frame quantities of a model, in this order everywhere: the tool
+#: frame ``{n+1}`` in ``{0}``, ``position`` (3x1, mm) and ``rotation`` (3x3), then
+#: expressed in ``{0}`` ``v`` (mm/s), ``omega`` (rad/s), ``v_dot`` (mm/s^2) and
+#: ``omega_dot`` (rad/s^2); the keys of :attr:`KinematicModel.frame0`.
 QUANTITIES = ("position", "rotation", "v", "omega", "v_dot", "omega_dot")
 
 
@@ -36,10 +39,18 @@ QUANTITIES = ("position", "rotation", "v", "omega", "v_dot", "omega_dot")
 class KinematicModel:
     """Symbolic geometric and kinematic model of one robot (SymEngine).
 
+    A frozen dataclass made by :func:`derive_model`: its constructor takes the
+    attributes below, in this order. Frames as in docs/concepts.md#frames;
+    angles in rad, lengths in mm inside the expressions (the symbols ``q``,
+    ``dq`` of revolute joints are radians).
+
     Attributes
     ----------
     robot : Robot
+        The description the model was derived from.
     symbols : ModelSymbols
+        The symbols of the expressions: ``q``, ``dq``, ``qd``, ``qdd``, the
+        parameters and their errors, ``g``.
     gravity : bool
         Whether ``vd_0 = [0, 0, g]`` (prepared for Newton-Euler) instead of 0.
     T_parent : tuple of 4x4 matrices
@@ -98,6 +109,20 @@ def derive_model(robot: Robot, gravity: bool = False) -> KinematicModel:
     gravity : bool
         Seed the recursion with ``vd_0 = [0, 0, g]`` instead of zero.
 
+    Returns
+    -------
+    KinematicModel
+        Nominal and real at once: every error a symbol, 0 for the nominal
+        robot; the tool frame ``{n+1}`` in ``{0}`` in ``frame0`` (mm, rad).
+
+    Raises
+    ------
+    kinerr.errors.KinerrError
+        Not raised for a :class:`Robot` from :func:`kinerr.robot.load_robot`
+        (the description is checked when it is read).
+
+    Examples
+    --------
     >>> from kinerr.robot import load_robot
     >>> model = derive_model(load_robot("fanuc-lr-mate-100ib"))
     >>> model.frame0["omega"].shape, len(model.states)
