@@ -11,12 +11,12 @@ times are printed apart):
   frame B and the target t) from ``--poses`` simulated position measurements
   (the robot file's example errors, a random B and t, 0.01 mm noise per
   coordinate) with the whole workflow
-  :func:`kinerr.analysis.calibration.workflow.calibrate` (generic rank check,
+  :func:`kinerr.calibration.calibrate` (generic rank check,
   Kabsch start, registration baseline, identifiability, least squares, outliers).
   Compile = building the ``MeasurementModel`` once. Target <= 1 s.
 * **compensate**: a ``--rows`` trajectory of the PUMA (smooth, within its joint
   limits, away from the wrist singularity) with the example errors,
-  :func:`~kinerr.analysis.calibration.compensate` with a compiled
+  :func:`kinerr.calibration.compensate` with a compiled
   ``CompensationModel``. Target <= 1 s.
 
 pybotics (https://github.com/nnadeau/pybotics), in its own virtualenv, run via
@@ -80,9 +80,10 @@ if _blas_threads_from_argv():
 
 import numpy as np
 
-from kinerr.analysis.calibration import (
+from kinerr.calibration import (
     CompensationModel,
     MeasurementModel,
+    MeasurementSetup,
     calibrate,
     compensate,
     initial_frames,
@@ -261,7 +262,7 @@ def main() -> None:
     limits = pose_limits(robot)
     q = random_poses(mm, args.poses + HOLDOUT, limits, seed=args.seed)
     B, t = random_frames(args.seed + 1)
-    sim = simulate(mm, q, errors, B, t, noise_mm=NOISE_MM, seed=args.seed + 2)
+    sim = simulate(mm, q, errors, MeasurementSetup(base_frame=B, target=t, noise_mm=NOISE_MM), seed=args.seed + 2)
     fit_q, fit_p = q[: args.poses], sim.measured[: args.poses]
     hold_q, hold_p = q[args.poses :], sim.measured[args.poses :]
     fit = measurements_from_csv_text(measurements_csv(fit_q, fit_p), robot, "<simulated>")

@@ -1,4 +1,4 @@
-"""Time of optimal calibration pose selection (:func:`kinerr.analysis.calibration.plan_poses`).
+"""Time of optimal calibration pose selection (:func:`kinerr.calibration.plan_poses`).
 
     .venv/bin/python benchmarks/calibration_planning.py [--robot puma-560] [--error-model dh]
         [--count 50] [--candidates 10000] [--repeat 3] [--criterion O1] [--start greedy]
@@ -17,7 +17,7 @@ import os
 import statistics
 import time
 
-from kinerr.analysis.calibration import MeasurementModel, plan_poses
+from kinerr.calibration import MeasurementModel, MeasurementSetup, PlanOptions, plan_poses
 from kinerr.robot import load_robot
 from kinerr.symbolic import derive_model
 
@@ -49,10 +49,9 @@ def main() -> None:
             model,
             args.count,
             candidates=args.candidates,
-            criterion=args.criterion,
+            setup=MeasurementSetup(target=TARGET),
             seed=args.seed,
-            target=TARGET,
-            start=args.start,
+            options=PlanOptions(criterion=args.criterion, start=args.start),
         )
         times.append(time.perf_counter() - t0)
     print(

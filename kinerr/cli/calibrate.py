@@ -6,7 +6,7 @@ import hashlib
 from pathlib import Path
 
 from kinerr.analysis import model_tolerances
-from kinerr.analysis.calibration import LOSSES, calibrate, prior_sigmas, read_measurements, split
+from kinerr.analysis.calibration import LOSSES, MeasurementSetup, calibrate, prior_sigmas, read_measurements, split
 from kinerr.errors import KinerrError
 from kinerr.limits import require_finite
 from kinerr.output import check_destinations, write_files_atomically
@@ -95,17 +95,14 @@ def run(args) -> int:
         if not tolerances.any:
             raise KinerrError(f"--prior: {robot.source} has no [tolerances] for the errors of its error model")
         prior = prior_sigmas(tolerances)
-    run_ = calibrate(
-        model,
-        fit,
-        holdout,
-        loss=args.loss,
-        f_scale=f_scale,
-        prior=prior,
-        sigma_deg=sigma_deg,
+    setup = MeasurementSetup.with_known(
         base_frame=frame_from_text(args.base_frame, "--base-frame"),
         target=point_from_text(args.target, "--target"),
+        pose=fit.pose,
+        sigma_deg=sigma_deg,
+        prior_sigma=prior,
     )
+    run_ = calibrate(model, fit, holdout, setup, loss=args.loss, f_scale=f_scale)
     require_finite(run_.to_dict(), "the calibration")  # before anything is written
     if out is not None:
         c = run_.calibration

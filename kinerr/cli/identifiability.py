@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from kinerr.analysis.calibration import identifiability, pose_limits, random_poses, read_poses
+from kinerr.analysis.calibration import MeasurementSetup, identifiability, pose_limits, random_poses, read_poses
 from kinerr.limits import MAX_IDENTIFIABILITY_POSES, require_finite
 from kinerr.output.calibration_tables import identifiability_dict, identifiability_table
 from kinerr.symbolic import derive_model
@@ -45,7 +45,7 @@ def run(args) -> int:
             seed(args.seed),
         )
     target = point_from_text(args.target, "--target")
-    result = identifiability(model, q, target=target, pose=args.pose)
+    result = identifiability(model, q, MeasurementSetup(pose=args.pose, target=target))
     require_finite(identifiability_dict(result, robot.name, robot.error_model, len(q), pose=args.pose), "the result")
     if args.format == "json":
         data = identifiability_dict(result, robot.name, robot.error_model, len(q), pose=args.pose)

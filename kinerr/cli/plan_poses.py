@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from kinerr.analysis.calibration import PLAN_CRITERIA, plan_poses, pose_limits, poses_csv
+from kinerr.analysis.calibration import PLAN_CRITERIA, MeasurementSetup, PlanOptions, plan_poses, pose_limits, poses_csv
 from kinerr.errors import KinerrError
 from kinerr.limits import MAX_CANDIDATE_POSES, MAX_PLANNED_POSES, require_finite
 from kinerr.output import check_destination, write_atomically
@@ -52,11 +52,10 @@ def run(args) -> int:
         derive_model(robot),
         count,
         candidates,
-        args.criterion,
+        MeasurementSetup(pose=args.pose, target=point_from_text(args.target, "--target")),
         limits=pose_limits(robot),
         seed=seed(args.seed),
-        target=point_from_text(args.target, "--target"),
-        pose=args.pose,
+        options=PlanOptions(criterion=args.criterion),
     )
     require_finite([plan.value, plan.random_value, plan.poses], "the plan")
     if out is not None:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from kinerr.analysis.calibration import (
+    MeasurementSetup,
     measurements_csv,
     pose_limits,
     random_frames,
@@ -95,7 +96,8 @@ def run(args) -> int:
     if args.pose:  # the target frame: a random orientation in {n+1} too
         target = random_frames(rng)[0]
         target[:3, 3] = t
-    data = simulate(model, q, errors, B, target, noise_mm=noise, seed=rng, pose=args.pose, noise_deg=noise_deg)
+    setup = MeasurementSetup(pose=args.pose, base_frame=B, target=target, noise_mm=noise, noise_deg=noise_deg)
+    data = simulate(model, q, errors, setup, seed=rng)
     if not np.all(np.isfinite(data.measured)):
         raise KinerrError("the simulated measurements are not finite numbers: --noise or --target is too large")
     rotation = np.degrees(rotation_log(data.measured_rotation)) if args.pose else None

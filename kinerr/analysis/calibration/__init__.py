@@ -4,6 +4,7 @@ The measurement model ``p_meas = B · T(0,n+1)(q + dq, l + dl) · t``
 (docs/concepts.md#calibration-the-measurement-model), its unknowns and their order are described in :mod:`.model`.
 
 Modules: :mod:`.model` (the compiled measurement model and its Jacobian),
+:mod:`.setup` (:class:`MeasurementSetup`: what is measured, the frames, noise, weights, prior),
 :mod:`.simulate` (random poses, simulated data), :mod:`.identifiability`
 (rank, dependent parameters, observability), :mod:`.identify` (least squares),
 :mod:`.planning` (pose selection), :mod:`.compensate` (joint commands),
@@ -11,9 +12,9 @@ Modules: :mod:`.model` (the compiled measurement model and its Jacobian),
 whole calibration as ``kinerr calibrate`` runs it).
 """
 
-from .compensate import Compensation, CompensationModel, compensate, compensation_model
-from .identifiability import Dependency, Identifiability, identifiability, row_weights
-from .identify import LOSSES, Calibration, identify, register
+from .compensate import Compensation, CompensationModel, CompensationOptions, compensate, compensation_model
+from .identifiability import Dependency, Identifiability, analyse_jacobian, identifiability
+from .identify import LOSSES, Calibration, FitOptions, identify, register
 from .measurements import (
     Measurements,
     measurements_csv,
@@ -39,7 +40,8 @@ from .model import (
     unknown_names,
     unknown_units,
 )
-from .planning import PLAN_CRITERIA, PosePlan, plan_poses
+from .planning import PLAN_CRITERIA, PlanOptions, PosePlan, plan_poses
+from .setup import MeasurementSetup, row_weights
 from .simulate import SimulatedData, random_poses, simulate
 from .workflow import (
     CalibrationRun,
@@ -61,12 +63,17 @@ __all__ = [
     "CalibrationRun",
     "Compensation",
     "CompensationModel",
+    "CompensationOptions",
     "Dependency",
+    "FitOptions",
     "Identifiability",
     "MeasurementModel",
+    "MeasurementSetup",
     "Measurements",
+    "PlanOptions",
     "PosePlan",
     "SimulatedData",
+    "analyse_jacobian",
     "calibrate",
     "compensate",
     "compensation_model",

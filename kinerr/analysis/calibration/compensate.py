@@ -66,7 +66,7 @@ from kinerr.errors import KinerrError
 from kinerr.symbolic import KinematicModel
 from kinerr.units import DEG
 
-from .model import ToolPoseDerivatives, _vee, rotation_log
+from .model import ToolPoseDerivatives, rotation_log, vee
 
 #: With fewer than six joints, the weight of the position in the merit of the backtracking (per mm^2, deg^2 = 1).
 _POSITION_WEIGHT = 1e6
@@ -114,7 +114,21 @@ class CompensationModel(ToolPoseDerivatives):
 
 
 def compensation_model(model) -> CompensationModel:
-    """``model`` compiled for compensation (a :class:`CompensationModel` is returned as is)."""
+    """``model`` compiled for compensation (a :class:`CompensationModel` is returned as is).
+
+    Parameters
+    ----------
+    model : KinematicModel or CompensationModel
+
+    Returns
+    -------
+    CompensationModel
+
+    Raises
+    ------
+    KinerrError
+        Never for a derived model.
+    """
     return model if isinstance(model, CompensationModel) else CompensationModel(model)
 
 
@@ -222,20 +236,130 @@ def _steps(Jp, Jw, e_p, e_w, d, free, full: bool, rcond: float) -> np.ndarray:
     return step - (null @ d[:, :, None])[:, :, 0]
 
 
+@dataclass(frozen=True)
+class CompensationOptions:
+    """Tolerances and step control of the Newton iteration of :func:`compensate`.
+
+    Parameters
+    ----------
+    tol_mm, tol_deg : float
+        Convergence tolerances of the position (mm, in ``{0}``) and orientation
+        (deg) errors.
+    step_tol : float
+        With fewer than six joints, the largest joint step (deg or mm) at
+        convergence (the orientation least squares is stationary).
+    max_iterations : int
+        Newton steps per row at most.
+    max_step : float
+        Largest joint change per step, deg or mm.
+    rcond : float
+        Relative cut-off of the singular values of the pseudo-inverses.
+    """
+
+    tol_mm: float = 1e-9
+    tol_deg: float = 1e-9
+    step_tol: float = 1e-9
+    max_iterations: int = 50
+    max_step: float = 5.0
+    rcond: float = 1e-10
+
+
+class _Newton:
+    """The state of the batched Newton iteration of :func:`compensate` (every row)."""
+
+    def __init__(self, cm, Q, e, lo, hi, parameters):
+        N, n = Q.shape
+        self.cm, self.e, self.lo, self.hi, self.parameters = cm, e, lo, hi, parameters
+        self.n, self.full = n, n >= 6
+        self.p_target, self.R_target, _, _ = cm.terms(Q, None, parameters)
+        p0, R0, _, _ = cm.terms(Q, e, parameters)
+        self.e_p0, self.e_w0 = _residuals(self.p_target, self.R_target, p0, R0)
+        self.qc = np.clip(Q, lo, hi)
+        self.iterations = np.zeros(N, dtype=int)
+        self.converged = np.zeros(N, dtype=bool)
+        self.pos_after = np.empty(N)
+        self.ori_after = np.empty(N)
+        self.q_accepted = self.qc.copy()  # the last accepted iterate of every row
+        self.merit_accepted = np.full(N, np.inf)
+        self.last_step = np.zeros((N, n))
+
+    def step(self, active, k: int, options: CompensationOptions) -> np.ndarray | None:
+        """Iteration ``k`` on the rows ``active``: the rows still active after it (None: the last one)."""
+        lo, hi, n, full, rcond = self.lo, self.hi, self.n, self.full, options.rcond
+        qc, last_step, max_iterations = self.qc, self.last_step, options.max_iterations
+        p, R, dp, dR = self.cm.terms(qc[active], self.e, self.parameters)
+        e_p, e_w = _residuals(self.p_target[active], self.R_target[active], p, R)
+        pos = np.linalg.norm(e_p, axis=1)
+        ori = np.linalg.norm(e_w, axis=1)
+        merit = (pos**2 + ori**2) if full else (_POSITION_WEIGHT * pos**2 + ori**2)
+        # backtracking: a step that made the merit grow is halved (from the last accepted iterate)
+        worse = merit > self.merit_accepted[active] * (1.0 + 1e-12) + 1e-24
+        if k == max_iterations:
+            worse[:] = False
+        if np.any(worse):
+            rows = active[worse]
+            last_step[rows] *= 0.5
+            qc[rows] = np.clip(self.q_accepted[rows] + last_step[rows], lo, hi)
+            self.iterations[rows] += 1
+        good = ~worse
+        rows = active[good]
+        self.pos_after[rows], self.ori_after[rows] = pos[good], ori[good]
+        self.q_accepted[rows] = qc[rows]
+        self.merit_accepted[rows] = merit[good]
+        e_p, e_w, dp, dR, R = e_p[good], e_w[good], dp[good], dR[good], R[good]
+        Jw = vee(np.einsum("nabk,ncb->nkac", dR, R)) / DEG  # (N, n, 3): spatial, deg per unit
+        Jw = np.transpose(Jw, (0, 2, 1))
+        d = np.zeros((rows.size, n))  # (a pull towards q, s -= (I - J^+ J) d, is not used)
+        free = np.ones((rows.size, n), dtype=bool)
+        step = _steps(dp, Jw, e_p, e_w, d, free, full, rcond)
+        blocked = ((qc[rows] <= lo) & (step < 0.0)) | ((qc[rows] >= hi) & (step > 0.0))
+        held = np.flatnonzero(blocked.any(axis=1))
+        if held.size:
+            step[held] = (
+                _steps(dp[held], Jw[held], e_p[held], e_w[held], d[held], ~blocked[held], full, rcond) * ~blocked[held]
+            )
+        done = pos[good] <= options.tol_mm
+        if full:
+            done &= ori[good] <= options.tol_deg
+            if n > 6:
+                done &= np.abs(step).max(axis=1) <= max(options.step_tol, 1e-3 * float(options.tol_deg))
+        else:
+            done &= np.abs(step).max(axis=1) <= options.step_tol
+        self.converged[rows[done]] = True
+        if k == max_iterations:
+            return None
+        go = rows[~done]
+        step = step[~done]
+        largest = np.abs(step).max(axis=1) if go.size else np.zeros(0)
+        scale = np.where(largest > options.max_step, options.max_step / np.maximum(largest, 1e-300), 1.0)
+        last_step[go] = step * scale[:, None]
+        qc[go] = np.clip(qc[go] + last_step[go], lo, hi)
+        self.iterations[go] += 1
+        return np.union1d(go, active[worse])
+
+    def raise_unconverged(self, at_limit: np.ndarray) -> None:
+        """:class:`~kinerr.errors.KinerrError` naming the first rows that did not converge, if any."""
+        failed = np.flatnonzero(~self.converged)
+        if not failed.size:
+            return
+        parts = []
+        for r in failed[:5]:
+            joints = [str(j + 1) for j in np.flatnonzero(at_limit[r])]
+            where = f"; joint(s) {', '.join(joints)} at a limit" if joints else ""
+            parts.append(
+                f"row {r + 1}: position error {self.pos_after[r]:.3g} mm, orientation error "
+                f"{self.ori_after[r]:.3g} deg after {self.iterations[r]} iterations{where}"
+            )
+        more = f" (and {failed.size - 5} more rows)" if failed.size > 5 else ""
+        raise KinerrError(
+            "compensation did not converge (target out of reach within the joint limits, or singular): "
+            + "; ".join(parts)
+            + more
+        )
+
+
 def compensate(
-    model,
-    q,
-    errors,
-    limits=None,
-    *,
-    parameters=None,
-    strict: bool = True,
-    tol_mm: float = 1e-9,
-    tol_deg: float = 1e-9,
-    step_tol: float = 1e-9,
-    max_iterations: int = 50,
-    max_step: float = 5.0,
-    rcond: float = 1e-10,
+    model, q, errors, limits=None, *, parameters=None, strict: bool = True, options: CompensationOptions | None = None
 ) -> Compensation:
     """Joint commands ``q_c`` with ``T_real(0,n+1)(q_c) = T_nominal(0,n+1)(q)``.
 
@@ -265,21 +389,20 @@ def compensate(
         remaining position (mm) and orientation (deg) errors and the joints at
         a limit. False: such rows are returned with ``converged`` False and
         their last iterate as ``q_command``.
-    tol_mm, tol_deg : float
-        Convergence tolerances of the position (mm) and orientation (deg) errors.
-    step_tol : float
-        With fewer than six joints, the largest joint step (deg or mm) at
-        convergence (the orientation least squares is stationary).
-    max_iterations : int
-        Newton steps per row at most.
-    max_step : float
-        Largest joint change per step, deg or mm.
-    rcond : float
-        Relative cut-off of the singular values of the pseudo-inverses.
+    options : CompensationOptions, optional
+        Tolerances (mm, deg), the iteration cap and the step control; default
+        ``CompensationOptions()``.
 
     Returns
     -------
     Compensation
+
+    Raises
+    ------
+    KinerrError
+        ``q`` of the wrong shape, limits that are not (n, 2) lower and upper
+        values, unknown error names, and with ``strict`` rows that did not
+        converge.
 
     >>> import numpy as np
     >>> from kinerr.robot import load_robot
@@ -290,6 +413,7 @@ def compensate(
     >>> bool(c.converged[0]), bool(c.position_error_mm_after[0] < 1e-9)
     (True, True)
     """
+    options = CompensationOptions() if options is None else options
     cm = compensation_model(model)
     n = cm.n
     Q = np.asarray(q, dtype=float)
@@ -299,102 +423,30 @@ def compensate(
         raise KinerrError(f"q: expected {n} joint values per row, got shape {np.shape(q)}")
     e = cm.error_vector(errors)
     lo, hi = _limits(limits, n)
-    N = Q.shape[0]
-    full = n >= 6
-    p_target, R_target, _, _ = cm.terms(Q, None, parameters)
-    p0, R0, _, _ = cm.terms(Q, e, parameters)
-    e_p0, e_w0 = _residuals(p_target, R_target, p0, R0)
-    qc = np.clip(Q, lo, hi)
-    iterations = np.zeros(N, dtype=int)
-    converged = np.zeros(N, dtype=bool)
-    pos_after = np.empty(N)
-    ori_after = np.empty(N)
-    q_accepted = qc.copy()  # the last accepted iterate of every row
-    merit_accepted = np.full(N, np.inf)
-    last_step = np.zeros((N, n))
-    active = np.arange(N)
-    for k in range(int(max_iterations) + 1):
+    newton = _Newton(cm, Q, e, lo, hi, parameters)
+    active = np.arange(Q.shape[0])
+    for k in range(int(options.max_iterations) + 1):
         if active.size == 0:
             break
-        p, R, dp, dR = cm.terms(qc[active], e, parameters)
-        e_p, e_w = _residuals(p_target[active], R_target[active], p, R)
-        pos = np.linalg.norm(e_p, axis=1)
-        ori = np.linalg.norm(e_w, axis=1)
-        merit = (pos**2 + ori**2) if full else (_POSITION_WEIGHT * pos**2 + ori**2)
-        # backtracking: a step that made the merit grow is halved (from the last accepted iterate)
-        worse = merit > merit_accepted[active] * (1.0 + 1e-12) + 1e-24
-        if k == max_iterations:
-            worse[:] = False
-        if np.any(worse):
-            rows = active[worse]
-            last_step[rows] *= 0.5
-            qc[rows] = np.clip(q_accepted[rows] + last_step[rows], lo, hi)
-            iterations[rows] += 1
-        good = ~worse
-        rows = active[good]
-        pos_after[rows], ori_after[rows] = pos[good], ori[good]
-        q_accepted[rows] = qc[rows]
-        merit_accepted[rows] = merit[good]
-        e_p, e_w, dp, dR, R = e_p[good], e_w[good], dp[good], dR[good], R[good]
-        Jw = _vee(np.einsum("nabk,ncb->nkac", dR, R)) / DEG  # (N, n, 3): spatial, deg per unit
-        Jw = np.transpose(Jw, (0, 2, 1))
-        d = np.zeros((rows.size, n))  # (a pull towards q, s -= (I - J^+ J) d, is not used)
-        free = np.ones((rows.size, n), dtype=bool)
-        step = _steps(dp, Jw, e_p, e_w, d, free, full, rcond)
-        blocked = ((qc[rows] <= lo) & (step < 0.0)) | ((qc[rows] >= hi) & (step > 0.0))
-        held = np.flatnonzero(blocked.any(axis=1))
-        if held.size:
-            step[held] = (
-                _steps(dp[held], Jw[held], e_p[held], e_w[held], d[held], ~blocked[held], full, rcond) * ~blocked[held]
-            )
-        done = pos[good] <= tol_mm
-        if full:
-            done &= ori[good] <= tol_deg
-            if n > 6:
-                done &= np.abs(step).max(axis=1) <= max(step_tol, 1e-3 * float(tol_deg))
-        else:
-            done &= np.abs(step).max(axis=1) <= step_tol
-        converged[rows[done]] = True
-        if k == max_iterations:
+        active = newton.step(active, k, options)
+        if active is None:
             break
-        go = rows[~done]
-        step = step[~done]
-        largest = np.abs(step).max(axis=1) if go.size else np.zeros(0)
-        scale = np.where(largest > max_step, max_step / np.maximum(largest, 1e-300), 1.0)
-        last_step[go] = step * scale[:, None]
-        qc[go] = np.clip(qc[go] + last_step[go], lo, hi)
-        iterations[go] += 1
-        active = np.union1d(go, active[worse])
-    qc = q_accepted
+    qc = newton.q_accepted
     at_limit = (qc <= lo) | (qc >= hi)
-    failed = np.flatnonzero(~converged)
-    if strict and failed.size:
-        parts = []
-        for r in failed[:5]:
-            joints = [str(j + 1) for j in np.flatnonzero(at_limit[r])]
-            where = f"; joint(s) {', '.join(joints)} at a limit" if joints else ""
-            parts.append(
-                f"row {r + 1}: position error {pos_after[r]:.3g} mm, orientation error {ori_after[r]:.3g} deg "
-                f"after {iterations[r]} iterations{where}"
-            )
-        more = f" (and {failed.size - 5} more rows)" if failed.size > 5 else ""
-        raise KinerrError(
-            "compensation did not converge (target out of reach within the joint limits, or singular): "
-            + "; ".join(parts)
-            + more
-        )
+    if strict:
+        newton.raise_unconverged(at_limit)
     return Compensation(
         q=Q[0].copy() if single else Q.copy(),
         q_command=qc[0] if single else qc,
-        position_error_mm_before=np.linalg.norm(e_p0, axis=1),
-        position_error_mm_after=pos_after,
-        orientation_error_deg_before=np.linalg.norm(e_w0, axis=1),
-        orientation_error_deg_after=ori_after,
-        iterations=iterations,
-        converged=converged,
+        position_error_mm_before=np.linalg.norm(newton.e_p0, axis=1),
+        position_error_mm_after=newton.pos_after,
+        orientation_error_deg_before=np.linalg.norm(newton.e_w0, axis=1),
+        orientation_error_deg_after=newton.ori_after,
+        iterations=newton.iterations,
+        converged=newton.converged,
         at_limit=at_limit,
-        full_pose=full,
+        full_pose=newton.full,
     )
 
 
-__all__ = ["Compensation", "CompensationModel", "compensate", "compensation_model"]
+__all__ = ["Compensation", "CompensationModel", "CompensationOptions", "compensate", "compensation_model"]

@@ -12,7 +12,8 @@ import scipy.linalg
 from kinerr import _html
 from kinerr.errors import KinerrError
 
-from .model import measurement_jacobian, measurement_model
+from .model import measurement_model
+from .setup import MeasurementSetup, row_weights
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,8 @@ class Identifiability:
         ``sigma_1 / sigma_rank`` of that matrix (the observability index O3).
     O1 : float
         ``(sigma_1 ... sigma_rank)^(1/rank) / sqrt(3N)`` (Borm and Menq).
+    known : tuple of str
+        The unknowns given, not identified (left out of the analysis).
     """
 
     names: tuple
@@ -138,9 +141,34 @@ def _pivot(A: np.ndarray, tolerance: float, reference: float) -> list[int]:
     return chosen
 
 
-def _analyse(
+def analyse_jacobian(
     J: np.ndarray, names, units, m: int, tolerance: float, zero_tolerance: float, coefficient_tolerance: float, known=()
-):
+) -> Identifiability:
+    """The identifiability analysis of an identification Jacobian (the method of :func:`identifiability`).
+
+    Parameters
+    ----------
+    J : array (rows, k)
+        The (weighted) identification Jacobian, its columns the unknowns ``names``.
+    names, units : sequence of str
+        The unknowns and their units (deg or mm).
+    m : int
+        The first ``m`` columns are errors; the others (the instrument frame and the target) are
+        pivoted first.
+    tolerance, zero_tolerance, coefficient_tolerance : float
+        As in :func:`identifiability`.
+    known : sequence of str
+        Unknowns left out of the analysis (given, not identified).
+
+    Returns
+    -------
+    Identifiability
+
+    Raises
+    ------
+    KinerrError
+        A ``known`` name that is not one of ``names``.
+    """
     norms = np.linalg.norm(J, axis=0)
     zero = norms <= zero_tolerance * max(norms.max(), 1e-300)
     scale = np.where(zero, 1.0, norms)
@@ -206,17 +234,13 @@ def _analyse(
 def identifiability(
     model,
     q_poses,
+    setup: MeasurementSetup | None = None,
+    *,
     errors=None,
-    base_frame=None,
-    target=None,
+    parameters=None,
     tolerance: float = 1e-9,
     zero_tolerance: float = 1e-12,
     coefficient_tolerance: float = 1e-6,
-    parameters=None,
-    pose: bool = False,
-    sigma_mm=None,
-    sigma_deg=None,
-    known=(),
 ) -> Identifiability:
     """Which unknowns position (or pose) data at ``q_poses`` can identify, and how well.
 
@@ -243,58 +267,56 @@ def identifiability(
     The result depends on the target: with ``t = 0`` rotations about axes
     through the target point do not move it.
 
-    ``known`` names unknowns that are given, not identified (e.g. the six
-    ``B_*`` when the instrument frame is known): they are left out of the
-    analysis, so the errors they would absorb can become identifiable.
+    Parameters
+    ----------
+    model : KinematicModel or MeasurementModel
+    q_poses : array (N, n)
+        Joint coordinates, deg (revolute) or mm (prismatic).
+    setup : MeasurementSetup, optional
+        Where the Jacobian is taken and how its rows count: ``base_frame`` (``B``,
+        instrument frame from ``{0}``, default identity), ``target`` (``t`` in
+        ``{n+1}``, mm, default 0; with ``pose`` it may be a 4x4 target frame),
+        ``pose`` (pose data: six rows per pose and the three more unknowns
+        ``t_rx, t_ry, t_rz``, :func:`measurement_jacobian` with ``pose=True``),
+        ``sigma_mm`` and ``sigma_deg`` (mm, deg; each row divided by its sigma
+        as :func:`identify` does, ``jacobian`` is then the weighted one) and
+        ``base_frame_known`` / ``target_known``: known unknowns are left out of
+        the analysis, so the errors they would absorb can become identifiable.
+        Default ``MeasurementSetup()``.
+    errors : array (m,) or dict, optional
+        The errors (deg, mm) at which the Jacobian is taken; default 0.
+    parameters : array (p,), optional
+        Nominal parameters in the robot's order; default the robot's.
+    tolerance, zero_tolerance, coefficient_tolerance : float
+        The rank tolerance (of ``|R_kk|``, unit columns), the relative norm below
+        which a column is zero, and the smallest reported coefficient.
 
-    With ``pose``: pose data, six rows per pose and the three more unknowns
-    ``t_rx, t_ry, t_rz`` (:func:`measurement_jacobian` with ``pose=True``;
-    ``target`` may be a 4x4 frame). ``sigma_mm`` and ``sigma_deg`` (a number
-    or one per pose, shape (N,)) weight the rows as :func:`identify` does
-    (rows divided by them; ``jacobian`` is then the weighted one); default 1.
+    Returns
+    -------
+    Identifiability
+
+    Raises
+    ------
+    KinerrError
+        Poses of the wrong shape, sigmas that are not positive (one number or one
+        per pose), unknown error names.
 
     >>> from kinerr.robot import load_robot
     >>> from kinerr.symbolic import derive_model
-    >>> from kinerr.analysis.calibration import random_poses
+    >>> from kinerr.analysis.calibration import MeasurementSetup, random_poses
     >>> model = derive_model(load_robot("fanuc-lr-mate-100ib"))
-    >>> a = identifiability(model, random_poses(model, 50, seed=1), target=[10, 20, 30])
+    >>> a = identifiability(model, random_poses(model, 50, seed=1), MeasurementSetup(target=[10, 20, 30]))
     >>> a.rank, sorted(a.dependent)
     (15, ['dl0', 'dl4', 'dq1', 'dq5'])
     >>> {k: round(v, 9) for k, v in a.dependent["dl0"].items()}
     {'B_tz': 1.0}
     """
+    setup = MeasurementSetup() if setup is None else setup
     mm = measurement_model(model)
-    J = measurement_jacobian(mm, q_poses, errors, base_frame, target, parameters=parameters, pose=pose)
-    weights = row_weights(J.shape[0] // (6 if pose else 3), pose, sigma_mm, sigma_deg)
-    if weights is not None:
-        J = J * weights[:, None]
-    names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
-    return _analyse(J, names, units, mm.n_errors, tolerance, zero_tolerance, coefficient_tolerance, known)
+    J = setup.weighted_jacobian(mm, q_poses, errors, parameters)
+    return analyse_jacobian(
+        J, setup.names(mm), setup.units(mm), mm.n_errors, tolerance, zero_tolerance, coefficient_tolerance, setup.known
+    )
 
 
-def _sigma(value, count: int, label: str) -> np.ndarray:
-    sigma = np.asarray(value, dtype=float)
-    sigma = np.full(count, float(sigma)) if sigma.ndim == 0 else sigma.reshape(-1)
-    if sigma.shape != (count,) or not np.all(np.isfinite(sigma)) or np.any(sigma <= 0.0):
-        raise KinerrError(f"{label}: expected a positive number or {count} positive values (one per pose)")
-    return sigma
-
-
-def row_weights(count: int, pose: bool, sigma_mm=None, sigma_deg=None):
-    """Row weights ``1 / sigma`` of the residuals of ``count`` poses, (3N,) or (6N,),
-    or None when both sigmas are None (unit weights).
-
-    Rows per pose: ``x, y, z`` weighted by ``1 / sigma_mm`` and, with ``pose``,
-    ``rx, ry, rz`` by ``1 / sigma_deg``; each a number or one value per pose (N,),
-    in mm and deg (a missing one is 1).
-    """
-    if sigma_mm is None and sigma_deg is None:
-        return None
-    s_mm = _sigma(1.0 if sigma_mm is None else sigma_mm, count, "sigma_mm")
-    if not pose:
-        return np.repeat(1.0 / s_mm, 3)
-    s_deg = _sigma(1.0 if sigma_deg is None else sigma_deg, count, "sigma_deg")
-    return np.hstack([np.repeat(1.0 / s_mm[:, None], 3, 1), np.repeat(1.0 / s_deg[:, None], 3, 1)]).reshape(-1)
-
-
-__all__ = ["Dependency", "Identifiability", "identifiability", "row_weights"]
+__all__ = ["Dependency", "Identifiability", "analyse_jacobian", "identifiability", "row_weights"]

@@ -13,24 +13,58 @@ from kinerr import _html
 from kinerr.errors import KinerrError
 from kinerr.units import DEG
 
-from .identifiability import Identifiability, _analyse, identifiability, row_weights
+from .identifiability import Identifiability, analyse_jacobian, identifiability
 from .model import (
-    _frame,
-    _jacobian,
-    _pose_jacobian,
-    _pose_target,
-    _right_jacobian_inverse_rows,
     corrected_base_frame,
     frame_matrix,
-    measurement_jacobian,
     measurement_model,
     pose_data,
+    pose_jacobian,
+    position_jacobian,
+    right_jacobian_inverse_rows,
     rotation_exp,
     rotation_log,
 )
+from .setup import MeasurementSetup
 
 #: The losses of :func:`identify` (those of ``scipy.optimize.least_squares``).
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    """How :func:`identify` and :func:`register` solve the least squares.
+
+    Parameters
+    ----------
+    loss : str
+        ``"linear"`` (plain least squares) or a robust loss of
+        ``scipy.optimize.least_squares``: ``"huber"``, ``"soft_l1"``, ``"cauchy"``
+        (:data:`LOSSES`).
+    f_scale : float
+        Residual (of the weighted rows; mm without weights) beyond which a robust
+        loss down-weights.
+    method : str
+        ``"trf"`` or ``"lm"`` (linear loss only).
+    max_nfev : int, optional
+        Cap on the solver's function evaluations (a fit that hits it did not converge).
+
+    Raises
+    ------
+    KinerrError
+        An unknown loss, or method ``"lm"`` with a robust loss.
+    """
+
+    loss: str = "linear"
+    f_scale: float = 1.0
+    method: str = "trf"
+    max_nfev: int | None = None
+
+    def __post_init__(self):
+        if self.loss not in LOSSES:
+            raise KinerrError(f"unknown loss {self.loss!r} (use {', '.join(LOSSES)})")
+        if self.method == "lm" and self.loss != "linear":
+            raise KinerrError("method 'lm' supports only the linear loss (use method 'trf')")
 
 
 @dataclass(frozen=True)
@@ -142,127 +176,121 @@ def _psi(loss: str, r: np.ndarray, f_scale: float) -> tuple[np.ndarray, np.ndarr
     return r / (1.0 + z), np.maximum((1.0 - z) / (1.0 + z) ** 2, 0.0)  # cauchy
 
 
-def _fit(
-    mm,
-    q,
-    measured,
-    B0,
-    t0,
-    mask,
-    identifiability_result,
-    loss,
-    f_scale,
-    method,
-    parameters,
-    max_nfev,
-    pose=False,
-    Rt0=None,
-    sigma_mm=None,
-    sigma_deg=None,
-    prior_sigma=None,
-):
-    if loss not in LOSSES:
-        raise KinerrError(f"unknown loss {loss!r} (use {', '.join(LOSSES)})")
-    if method == "lm" and loss != "linear":
-        raise KinerrError("method 'lm' supports only the linear loss (use method 'trf')")
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    N = q.shape[0]
-    if pose:
-        measured, measured_rotation = pose_data(measured, N)
-    else:
-        measured = np.asarray(measured, dtype=float).reshape(-1, 3)
-    weights = row_weights(N, pose, sigma_mm, sigma_deg)
-    m = mm.n_errors
-    start = np.concatenate([np.zeros(m + 6), t0] + ([np.zeros(3)] if pose else []))
-    index = np.flatnonzero(mask)
-    # MAP prior rows e_j / sigma_j (dimensionless, as the weighted measurement rows) for fitted errors
-    prior_columns, prior_scale = np.zeros(0, dtype=int), np.zeros(0)
-    if prior_sigma is not None:
-        prior_sigma = np.asarray(prior_sigma, dtype=float)
-        with_prior = np.isfinite(prior_sigma) & (prior_sigma > 0)
-        prior_columns = np.array([k for k, c in enumerate(index) if c < m and with_prior[c]], dtype=int)
-        prior_scale = 1.0 / prior_sigma[index[prior_columns]] if prior_columns.size else np.zeros(0)
+class _Problem:
+    """The weighted least-squares problem of one fit: the residuals and the Jacobian of the
+    fitted unknowns ``x`` (the unknowns ``index`` of all of them; the others stay at ``start``)."""
 
-    def full(x):
-        values = start.copy()
-        values[index] = x
+    def __init__(self, mm, q, measured, setup: MeasurementSetup, mask, parameters):
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        self.mm, self.q, self.N, self.pose, self.parameters = mm, q, q.shape[0], setup.pose, parameters
+        if self.pose:
+            self.measured, self.measured_rotation = pose_data(measured, self.N)
+        else:
+            self.measured = np.asarray(measured, dtype=float).reshape(-1, 3)
+        self.weights = setup.row_weights(self.N)
+        self.m = m = mm.n_errors
+        self.B0, t0, self.Rt0 = setup.start_frames()
+        self.start = np.concatenate([np.zeros(m + 6), t0] + ([np.zeros(3)] if self.pose else []))
+        self.index = index = np.flatnonzero(mask)
+        # MAP prior rows e_j / sigma_j (dimensionless, as the weighted measurement rows) for fitted errors
+        self.prior_columns, self.prior_scale = np.zeros(0, dtype=int), np.zeros(0)
+        if setup.prior_sigma is not None:
+            prior_sigma = np.asarray(setup.prior_sigma, dtype=float)
+            with_prior = np.isfinite(prior_sigma) & (prior_sigma > 0)
+            self.prior_columns = np.array([k for k, c in enumerate(index) if c < m and with_prior[c]], dtype=int)
+            self.prior_scale = 1.0 / prior_sigma[index[self.prior_columns]] if self.prior_columns.size else np.zeros(0)
+
+    def full(self, x):
+        values = self.start.copy()
+        values[self.index] = x
         return values
 
-    def terms_of(values):
-        return mm.robot_terms(q, values[:m], parameters)
+    def terms_of(self, values):
+        return self.mm.robot_terms(self.q, values[: self.m], self.parameters)
 
-    def position_residual(values, terms):
+    def position_residual(self, values, terms):
+        m = self.m
         p, R, _, _ = terms
-        B = corrected_base_frame(B0, values[m : m + 6])
+        B = corrected_base_frame(self.B0, values[m : m + 6])
         predicted = (p + R @ values[m + 6 : m + 9]) @ B[:3, :3].T + B[:3, 3]
-        return predicted - measured
+        return predicted - self.measured
 
-    def rotation_residual(values, terms):
+    def rotation_residual(self, values, terms):
         # log(R_meas^T R_pred), rad: the negative of the documented residual log(R_pred^T R_meas)
+        m = self.m
         _, R, _, _ = terms
-        B = corrected_base_frame(B0, values[m : m + 6])
-        Rt = Rt0 @ rotation_exp(values[m + 9 : m + 12] * DEG)
+        B = corrected_base_frame(self.B0, values[m : m + 6])
+        Rt = self.Rt0 @ rotation_exp(values[m + 9 : m + 12] * DEG)
         R_pred = B[:3, :3] @ R @ Rt
-        return rotation_log(np.transpose(measured_rotation, (0, 2, 1)) @ R_pred)
+        return rotation_log(np.transpose(self.measured_rotation, (0, 2, 1)) @ R_pred)
 
-    def residual(x):
-        values = full(x)
-        terms = terms_of(values)
-        r = position_residual(values, terms)
-        if pose:
-            r = np.hstack([r, rotation_residual(values, terms) / DEG])
+    def residual(self, x):
+        values = self.full(x)
+        terms = self.terms_of(values)
+        r = self.position_residual(values, terms)
+        if self.pose:
+            r = np.hstack([r, self.rotation_residual(values, terms) / DEG])
         r = r.reshape(-1)
-        r = r if weights is None else r * weights
-        if prior_columns.size:
-            r = np.concatenate([r, x[prior_columns] * prior_scale])
+        r = r if self.weights is None else r * self.weights
+        if self.prior_columns.size:
+            r = np.concatenate([r, x[self.prior_columns] * self.prior_scale])
         return r
 
-    def jacobian(x):
-        values = full(x)
-        terms = terms_of(values)
-        if not pose:
-            J = _jacobian(terms, B0, values[m : m + 6], values[m + 6 :])
+    def jacobian(self, x):
+        m, N = self.m, self.N
+        values = self.full(x)
+        terms = self.terms_of(values)
+        if not self.pose:
+            J = position_jacobian(terms, self.B0, values[m : m + 6], values[m + 6 :])
         else:
-            J = _pose_jacobian(terms, B0, values[m : m + 6], values[m + 6 : m + 9], Rt0, values[m + 9 :])
+            J = pose_jacobian(terms, self.B0, values[m : m + 6], values[m + 6 : m + 9], self.Rt0, values[m + 9 :])
             J = J.reshape(N, 6, -1)
             # exact: d log(exp([f]x) exp([w]x)) = J_r(f)^-1 w
-            J[:, 3:, :] = _right_jacobian_inverse_rows(rotation_residual(values, terms)) @ J[:, 3:, :]
+            J[:, 3:, :] = right_jacobian_inverse_rows(self.rotation_residual(values, terms)) @ J[:, 3:, :]
             J = J.reshape(6 * N, -1)
-        J = J[:, index]
-        J = J if weights is None else J * weights[:, None]
-        if prior_columns.size:
-            rows = np.zeros((prior_columns.size, index.size))
-            rows[np.arange(prior_columns.size), prior_columns] = prior_scale
+        J = J[:, self.index]
+        J = J if self.weights is None else J * self.weights[:, None]
+        if self.prior_columns.size:
+            rows = np.zeros((self.prior_columns.size, self.index.size))
+            rows[np.arange(self.prior_columns.size), self.prior_columns] = self.prior_scale
             J = np.vstack([J, rows])
         return J
 
-    tol = 1e-15 if loss == "linear" else 1e-12
-    if index.size:  # nothing to fit when every unknown is known or fixed
-        result = scipy.optimize.least_squares(
-            residual,
-            start[index],
-            jac=jacobian,
-            method=method,
-            loss=loss,
-            f_scale=float(f_scale),
-            x_scale="jac",
-            ftol=tol,
-            xtol=tol,
-            gtol=tol,
-            max_nfev=max_nfev,
-        )
-        x, success, nfev = result.x, bool(result.success), int(result.nfev)
-    else:
-        x, success, nfev = np.zeros(0), True, 0
-    values = full(x)
-    r = residual(x)
-    J = jacobian(x)
+
+def _solve(problem: _Problem, options: FitOptions):
+    """``x``, success and the number of evaluations of ``least_squares`` on ``problem``."""
+    index = problem.index
+    tol = 1e-15 if options.loss == "linear" else 1e-12
+    if not index.size:  # nothing to fit when every unknown is known or fixed
+        return np.zeros(0), True, 0
+    result = scipy.optimize.least_squares(
+        problem.residual,
+        problem.start[index],
+        jac=problem.jacobian,
+        method=options.method,
+        loss=options.loss,
+        f_scale=float(options.f_scale),
+        x_scale="jac",
+        ftol=tol,
+        xtol=tol,
+        gtol=tol,
+        max_nfev=options.max_nfev,
+    )
+    return result.x, bool(result.success), int(result.nfev)
+
+
+def _standard_errors(problem: _Problem, x, options: FitOptions) -> np.ndarray:
+    """The standard error of every unknown at ``x`` (0 where not fitted)."""
+    index, prior_columns = problem.index, problem.prior_columns
+    values = problem.full(x)
+    r = problem.residual(x)
+    J = problem.jacobian(x)
     # The covariance of an M-estimate (Huber's sandwich form, homoscedastic): with psi the loss's
     # influence function, A = J^T diag(psi') J, Cov = sum(psi^2) / dof * A^-1 (J^T J) A^-1; for the
     # linear loss (psi = r) it is s^2 (J^T J)^-1. Down-weighted outliers thus do not inflate it.
     # Prior rows count as linear rows; the residual variance is that of the measurement rows.
     measured_rows = r.size - prior_columns.size
-    psi, dpsi = _psi(loss, r[:measured_rows], float(f_scale))
+    psi, dpsi = _psi(options.loss, r[:measured_rows], float(options.f_scale))
     psi = np.concatenate([psi, r[measured_rows:]])
     dpsi = np.concatenate([dpsi, np.ones(prior_columns.size)])
     dof = max(measured_rows - index.size + prior_columns.size, 1)
@@ -271,21 +299,30 @@ def _fit(
     A_inverse = np.linalg.pinv(J.T @ (J * dpsi[:, None]))
     covariance = A_inverse @ (J.T @ J) @ A_inverse * s2
     standard[index] = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    terms = terms_of(values)
-    position = position_residual(values, terms)
+    return standard
+
+
+def _fit(mm, q, measured, setup, mask, analysis, options, parameters) -> Calibration:
+    problem = _Problem(mm, q, measured, setup, mask, parameters)
+    x, success, nfev = _solve(problem, options)
+    values = problem.full(x)
+    standard = _standard_errors(problem, x, options)
+    m, B0, index = problem.m, problem.B0, problem.index
+    terms = problem.terms_of(values)
+    position = problem.position_residual(values, terms)
     distances = np.linalg.norm(position, axis=1)
     extra = {}
-    if pose:
-        rotation = -rotation_residual(values, terms) / DEG
+    if setup.pose:
+        rotation = -problem.rotation_residual(values, terms) / DEG
         angles = np.linalg.norm(rotation, axis=1)
         extra = {
             "pose": True,
-            "target_rotation": Rt0 @ rotation_exp(values[m + 9 :] * DEG),
+            "target_rotation": problem.Rt0 @ rotation_exp(values[m + 9 :] * DEG),
             "orientation_residuals": rotation,
             "rms_deg": float(np.sqrt(np.mean(angles**2))),
             "max_residual_deg": float(angles.max()),
         }
-    names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
+    names, units = setup.names(mm), setup.units(mm)
     return Calibration(
         names=names,
         units=units,
@@ -298,7 +335,7 @@ def _fit(
         residuals=-position,
         rms=float(np.sqrt(np.mean(distances**2))),
         max_residual=float(distances.max()),
-        identifiability=identifiability_result,
+        identifiability=analysis,
         success=success,
         nfev=nfev,
         **extra,
@@ -309,77 +346,66 @@ def identify(
     model,
     q_poses,
     measured,
-    base_frame=None,
-    target=None,
-    loss: str = "linear",
-    f_scale: float = 1.0,
-    method: str = "trf",
+    setup: MeasurementSetup | None = None,
+    *,
+    options: FitOptions | None = None,
     tolerance: float = 1e-9,
     parameters=None,
-    max_nfev: int | None = None,
-    pose: bool = False,
-    sigma_mm=None,
-    sigma_deg=None,
-    prior_sigma=None,
-    known=(),
 ) -> Calibration:
     """Fit the identifiable errors, ``B`` and ``t`` to position (or pose) measurements.
 
-    Least squares (``scipy.optimize.least_squares``, ``method`` ``"trf"`` or
-    ``"lm"``, ``loss`` one of :data:`LOSSES`) of the residuals
+    Least squares (``scipy.optimize.least_squares``, ``options.method`` ``"trf"``
+    or ``"lm"``, ``options.loss`` one of :data:`LOSSES`) of the residuals
     ``B0 Trans(b_t) exp([b_r]x) T(0,n+1)(q + dq, l + dl) t - p_meas`` (mm) over
     the identifiable errors (:func:`identifiability` at the start values:
-    errors 0, ``B = base_frame``, ``t = target``) and the identifiable ``b``
-    and ``t``; the dependent and zero-column unknowns stay fixed at their start
-    values (errors 0). The Jacobian is the exact one of
-    :func:`measurement_jacobian`, evaluated at each iterate.
+    errors 0, ``B = setup.base_frame``, ``t = setup.target``) and the
+    identifiable ``b`` and ``t``; the dependent and zero-column unknowns stay
+    fixed at their start values (errors 0), and so do the known ones
+    (``setup.base_frame_known``, ``setup.target_known``). The Jacobian is the
+    exact one of :func:`measurement_jacobian`, evaluated at each iterate.
+
+    With pose data (``setup.pose``) the unknowns include ``c = (t_rx, t_ry,
+    t_rz)`` (deg), ``R_t = R_t0 exp([c]x)``, and each pose has six residuals:
+    ``x, y, z`` (mm) and the rotation vector ``log(R_pred^T R_meas)`` (deg,
+    target frame), with its exact Jacobian ``J_r^-1 w``.
 
     Parameters
     ----------
+    model : KinematicModel or MeasurementModel
     q_poses : array (N, n)
         Joint coordinates, deg or mm.
-    measured : array (N, 3)
-        Measured target positions, mm, instrument frame (pose data: see ``pose``).
-    base_frame : array (4, 4)
-        Estimate ``B0`` of ``B``; default identity.
-    target : array (3,)
-        Estimate of ``t``, mm; default 0.
-    loss : str
-        ``"linear"`` (plain least squares) or a robust loss of
-        ``least_squares``: ``"huber"``, ``"soft_l1"``, ``"cauchy"``.
-    f_scale : float
-        Residual coordinate (mm) beyond which a robust loss down-weights.
-    method : str
-        ``"trf"`` or ``"lm"`` (linear loss only).
+    measured : array (N, 3), or with pose data (N, 4, 4) or a pair
+        Measured target positions, mm, in the instrument frame; pose data:
+        the measured locations of the target frame in the instrument frame
+        (mm) or a pair ``(positions (N, 3), rotations (N, 3, 3))``.
+    setup : MeasurementSetup, optional
+        ``pose``; the start values (or, known, the values) of ``base_frame``
+        (``B0``, 4x4, default identity) and ``target`` (mm in ``{n+1}``,
+        default 0; a 4x4 ``[R_t0, t]`` with pose data); ``sigma_mm``,
+        ``sigma_deg`` (mm, deg: each residual row is divided by its sigma, the
+        fitted sum is ``sum (r_mm / sigma_mm)^2 + sum (r_deg / sigma_deg)^2``;
+        default 1 for both, so 1 deg of orientation counts as much as 1 mm;
+        give both for a statistically weighted fit); ``prior_sigma`` (a
+        Gaussian prior, MAP estimate: error ``j`` adds the residual row
+        ``e_j / prior_sigma_j`` beside the weighted measurement rows, so give
+        ``sigma_mm`` the measurement noise for a true MAP fit; only fitted
+        errors get prior rows). Default ``MeasurementSetup()``.
+    options : FitOptions, optional
+        The loss, its ``f_scale``, the method and ``max_nfev``; default ``FitOptions()``.
     tolerance : float
         Rank tolerance of :func:`identifiability`.
+    parameters : array (p,), optional
+        Nominal parameters in the robot's order; default the robot's.
 
-    pose : bool
-        Pose data: ``measured`` is (N, 4, 4) measured locations of the target
-        frame in the instrument's frame (mm) or a pair ``(positions (N, 3),
-        rotations (N, 3, 3))``; ``target`` may be a 4x4 frame ``[R_t0, t]``
-        in ``{n+1}``, the estimate of the target frame; the unknowns include
-        ``c = (t_rx, t_ry, t_rz)`` (deg), ``R_t = R_t0 exp([c]x)``. Six
-        residuals per pose: ``x, y, z`` (mm) and the rotation vector
-        ``log(R_pred^T R_meas)`` (deg, target frame), with its exact Jacobian
-        ``J_r^-1 w`` (:func:`measurement_jacobian`).
-    sigma_mm, sigma_deg : float or array (N,), optional
-        Standard deviations of the measured coordinates (mm) and of the measured
-        orientation components (deg), one number or one per pose: each residual
-        row is divided by its sigma (weighted least squares; the fitted sum is
-        ``sum (r_mm / sigma_mm)^2 + sum (r_deg / sigma_deg)^2``). Default 1 for
-        both: plain least squares of mm and deg residuals, so 1 deg of
-        orientation counts as much as 1 mm; give both for a statistically
-        weighted fit.
-    prior_sigma : array (m,), optional
-        A Gaussian prior (MAP estimate) on the errors: error ``j`` adds the
-        residual row ``e_j / prior_sigma_j`` (beside the weighted measurement
-        rows, so give ``sigma_mm`` the measurement noise for a true MAP fit);
-        0 or inf means no prior on that error. Only fitted errors get prior rows.
-    known : sequence of str
-        Unknowns that are given and held at their start values, not fitted:
-        ``B_tx .. B_rz`` (a known instrument frame ``base_frame``), ``t_x ..``
-        (a known target), or errors (held at 0).
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    KinerrError
+        Measurements of the wrong shape for the poses, sigmas that are not
+        positive (one number or one per pose).
 
     Notes
     -----
@@ -390,108 +416,52 @@ def identify(
     down-weighted outliers do not inflate them (``f_scale`` applies to the
     weighted residuals).
     """
+    setup = MeasurementSetup() if setup is None else setup
+    options = FitOptions() if options is None else options
     mm = measurement_model(model)
-    B0, t0, Rt0 = _start_frames(base_frame, target, pose)
-    target_start = _target_start(t0, Rt0, pose)
-    analysis = identifiability(
-        mm,
-        q_poses,
-        None,
-        B0,
-        target_start,
-        tolerance=tolerance,
-        parameters=parameters,
-        pose=pose,
-        sigma_mm=sigma_mm,
-        sigma_deg=sigma_deg,
-        known=known,
-    )
+    analysis = identifiability(mm, q_poses, setup, tolerance=tolerance, parameters=parameters)
     mask = analysis.identifiable_mask()
-    return _fit(
-        mm,
-        q_poses,
-        measured,
-        B0,
-        t0,
-        mask,
-        analysis,
-        loss,
-        f_scale,
-        method,
-        parameters,
-        max_nfev,
-        pose,
-        Rt0,
-        sigma_mm,
-        sigma_deg,
-        prior_sigma,
-    )
-
-
-def _start_frames(base_frame, target, pose):
-    if not pose:
-        B0, t0 = _frame(base_frame, target)
-        return B0, t0, None
-    B0, _ = _frame(base_frame, None)
-    t0, Rt0 = _pose_target(target)
-    return B0, t0, Rt0
-
-
-def _target_start(t0, Rt0, pose):
-    if not pose:
-        return t0
-    return frame_matrix(Rt0, t0)
+    return _fit(mm, q_poses, measured, setup, mask, analysis, options, parameters)
 
 
 def register(
     model,
     q_poses,
     measured,
-    base_frame=None,
-    target=None,
-    loss: str = "linear",
-    f_scale: float = 1.0,
-    method: str = "trf",
+    setup: MeasurementSetup | None = None,
+    *,
+    options: FitOptions | None = None,
     tolerance: float = 1e-9,
     parameters=None,
-    max_nfev: int | None = None,
-    pose: bool = False,
-    sigma_mm=None,
-    sigma_deg=None,
-    known=(),
 ) -> Calibration:
     """Registration only, the before-calibration baseline: every error 0
     (nominal geometry), the identifiable ones of ``b`` and ``t`` (and, with
-    ``pose``, ``c``) fitted as in :func:`identify` (same ``pose``, ``sigma_mm``
-    and ``sigma_deg``)."""
+    pose data, ``c``) fitted as in :func:`identify`.
+
+    Parameters
+    ----------
+    model, q_poses, measured, setup, options, tolerance, parameters
+        As in :func:`identify` (``setup.prior_sigma`` is not used: no error is fitted).
+
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    KinerrError
+        As :func:`identify`.
+    """
+    setup = MeasurementSetup() if setup is None else setup
+    options = FitOptions() if options is None else options
     mm = measurement_model(model)
-    B0, t0, Rt0 = _start_frames(base_frame, target, pose)
-    J = measurement_jacobian(mm, q_poses, None, B0, _target_start(t0, Rt0, pose), parameters=parameters, pose=pose)
-    weights = row_weights(J.shape[0] // (6 if pose else 3), pose, sigma_mm, sigma_deg)
-    if weights is not None:
-        J = J * weights[:, None]
+    J = setup.weighted_jacobian(mm, q_poses, None, parameters)
     m = mm.n_errors
-    names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
-    analysis = _analyse(J[:, m:], names[m:], units[m:], 0, tolerance, 1e-12, 1e-6, [k for k in known if k in names[m:]])
+    names, units = setup.names(mm), setup.units(mm)
+    known = [k for k in setup.known if k in names[m:]]
+    analysis = analyse_jacobian(J[:, m:], names[m:], units[m:], 0, tolerance, 1e-12, 1e-6, known)
     mask = np.concatenate([np.zeros(m, dtype=bool), analysis.identifiable_mask()])
-    return _fit(
-        mm,
-        q_poses,
-        measured,
-        B0,
-        t0,
-        mask,
-        analysis,
-        loss,
-        f_scale,
-        method,
-        parameters,
-        max_nfev,
-        pose,
-        Rt0,
-        sigma_mm,
-        sigma_deg,
-    )
+    return _fit(mm, q_poses, measured, setup.replace(prior_sigma=None), mask, analysis, options, parameters)
 
 
-__all__ = ["LOSSES", "Calibration", "identify", "register"]
+__all__ = ["LOSSES", "Calibration", "FitOptions", "identify", "register"]

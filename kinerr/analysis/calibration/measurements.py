@@ -100,7 +100,28 @@ def _poses_columns(robot: Robot) -> tuple[set, str]:
 
 
 def measurements_from_csv_text(text: str, robot: Robot, source: str = "<csv>") -> Measurements:
-    """Read measurement rows (module docstring) for ``robot``."""
+    """Read measurement rows (module docstring) for ``robot``.
+
+    Parameters
+    ----------
+    text : str
+        The CSV text: ``q1..qn`` (deg or mm), ``x, y, z`` (mm, instrument frame), optionally
+        ``rx, ry, rz`` (deg) and ``sigma`` (mm).
+    robot : Robot
+        The robot (its number of joints and joint limits).
+    source : str
+        The name of the text in messages.
+
+    Returns
+    -------
+    Measurements
+
+    Raises
+    ------
+    KinerrError
+        Missing columns, no rows, cells that are not finite numbers, joint values outside
+        the limits, a sigma that is not positive (naming the line and the column).
+    """
     return _measurements(numeric_table(text, source, *_measurement_columns(robot)), robot, source)
 
 
@@ -176,7 +197,25 @@ def _poses(table, robot: Robot, source: str) -> np.ndarray:
 
 def read_poses(path: str | Path, robot: Robot) -> np.ndarray:
     """Read a poses file (:func:`poses_from_csv_text`), streamed
-    (:func:`kinerr.analysis.csvdata.read_numeric_table`)."""
+    (:func:`kinerr.analysis.csvdata.read_numeric_table`).
+
+    Parameters
+    ----------
+    path : str or Path
+        A CSV file with the columns ``q1..qn`` (deg or mm); a measurement file will do.
+    robot : Robot
+
+    Returns
+    -------
+    array (N, n)
+        The joint coordinates, deg (revolute) or mm (prismatic).
+
+    Raises
+    ------
+    KinerrError
+        An unreadable or too large file, missing columns, no rows, bad cells, joint values
+        outside the limits.
+    """
     return _poses(read_numeric_table(path, "poses file", *_poses_columns(robot)), robot, str(path))
 
 
@@ -188,12 +227,50 @@ def poses_csv(q) -> str:
 
 def read_measurements(path: str | Path, robot: Robot) -> Measurements:
     """Read a measurement file (module docstring), streamed
-    (:func:`kinerr.analysis.csvdata.read_numeric_table`)."""
+    (:func:`kinerr.analysis.csvdata.read_numeric_table`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file (:func:`measurements_from_csv_text`).
+    robot : Robot
+
+    Returns
+    -------
+    Measurements
+
+    Raises
+    ------
+    KinerrError
+        As :func:`measurements_from_csv_text`, and an unreadable or too large file.
+    """
     return _measurements(read_numeric_table(path, "measurement file", *_measurement_columns(robot)), robot, str(path))
 
 
 def measurements_csv(q, position, rotation=None, sigma=None) -> str:
-    """The CSV text of measurements, numbers written so that they read back exactly."""
+    """The CSV text of measurements, numbers written so that they read back exactly.
+
+    Parameters
+    ----------
+    q : array (N, n)
+        Joint coordinates, deg or mm (columns ``q1..qn``).
+    position : array (N, 3)
+        Measured positions, mm, instrument frame (``x, y, z``).
+    rotation : array (N, 3), optional
+        Measured orientations as rotation vectors, deg (``rx, ry, rz``).
+    sigma : float or array (N,), optional
+        Per-row standard deviation of the position, mm (``sigma``).
+
+    Returns
+    -------
+    str
+        The CSV text, with its header row.
+
+    Raises
+    ------
+    ValueError
+        Arrays whose shapes do not fit together.
+    """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     header = [f"q{i}" for i in range(1, q.shape[1] + 1)] + list(POSITION_COLUMNS)
     columns = [*q.T, *np.asarray(position, dtype=float).reshape(-1, 3).T]

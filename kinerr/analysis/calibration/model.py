@@ -94,7 +94,7 @@ def _right_jacobian(theta) -> np.ndarray:
     return np.eye(3) - (1.0 - math.cos(angle)) / angle**2 * K + (angle - math.sin(angle)) / angle**3 * K @ K
 
 
-def _vee(S: np.ndarray) -> np.ndarray:
+def vee(S: np.ndarray) -> np.ndarray:
     """The vector of the skew part of ``S`` (..., 3, 3), shape (..., 3)."""
     return 0.5 * np.stack([S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0], S[..., 1, 0] - S[..., 0, 1]], -1)
 
@@ -123,7 +123,7 @@ def rotation_log(R) -> np.ndarray:
     R = np.asarray(R, dtype=float)
     single = R.ndim == 2
     R = R.reshape(-1, 3, 3)
-    v = _vee(R)
+    v = vee(R)
     s = np.linalg.norm(v, axis=1)
     c = 0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0)
     angle = np.arctan2(s, c)
@@ -142,7 +142,7 @@ def rotation_log(R) -> np.ndarray:
     return out[0] if single else out
 
 
-def _right_jacobian_inverse_rows(theta) -> np.ndarray:
+def right_jacobian_inverse_rows(theta) -> np.ndarray:
     """``J_r(theta_k)^-1`` of every row of ``theta`` (N, 3) (rad), shape (N, 3, 3):
     ``log(exp([theta]x) exp([d]x)) = theta + J_r^-1 d`` to first order in ``d``."""
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
@@ -180,7 +180,7 @@ def frame_matrix(rotation, translation) -> np.ndarray:
 def corrected_target_frame(target, correction) -> np.ndarray:
     """The target frame ``[R_t0 exp([c]x), t]`` (4, 4) in ``{n+1}`` from a ``target``
     (3-vector, mm, or 4x4 with the estimate ``R_t0``) and ``correction = c`` (deg)."""
-    t, Rt0 = _pose_target(target)
+    t, Rt0 = pose_target(target)
     return frame_matrix(Rt0 @ rotation_exp(np.asarray(correction, dtype=float).reshape(3) * DEG), t)
 
 
@@ -339,11 +339,26 @@ class MeasurementModel(ToolPoseDerivatives):
 
 
 def measurement_model(model) -> MeasurementModel:
-    """``model`` compiled for calibration (a :class:`MeasurementModel` is returned as is)."""
+    """``model`` compiled for calibration (a :class:`MeasurementModel` is returned as is).
+
+    Parameters
+    ----------
+    model : KinematicModel or MeasurementModel
+
+    Returns
+    -------
+    MeasurementModel
+
+    Raises
+    ------
+    KinerrError
+        Never for a derived model.
+    """
     return model if isinstance(model, MeasurementModel) else MeasurementModel(model)
 
 
-def _frame(base_frame, target):
+def base_and_target(base_frame, target):
+    """``B`` (4, 4) and ``t`` (3,) of position data: ``B`` default the identity, ``t`` default 0 (mm)."""
     B = np.eye(4) if base_frame is None else np.asarray(base_frame, dtype=float)
     t = np.zeros(3) if target is None else np.asarray(target, dtype=float).reshape(3)
     if B.shape != (4, 4):
@@ -351,7 +366,7 @@ def _frame(base_frame, target):
     return B, t
 
 
-def _pose_target(target):
+def pose_target(target):
     """``t`` (3,) and ``R_t0`` (3, 3) from a target given as None, a 3-vector or a 4x4 frame."""
     if target is None:
         return np.zeros(3), np.eye(3)
@@ -366,19 +381,41 @@ def _pose_target(target):
 def predict(model, q_poses, errors=None, base_frame=None, target=None, parameters=None, pose: bool = False):
     """``p_meas = B · T(0,n+1)(q + dq, l + dl) · t`` at every pose, shape (N, 3), mm.
 
-    ``base_frame`` is ``B`` (4x4, instrument from ``{0}``, default identity),
-    ``target`` is ``t`` in ``{n+1}`` (mm, default 0), ``errors`` in deg and mm.
+    Parameters
+    ----------
+    model : KinematicModel or MeasurementModel
+    q_poses : array (N, n)
+        Joint coordinates, deg (revolute) or mm (prismatic).
+    errors : array (m,) or dict, optional
+        The errors, deg and mm; default 0.
+    base_frame : array (4, 4), optional
+        ``B``, frame ``{0}`` in the instrument frame (mm); default identity.
+    target : array (3,) or (4, 4), optional
+        ``t`` in ``{n+1}`` (mm, default 0); with ``pose`` a 4x4 frame ``[R_t, t]``
+        in ``{n+1}`` (a 3-vector means ``R_t = I``).
+    parameters : array (p,), optional
+        Nominal parameters in the robot's order; default the robot's.
+    pose : bool
+        Predict the whole location of the target frame.
 
-    With ``pose``: the measured location of the target frame, shape (N, 4, 4),
-    ``[R_B R(0,n+1) R_t, p_meas]`` in the instrument's frame (mm); ``target`` may
-    then be a 4x4 frame ``[R_t, t]`` in ``{n+1}`` (a 3-vector means ``R_t = I``).
+    Returns
+    -------
+    array (N, 3) or (N, 4, 4)
+        ``p_meas``, mm, instrument frame; with ``pose`` the location
+        ``[R_B R(0,n+1) R_t, p_meas]`` of the target frame in the instrument frame.
+
+    Raises
+    ------
+    KinerrError
+        ``base_frame`` not 4x4, a bad target, unknown error names, joint values of
+        the wrong shape.
     """
     mm = measurement_model(model)
     if pose:
-        t, Rt = _pose_target(target)
-        B, _ = _frame(base_frame, None)
+        t, Rt = pose_target(target)
+        B, _ = base_and_target(base_frame, None)
     else:
-        B, t = _frame(base_frame, target)
+        B, t = base_and_target(base_frame, target)
     p, R, _, _ = mm.robot_terms(q_poses, errors, parameters)
     y = p + R @ t
     position = y @ B[:3, :3].T + B[:3, 3]
@@ -431,21 +468,24 @@ def measurement_jacobian(
     mm = measurement_model(model)
     terms = mm.robot_terms(q_poses, errors, parameters)
     if not pose:
-        B0, t = _frame(base_frame, target)
+        B0, t = base_and_target(base_frame, target)
         b = np.zeros(6) if correction is None else np.asarray(correction, dtype=float)
-        return _jacobian(terms, B0, b, t)
-    B0, _ = _frame(base_frame, None)
-    t, Rt0 = _pose_target(target)
+        return position_jacobian(terms, B0, b, t)
+    B0, _ = base_and_target(base_frame, None)
+    t, Rt0 = pose_target(target)
     corr = np.zeros(9)
     if correction is not None:
         given = np.asarray(correction, dtype=float).reshape(-1)
         if given.size not in (6, 9):
             raise KinerrError(f"correction: expected 6 or 9 values, got {given.size}")
         corr[: given.size] = given
-    return _pose_jacobian(terms, B0, corr[:6], t, Rt0, corr[6:])
+    return pose_jacobian(terms, B0, corr[:6], t, Rt0, corr[6:])
 
 
-def _jacobian(terms, B0, b, t) -> np.ndarray:
+def position_jacobian(terms, B0, b, t) -> np.ndarray:
+    """The position rows (3N, m + 9) of :func:`measurement_jacobian` from the robot terms
+    ``(p, R, dp, dR)`` of :meth:`MeasurementModel.robot_terms`, ``B0`` (4, 4), ``b`` (6,: mm, deg)
+    and ``t`` (3,, mm, in ``{n+1}``)."""
     p, R, dp, dR = terms
     N, m = dp.shape[0], dp.shape[2]
     R0 = B0[:3, :3]
@@ -463,15 +503,17 @@ def _jacobian(terms, B0, b, t) -> np.ndarray:
     return J.reshape(3 * N, m + 9)
 
 
-def _pose_jacobian(terms, B0, b, t, Rt0, c) -> np.ndarray:
-    """Position and orientation rows (N, 6, m + 12) flattened to (6N, m + 12)."""
+def pose_jacobian(terms, B0, b, t, Rt0, c) -> np.ndarray:
+    """The position and orientation rows (N, 6, m + 12) of :func:`measurement_jacobian` with
+    ``pose=True``, flattened to (6N, m + 12), from the robot terms, ``B0``, ``b``, ``t``, ``R_t0`` (3, 3)
+    and ``c`` (3,, deg)."""
     _, R, dp, dR = terms
     N, m = dp.shape[0], dp.shape[2]
     J = np.zeros((N, 6, m + 12))
-    J[:, :3, : m + 9] = _jacobian(terms, B0, b, t).reshape(N, 3, m + 9)
+    J[:, :3, : m + 9] = position_jacobian(terms, B0, b, t).reshape(N, 3, m + 9)
     Rt = Rt0 @ rotation_exp(c * DEG)
     # vee(R^T dR/de_j): the body angular change of {n+1}, rad per unit
-    w = _vee(np.einsum("nba,nbcj->njac", R, dR))  # (N, m, 3)
+    w = vee(np.einsum("nba,nbcj->njac", R, dR))  # (N, m, 3)
     J[:, 3:, :m] = np.einsum("ba,njb->naj", Rt, w) / DEG
     RRt = R @ Rt
     J[:, 3:, m + 3 : m + 6] = np.transpose(RRt, (0, 2, 1)) @ _right_jacobian(b[3:6] * DEG)

@@ -3,10 +3,10 @@
 ``count`` poses are chosen from a pool of ``M`` candidate poses (random within
 the joint limits, or given) so as to maximise an observability criterion of
 the identification Jacobian of the chosen poses (:func:`measurement_jacobian`):
-position data, three rows per pose (``b = 3``), or with ``pose=True`` pose
-data, six rows per pose (``b = 6``: ``x, y, z`` in mm, then ``rx, ry, rz`` in
+position data, three rows per pose (``b = 3``), or with pose data
+(``MeasurementSetup(pose=True)``), six rows per pose (``b = 6``: ``x, y, z`` in mm, then ``rx, ry, rz`` in
 deg) and the three more unknowns ``t_rx, t_ry, t_rz``. The rows may be weighted
-(``sigma_mm``, ``sigma_deg``: each row divided by its sigma, as
+(the setup's ``sigma_mm``, ``sigma_deg``: each row divided by its sigma, as
 :func:`identifiability` and :func:`identify` do) before anything else is
 computed; the criterion is then that of the weighted Jacobian.
 
@@ -83,12 +83,59 @@ import numpy as np
 from kinerr import _html
 from kinerr.errors import KinerrError
 
-from .identifiability import _analyse, row_weights
-from .model import measurement_jacobian, measurement_model
+from .identifiability import analyse_jacobian
+from .model import measurement_model
+from .setup import MeasurementSetup
 from .simulate import random_poses
 
 PLAN_CRITERIA = ("O1", "D")
 PLAN_STARTS = ("random", "greedy")
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """The criterion and the exchange algorithm of :func:`plan_poses`.
+
+    Parameters
+    ----------
+    criterion : {"O1", "D"}
+        ``"D"``: ``log det(S^T S)``; ``"O1"``: ``(sigma_1 ... sigma_r)^(1/r) /
+        sqrt(bN)``, with ``S`` the (weighted) Jacobian of the chosen poses
+        restricted to the identifiable columns and divided by the fixed column
+        scale ``s_k`` (see :mod:`.planning`) and ``sigma_k`` its singular values.
+    start : {"greedy", "random"}
+        The initial design: a greedy sequential build-up (each step adds the
+        candidate with the largest ``det(I + A_i M^-1 A_i^T)``; default), or the
+        random comparison design (then ``value >= random_value`` always; a
+        singular random design falls back to the greedy one).
+    max_iterations : int
+        Cap on the number of exchanges.
+    tolerance : float
+        Smallest increase of ``log det M`` accepted for an exchange.
+    rank_tolerance : float
+        Rank tolerance of :func:`identifiability` on the pool.
+    chunk : int
+        Candidates scored at once (memory ``~ 72 chunk · count`` bytes; with
+        pose data ``~ 900 chunk · count`` bytes).
+
+    Raises
+    ------
+    KinerrError
+        An unknown criterion or start.
+    """
+
+    criterion: str = "O1"
+    start: str = "greedy"
+    max_iterations: int = 1000
+    tolerance: float = 1e-10
+    rank_tolerance: float = 1e-9
+    chunk: int = 2000
+
+    def __post_init__(self):
+        if self.criterion not in PLAN_CRITERIA:
+            raise KinerrError(f"unknown criterion {self.criterion!r} (known: {', '.join(PLAN_CRITERIA)})")
+        if self.start not in PLAN_STARTS:
+            raise KinerrError(f"unknown start {self.start!r} (known: {', '.join(PLAN_STARTS)})")
 
 
 @dataclass(frozen=True)
@@ -315,142 +362,31 @@ def _best_exchange(pool: _Pool, design: np.ndarray, in_design: np.ndarray, Minv:
     return value, i, j
 
 
-def plan_poses(
-    model,
-    count: int,
-    candidates=1000,
-    criterion: str = "O1",
-    limits=None,
-    seed=None,
-    errors=None,
-    base_frame=None,
-    target=None,
-    parameters=None,
-    start: str = "greedy",
-    max_iterations: int = 1000,
-    tolerance: float = 1e-10,
-    rank_tolerance: float = 1e-9,
-    chunk: int = 2000,
-    pose: bool = False,
-    sigma_mm=None,
-    sigma_deg=None,
-) -> PosePlan:
-    """Choose ``count`` calibration poses from a candidate pool that maximise
-    an observability criterion (Fedorov exchange with block updates).
-
-    Parameters
-    ----------
-    model : KinematicModel or MeasurementModel
-        Pass a :class:`MeasurementModel` to reuse its compiled functions.
-    count : int
-        Number of poses to choose; at least ``ceil(r / b)`` for ``r``
-        identifiable unknowns (``b`` measurement rows per pose: 3, or 6 with
-        ``pose``).
-    candidates : int or array (M, n)
-        A number of random candidate poses drawn uniformly within ``limits``
-        (:func:`random_poses`), or the candidate poses themselves, deg
-        (revolute) or mm (prismatic); the chosen poses are rows of it.
-    criterion : {"O1", "D"}
-        ``"D"``: ``log det(S^T S)``; ``"O1"``: ``(sigma_1 ... sigma_r)^(1/r) /
-        sqrt(bN)``, with ``S`` the (weighted) Jacobian of the chosen poses
-        restricted to the identifiable columns and divided by the fixed column
-        scale ``s_k`` (see the module docstring) and ``sigma_k`` its singular
-        values.
-    limits : array (n, 2), optional
-        Lower and upper joint limits, deg or mm; default +-180 deg (revolute),
-        +-500 mm (prismatic). Candidates given as an array must lie within them.
-    seed : int or numpy Generator, optional
-        Seeds the candidate pool and the random design (the start, with
-        ``start="random"``, and the comparison).
-    errors, base_frame, target, parameters
-        Where the Jacobian is taken (:func:`measurement_jacobian`): errors (deg,
-        mm), ``B`` (4x4), ``t`` (mm, in ``{n+1}``; with ``pose`` it may be a
-        4x4 target frame), nominal parameters.
-    start : {"greedy", "random"}
-        The initial design: a greedy sequential build-up (each step adds the
-        candidate with the largest ``det(I + A_i M^-1 A_i^T)``; default), or the
-        random comparison design (then ``value >= random_value`` always; a
-        singular random design falls back to the greedy one).
-    max_iterations : int
-        Cap on the number of exchanges.
-    tolerance : float
-        Smallest increase of ``log det M`` accepted for an exchange.
-    rank_tolerance : float
-        Rank tolerance of :func:`identifiability` on the pool.
-    chunk : int
-        Candidates scored at once (memory ``~ 72 chunk · count`` bytes; with
-        ``pose``, ``~ 900 chunk · count`` bytes).
-    pose : bool
-        Plan for pose data (:func:`measurement_jacobian` with ``pose=True``):
-        six rows per pose, ``x, y, z`` (mm) and ``rx, ry, rz`` (deg), and the
-        unknowns of :func:`unknown_names` with ``pose=True``. Default: position
-        data, three rows per pose.
-    sigma_mm, sigma_deg : float or array (M,), optional
-        Standard deviations of the position rows (mm) and, with ``pose``, of
-        the orientation rows (deg): a number or one per candidate pose (rows
-        of the pool). Each row of the Jacobian is divided by its sigma before
-        the identifiable set, the column scale and the criterion are computed
-        (as :func:`identifiability` weights them); a missing one is 1, both
-        missing: unit weights. ``sigma_deg`` is ignored without ``pose``.
-
-    Returns
-    -------
-    PosePlan
-    """
-    if criterion not in PLAN_CRITERIA:
-        raise KinerrError(f"unknown criterion {criterion!r} (known: {', '.join(PLAN_CRITERIA)})")
-    if start not in PLAN_STARTS:
-        raise KinerrError(f"unknown start {start!r} (known: {', '.join(PLAN_STARTS)})")
-    mm = measurement_model(model)
+def _candidate_pool(mm, candidates, limits, rng) -> np.ndarray:
+    """The candidate poses (M, n): ``candidates`` random ones within ``limits``, or those given (checked)."""
     n = mm.model.robot.n
-    rng = np.random.default_rng(seed)
-    count = int(count)
-    if count < 1:
-        raise KinerrError(f"count must be at least 1, got {count}")
-
     if np.ndim(candidates) == 0:
-        pool = random_poses(mm, int(candidates), limits=limits, seed=rng)
-    else:
-        pool = np.array(candidates, dtype=float, ndmin=2)
-        if pool.ndim != 2 or pool.shape[1] != n:
-            raise KinerrError(f"candidates: expected an (M, {n}) array of poses, got shape {pool.shape}")
-        if not np.all(np.isfinite(pool)):
-            raise KinerrError("candidates: every joint value must be finite")
-        if limits is not None:
-            lim = np.asarray(limits, dtype=float)
-            if lim.shape != (n, 2) or np.any(lim[:, 1] < lim[:, 0]):
-                raise KinerrError(f"limits: expected an ({n}, 2) array of (lower, upper)")
-            outside = np.any((pool < lim[:, 0]) | (pool > lim[:, 1]), axis=1)
-            if outside.any():
-                raise KinerrError(
-                    f"candidates: {int(outside.sum())} of {len(pool)} poses lie outside the joint limits "
-                    f"(first: row {int(np.argmax(outside))})"
-                )
-    M_pool = pool.shape[0]
-    if count > M_pool:
-        raise KinerrError(f"count={count} is more than the {M_pool} candidate poses")
-    pose = bool(pose)
-    rows_per_pose = 6 if pose else 3
-    weights = row_weights(M_pool, pose, sigma_mm, sigma_deg)
+        return random_poses(mm, int(candidates), limits=limits, seed=rng)
+    pool = np.array(candidates, dtype=float, ndmin=2)
+    if pool.ndim != 2 or pool.shape[1] != n:
+        raise KinerrError(f"candidates: expected an (M, {n}) array of poses, got shape {pool.shape}")
+    if not np.all(np.isfinite(pool)):
+        raise KinerrError("candidates: every joint value must be finite")
+    if limits is not None:
+        lim = np.asarray(limits, dtype=float)
+        if lim.shape != (n, 2) or np.any(lim[:, 1] < lim[:, 0]):
+            raise KinerrError(f"limits: expected an ({n}, 2) array of (lower, upper)")
+        outside = np.any((pool < lim[:, 0]) | (pool > lim[:, 1]), axis=1)
+        if outside.any():
+            raise KinerrError(
+                f"candidates: {int(outside.sum())} of {len(pool)} poses lie outside the joint limits "
+                f"(first: row {int(np.argmax(outside))})"
+            )
+    return pool
 
-    J = measurement_jacobian(mm, pool, errors, base_frame, target, parameters=parameters, pose=pose)
-    if weights is not None:
-        J = J * weights[:, None]
-    names, units = (mm.pose_names, mm.pose_units) if pose else (mm.names, mm.units)
-    analysis = _analyse(J, names, units, mm.n_errors, rank_tolerance, 1e-12, 1e-6)
-    mask = analysis.identifiable_mask()
-    r = int(mask.sum())
-    needed = -(-r // rows_per_pose)
-    if count < needed:
-        raise KinerrError(
-            f"count={count} poses give {rows_per_pose * count} measurement rows, fewer than the {r} identifiable "
-            f"parameters: at least {needed} poses are needed"
-        )
-    scale = analysis.column_norms[mask] * math.sqrt(count / M_pool)
-    pool_rows = _Pool((J[:, mask] / scale).reshape(M_pool, rows_per_pose, r), max(1, int(chunk)))
 
-    random_design = np.sort(rng.choice(M_pool, size=count, replace=False))
-    random_logdet = _logdet(pool_rows.information(random_design))
+def _start_design(pool_rows: _Pool, count: int, r: int, start: str, random_design: np.ndarray):
+    """The initial design, ``M^-1`` of it and the start actually used (a singular random design: greedy)."""
     used_start = start
     design = random_design.copy() if start == "random" else _greedy(pool_rows, count)
     Minv = _inverse(pool_rows.information(design))
@@ -463,15 +399,21 @@ def plan_poses(
             f"no design of {count} poses from these candidates identifies the {r} parameters; "
             "use more poses or more candidates"
         )
+    return design, Minv, used_start
+
+
+def _exchange(pool_rows: _Pool, design: np.ndarray, Minv: np.ndarray, options: PlanOptions):
+    """Fedorov exchanges until none gains more than ``options.tolerance`` (or the cap): the design
+    (changed in place), the ``log det M`` trace, the number of exchanges and whether it converged."""
     logdet = _logdet(pool_rows.information(design))
-    in_design = np.zeros(M_pool, dtype=bool)
+    in_design = np.zeros(pool_rows.size, dtype=bool)
     in_design[design] = True
     trace = [logdet]
     converged = False
     iterations = 0
-    while iterations < max_iterations:
+    while iterations < options.max_iterations:
         log_gain, i, j = _best_exchange(pool_rows, design, in_design, Minv)
-        if not log_gain > tolerance:
+        if not log_gain > options.tolerance:
             converged = True
             break
         in_design[design[j]] = False
@@ -483,6 +425,102 @@ def plan_poses(
         Minv = _inverse(pool_rows.information(design))
         if Minv is None:  # cannot happen with gain > 0; kept as a guard
             break
+    return design, trace, iterations, converged
+
+
+def plan_poses(
+    model,
+    count: int,
+    candidates=1000,
+    setup: MeasurementSetup | None = None,
+    *,
+    limits=None,
+    seed=None,
+    errors=None,
+    parameters=None,
+    options: PlanOptions | None = None,
+) -> PosePlan:
+    """Choose ``count`` calibration poses from a candidate pool that maximise
+    an observability criterion (Fedorov exchange with block updates, :mod:`.planning`).
+
+    Parameters
+    ----------
+    model : KinematicModel or MeasurementModel
+        Pass a :class:`MeasurementModel` to reuse its compiled functions.
+    count : int
+        Number of poses to choose; at least ``ceil(r / b)`` for ``r``
+        identifiable unknowns (``b`` measurement rows per pose: 3, or 6 with
+        pose data).
+    candidates : int or array (M, n)
+        A number of random candidate poses drawn uniformly within ``limits``
+        (:func:`random_poses`), or the candidate poses themselves, deg
+        (revolute) or mm (prismatic); the chosen poses are rows of it.
+    setup : MeasurementSetup, optional
+        ``pose`` (plan for pose data: six rows per pose, ``x, y, z`` in mm and
+        ``rx, ry, rz`` in deg, and the unknowns of :func:`unknown_names` with
+        ``pose=True``), ``base_frame`` (``B``, 4x4) and ``target`` (mm in
+        ``{n+1}``; with pose data it may be a 4x4 target frame) where the
+        Jacobian is taken, and ``sigma_mm``, ``sigma_deg`` (mm, deg: a number
+        or one per candidate pose; each row of the Jacobian is divided by its
+        sigma before the identifiable set, the column scale and the criterion
+        are computed). Default ``MeasurementSetup()``.
+    limits : array (n, 2), optional
+        Lower and upper joint limits, deg or mm; default +-180 deg (revolute),
+        +-500 mm (prismatic). Candidates given as an array must lie within them.
+    seed : int or numpy Generator, optional
+        Seeds the candidate pool and the random design (the start, with
+        ``start="random"``, and the comparison).
+    errors : array (m,) or dict, optional
+        The errors (deg, mm) at which the Jacobian is taken; default 0.
+    parameters : array (p,), optional
+        Nominal parameters in the robot's order; default the robot's.
+    options : PlanOptions, optional
+        The criterion, the start, the exchange's cap and tolerances and the
+        chunk size; default ``PlanOptions()``.
+
+    Returns
+    -------
+    PosePlan
+
+    Raises
+    ------
+    KinerrError
+        A ``count`` below 1, above the pool or too small for the identifiable
+        unknowns; candidates of the wrong shape, not finite or outside the
+        limits; sigmas that are not positive; no design that identifies them.
+    """
+    setup = MeasurementSetup() if setup is None else setup
+    options = PlanOptions() if options is None else options
+    criterion = options.criterion
+    mm = measurement_model(model)
+    rng = np.random.default_rng(seed)
+    count = int(count)
+    if count < 1:
+        raise KinerrError(f"count must be at least 1, got {count}")
+    pool = _candidate_pool(mm, candidates, limits, rng)
+    M_pool = pool.shape[0]
+    if count > M_pool:
+        raise KinerrError(f"count={count} is more than the {M_pool} candidate poses")
+    pose = setup.pose
+    rows_per_pose = setup.rows_per_pose
+    J = setup.weighted_jacobian(mm, pool, errors, parameters)
+    names, units = setup.names(mm), setup.units(mm)
+    analysis = analyse_jacobian(J, names, units, mm.n_errors, options.rank_tolerance, 1e-12, 1e-6)
+    mask = analysis.identifiable_mask()
+    r = int(mask.sum())
+    needed = -(-r // rows_per_pose)
+    if count < needed:
+        raise KinerrError(
+            f"count={count} poses give {rows_per_pose * count} measurement rows, fewer than the {r} identifiable "
+            f"parameters: at least {needed} poses are needed"
+        )
+    scale = analysis.column_norms[mask] * math.sqrt(count / M_pool)
+    pool_rows = _Pool((J[:, mask] / scale).reshape(M_pool, rows_per_pose, r), max(1, int(options.chunk)))
+
+    random_design = np.sort(rng.choice(M_pool, size=count, replace=False))
+    random_logdet = _logdet(pool_rows.information(random_design))
+    design, Minv, used_start = _start_design(pool_rows, count, r, options.start, random_design)
+    design, trace, iterations, converged = _exchange(pool_rows, design, Minv, options)
 
     order = np.argsort(design, kind="stable")
     design = design[order]
@@ -490,7 +528,7 @@ def plan_poses(
         poses=pool[design].copy(),
         indices=design,
         criterion=criterion,
-        value=_criterion_value(logdet, criterion, r, count, rows_per_pose),
+        value=_criterion_value(trace[-1], criterion, r, count, rows_per_pose),
         random_value=_criterion_value(random_logdet, criterion, r, count, rows_per_pose),
         random_poses=pool[random_design].copy(),
         random_indices=random_design,
@@ -506,4 +544,4 @@ def plan_poses(
     )
 
 
-__all__ = ["PLAN_CRITERIA", "PosePlan", "plan_poses"]
+__all__ = ["PLAN_CRITERIA", "PlanOptions", "PosePlan", "plan_poses"]

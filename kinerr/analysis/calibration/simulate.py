@@ -9,7 +9,8 @@ import numpy as np
 from kinerr.errors import KinerrError
 from kinerr.units import DEG
 
-from .model import MeasurementModel, _frame, _pose_target, frame_matrix, measurement_model, predict, rotation_exp_rows
+from .model import MeasurementModel, frame_matrix, measurement_model, predict, rotation_exp_rows
+from .setup import MeasurementSetup
 
 
 def random_poses(model, count: int, limits=None, seed=None) -> np.ndarray:
@@ -18,10 +19,22 @@ def random_poses(model, count: int, limits=None, seed=None) -> np.ndarray:
     Parameters
     ----------
     model : KinematicModel or MeasurementModel
+    count : int
+        Number of poses.
     limits : array (n, 2), optional
         Lower and upper limit of each joint, deg (revolute) or mm (prismatic);
         default +-180 deg for revolute joints, +-500 mm for prismatic ones.
     seed : int or numpy Generator, optional
+
+    Returns
+    -------
+    array (count, n)
+        Joint coordinates, deg or mm.
+
+    Raises
+    ------
+    KinerrError
+        Limits that are not (n, 2) lower and upper values.
     """
     kin = model.model if isinstance(model, MeasurementModel) else model
     revolute = np.array(kin.robot.joint_is_revolute(), dtype=bool)
@@ -97,27 +110,45 @@ class SimulatedData:
         return frame_matrix(self.target_rotation, self.target)
 
 
-def simulate(
-    model, q_poses, errors, base_frame=None, target=None, noise_mm=0.0, seed=None, pose: bool = False, noise_deg=0.0
-) -> SimulatedData:
+def simulate(model, q_poses, errors, setup: MeasurementSetup | None = None, *, seed=None) -> SimulatedData:
     """Measured positions (or poses) of the real robot (``errors`` given) at ``q_poses``.
 
     ``p_meas = B · T(0,n+1)(q + dq, l + dl) · t + noise``, the noise independent
-    Gaussian, standard deviation ``noise_mm`` on each coordinate (mm).
-    ``errors`` is an array (m,) or a mapping of error names (deg, mm).
-
-    With ``pose``, also the orientation
+    Gaussian, standard deviation ``setup.noise_mm`` on each coordinate (mm).
+    With ``setup.pose``, also the orientation
     ``R_meas = R_B · R(0,n+1) · R_t · exp([n]x)``, ``n`` independent Gaussian
-    components of standard deviation ``noise_deg`` (deg) in the target frame,
+    components of standard deviation ``setup.noise_deg`` (deg) in the target frame,
     so that the orientation residual ``log(R_pred^T R_meas)`` of the true model
-    is ``n``; ``target`` may be a 4x4 frame ``[R_t, t]`` in ``{n+1}``.
+    is ``n``.
+
+    Parameters
+    ----------
+    model : KinematicModel or MeasurementModel
+    q_poses : array (N, n)
+        Joint coordinates, deg (revolute) or mm (prismatic).
+    errors : array (m,) or dict
+        The true errors, deg and mm, in the model order or by name (None: all 0).
+    setup : MeasurementSetup, optional
+        The true ``base_frame`` ``B`` (4x4, instrument frame from ``{0}``, mm;
+        default identity), the true ``target`` in ``{n+1}`` (mm; with ``pose`` it
+        may be a 4x4 frame ``[R_t, t]``), ``pose``, ``noise_mm`` and ``noise_deg``;
+        the other fields are not used. Default ``MeasurementSetup()`` (no noise).
+    seed : int or numpy Generator, optional
+        Seeds the noise.
+
+    Returns
+    -------
+    SimulatedData
+
+    Raises
+    ------
+    KinerrError
+        Unknown error names, a wrong number of errors or of joint values.
     """
+    setup = MeasurementSetup() if setup is None else setup
     mm = measurement_model(model)
-    if pose:
-        B, _ = _frame(base_frame, None)
-        t, Rt = _pose_target(target)
-    else:
-        B, t = _frame(base_frame, target)
+    pose, noise_mm, noise_deg = setup.pose, setup.noise_mm, setup.noise_deg
+    B, t, Rt = setup.start_frames()
     e = mm.error_vector(errors)
     q = np.atleast_2d(np.asarray(q_poses, dtype=float))
     rng = np.random.default_rng(seed) if (noise_mm or (pose and noise_deg)) else None

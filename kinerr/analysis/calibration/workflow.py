@@ -29,9 +29,10 @@ from kinerr.errors import KinerrError
 from kinerr.units import DEG
 
 from .identifiability import identifiability
-from .identify import Calibration, identify, register
+from .identify import Calibration, FitOptions, identify, register
 from .measurements import Measurements
-from .model import FRAME_UNKNOWNS, MeasurementModel, frame_matrix, measurement_model, predict, rotation_exp_rows
+from .model import MeasurementModel, frame_matrix, measurement_model, predict, rotation_exp_rows
+from .setup import MeasurementSetup
 from .simulate import random_poses
 
 #: A row is an outlier when its residual distance exceeds this many times the
@@ -52,6 +53,8 @@ class CalibrationRun:
 
     Attributes
     ----------
+    robot, error_model : str
+        The robot's name and its error model.
     calibration, registration : Calibration
         The fit with the errors, and the registration-only fit (nominal geometry).
     fit, holdout : Measurements
@@ -60,6 +63,10 @@ class CalibrationRun:
         ``fit_before``, ``fit_after``, ``holdout_before``, ``holdout_after`` (None without held-out rows).
     outliers : tuple of int
         Data rows of the measurement file (1-based, header not counted) with a large residual.
+    loss : str
+        The loss of the fit (:data:`LOSSES`).
+    prior : bool
+        A MAP fit with a prior on the errors (``MeasurementSetup.prior_sigma``).
     """
 
     robot: str
@@ -178,6 +185,30 @@ def initial_frames(
     Alternates the registration of ``p_i + R_i t`` on the measured points
     (Kabsch) with the linear least squares of ``t`` given ``B``, from ``t = 0``;
     a ``base_frame`` or ``target`` given is kept as it is.
+
+    Parameters
+    ----------
+    model : KinematicModel or MeasurementModel
+    q : array (N, n)
+        Joint coordinates, deg or mm.
+    measured : array (N, 3)
+        Measured target positions, mm, instrument frame.
+    iterations : int
+        Rounds of the alternation.
+    base_frame : array (4, 4), optional
+        ``B`` (instrument frame from ``{0}``) when known.
+    target : array (3,), optional
+        ``t`` in ``{n+1}`` (mm) when known.
+
+    Returns
+    -------
+    B : array (4, 4)
+    t : array (3,), mm, in ``{n+1}``
+
+    Raises
+    ------
+    KinerrError
+        Joint coordinates of the wrong shape.
     """
     mm = measurement_model(model)
     p, R, _, _ = mm.robot_terms(np.atleast_2d(q))
@@ -212,7 +243,26 @@ def _rms(d: np.ndarray) -> float | None:
 
 
 def split(data: Measurements, holdout: float, seed) -> tuple[Measurements, Measurements]:
-    """A random ``holdout`` fraction of the rows held out (at least one row when the fraction > 0)."""
+    """A random ``holdout`` fraction of the rows held out (at least one row when the fraction > 0).
+
+    Parameters
+    ----------
+    data : Measurements
+    holdout : float
+        The fraction held out, in [0, 1).
+    seed : int or numpy Generator
+        Seeds the random permutation of the rows.
+
+    Returns
+    -------
+    fit, held : Measurements
+        The rows fitted and the rows held out, each in file order.
+
+    Raises
+    ------
+    KinerrError
+        A fraction outside [0, 1).
+    """
     if not 0.0 <= holdout < 1.0:
         raise KinerrError(f"--holdout: expected a fraction in [0, 1), got {holdout:g}")
     n = len(data)
@@ -223,7 +273,22 @@ def split(data: Measurements, holdout: float, seed) -> tuple[Measurements, Measu
 
 def pose_limits(robot) -> np.ndarray:
     """The robot's joint limits (n, 2), deg or mm, with +-180 deg (revolute) or
-    +-500 mm (prismatic) where a joint has none: the range random poses are drawn from."""
+    +-500 mm (prismatic) where a joint has none: the range random poses are drawn from.
+
+    Parameters
+    ----------
+    robot : Robot
+
+    Returns
+    -------
+    array (n, 2)
+        Lower and upper limit of each joint, deg or mm, all finite.
+
+    Raises
+    ------
+    KinerrError
+        Never for a loaded robot (its limits are checked when it is read).
+    """
     limits = np.array(robot.joint_limits, dtype=float)
     default = np.where(robot.joint_is_revolute(), 180.0, 500.0)
     limits[:, 0] = np.where(np.isfinite(limits[:, 0]), limits[:, 0], -default)
@@ -231,10 +296,18 @@ def pose_limits(robot) -> np.ndarray:
     return limits
 
 
-def generic_rank(mm: MeasurementModel, limits=None, seed: int = 0, pose: bool = False, known=()) -> int:
-    """The number of unknowns random poses within the limits identify (the most any data can)."""
+def generic_rank(mm: MeasurementModel, limits=None, seed: int = 0, setup: MeasurementSetup | None = None) -> int:
+    """The number of unknowns random poses within the limits identify (the most any data can), for
+    the kind of data of ``setup`` and its known frames (default: position data, nothing known)."""
+    setup = MeasurementSetup() if setup is None else setup
     poses = random_poses(mm, GENERIC_POSES, pose_limits(mm.model.robot) if limits is None else limits, seed)
-    return identifiability(mm, poses, target=np.array([10.0, 20.0, 30.0]), pose=pose, known=known).rank
+    generic = MeasurementSetup(
+        pose=setup.pose,
+        target=np.array([10.0, 20.0, 30.0]),
+        base_frame_known=setup.base_frame_known,
+        target_known=setup.target_known,
+    )
+    return identifiability(mm, poses, generic).rank
 
 
 def _initial_target_rotation(mm: MeasurementModel, data: Measurements, B: np.ndarray) -> np.ndarray:
@@ -249,7 +322,24 @@ def _initial_target_rotation(mm: MeasurementModel, data: Measurements, B: np.nda
 def prior_sigmas(tolerances) -> np.ndarray:
     """Prior standard deviations of the errors from their tolerances: ``t / sqrt(3)``
     for a uniform ``+-t`` (its standard deviation), ``sigma`` for a normal law,
-    no prior (inf) where the tolerance is 0."""
+    no prior (inf) where the tolerance is 0.
+
+    Parameters
+    ----------
+    tolerances : Tolerances
+        The tolerances of every error of the model
+        (:func:`kinerr.analysis.model_tolerances`), deg and mm.
+
+    Returns
+    -------
+    array (m,)
+        ``MeasurementSetup.prior_sigma``: deg and mm, inf for no prior.
+
+    Raises
+    ------
+    KinerrError
+        Never (the tolerances are checked when they are read).
+    """
     out = []
     for t in tolerances.entries:
         sigma = t.value if t.distribution.value == "normal" else t.value / math.sqrt(3.0)
@@ -257,59 +347,11 @@ def prior_sigmas(tolerances) -> np.ndarray:
     return np.array(out)
 
 
-def calibrate(
-    model,
-    fit: Measurements,
-    holdout: Measurements | None = None,
-    loss: str = "linear",
-    f_scale: float | None = None,
-    limits=None,
-    prior=None,
-    sigma_deg: float | None = None,
-    max_nfev: int | None = None,
-    base_frame=None,
-    target=None,
-) -> CalibrationRun:
-    """Calibrate from measurements (module docstring); ``holdout`` may be None or empty.
-
-    Parameters
-    ----------
-    fit, holdout : Measurements
-        Position data, or pose data (``rotation`` given) for both.
-    loss : str
-        ``"linear"`` or a robust loss (``"huber"``, ``"soft_l1"``, ``"cauchy"``).
-    f_scale : float, optional
-        Residual (mm) beyond which a robust loss down-weights; default 2.5 times
-        the robust standard deviation (1.4826 median absolute residual) of the
-        residuals, first of the plain fit, then of each robust fit until it changes
-        by less than 5 % (at most :data:`ROBUST_SCALE_ROUNDS` fits).
-    prior : array (m,), optional
-        Prior standard deviations of the errors (:func:`prior_sigmas` of the
-        robot's tolerances) for a MAP fit; the measurement noise is estimated
-        from a first, plain fit and the measurement rows weighted by it.
-    sigma_deg : float, optional
-        For pose data: the standard deviation of the measured orientation
-        components (deg) against that of the position coordinates (the file's
-        ``sigma`` column, or 1 mm); default 1 deg.
-    max_nfev : int, optional
-        Cap on the solver's function evaluations (a fit that hits it did not converge).
-    base_frame : array (4, 4), optional
-        The instrument frame ``B``, when it is known: held, not identified.
-    target : array (3,), optional
-        The target ``t`` in ``{n+1}`` (mm), when it is known: held, not identified.
-    """
-    mm = measurement_model(model)
-    kin = mm.model
-    pose = fit.pose
-    holdout = holdout if holdout is not None else fit.subset([])
-    if len(holdout) and holdout.pose != pose:
-        raise KinerrError(
-            f"{holdout.source}: the held-out data must be of the same kind (position or pose) as the fit data"
-        )
+def _check_fit_set(mm: MeasurementModel, fit: Measurements, setup: MeasurementSetup, limits) -> None:
+    """Enough poses for the unknowns this robot's data can identify, and not all the same."""
     n_fit = len(fit)
-    known = (FRAME_UNKNOWNS[:6] if base_frame is not None else ()) + (FRAME_UNKNOWNS[6:] if target is not None else ())
-    needed = generic_rank(mm, limits, pose=pose, known=known) + 1
-    rows = 6 if pose else 3
+    needed = generic_rank(mm, limits, setup=setup) + 1
+    rows = setup.rows_per_pose
     if rows * n_fit < needed:
         raise KinerrError(
             f"{fit.source}: {n_fit} measurements in the fit set give {rows * n_fit} equations; the "
@@ -320,51 +362,44 @@ def calibrate(
             f"{fit.source}: every pose of the fit set is the same configuration; the data cannot tell the "
             "errors apart (rank 0 of the errors): measure at different joint values"
         )
-    B0, t0 = initial_frames(mm, fit.q, fit.position, base_frame=base_frame, target=target)
-    measured = (fit.position, _rotations(fit)) if pose else fit.position
+
+
+def _fit_setup(mm: MeasurementModel, fit: Measurements, setup: MeasurementSetup) -> MeasurementSetup:
+    """The setup of the fits: the start frames (Kabsch, and the chordal mean of the target's rotation)
+    where not given, the file's ``sigma`` column, no prior."""
+    pose = fit.pose
+    target = setup.target
+    target_frame = pose and target is not None and np.shape(target) == (4, 4)
+    if target is not None:
+        target = target[:3, 3] if target_frame else target.reshape(3)
+    B0, t0 = initial_frames(mm, fit.q, fit.position, base_frame=setup.base_frame, target=target)
     target0 = t0
     if pose:
-        target0 = frame_matrix(_initial_target_rotation(mm, fit, B0), t0)
-    weights = {"pose": pose, "sigma_mm": fit.sigma, "sigma_deg": sigma_deg if pose else None, "known": known}
-    registration = register(mm, fit.q, measured, B0, target0, **weights)
-    start = registration.target_frame if pose else registration.target
-    calibration = identify(mm, fit.q, measured, registration.base_frame, start, max_nfev=max_nfev, **weights)
-    if prior is not None:
-        # the measurement noise of the plain fit: weight the rows by it, so that e_j / sigma_j is a true prior
-        scale = 1.0 if fit.sigma is None else fit.sigma
-        noise = max(float(np.sqrt(np.mean((calibration.residuals / np.reshape(scale, (-1, 1))) ** 2))), 1e-9)
-        weights["sigma_mm"] = noise * (np.ones(n_fit) if fit.sigma is None else fit.sigma)
-        if pose:
-            weights["sigma_deg"] = noise * (1.0 if sigma_deg is None else sigma_deg)
-        calibration = identify(
-            mm, fit.q, measured, registration.base_frame, start, max_nfev=max_nfev, prior_sigma=prior, **weights
-        )
-    if loss != "linear":
-        # the residual scale beyond which the loss down-weights: given, or 2.5 robust standard deviations
-        # (1.4826 median |r|) of the residuals, re-estimated from each robust fit until it settles
-        scale = f_scale if f_scale is not None else _robust_scale(calibration.residuals)
-        for _ in range(1 if f_scale is not None else ROBUST_SCALE_ROUNDS):
-            calibration = identify(
-                mm,
-                fit.q,
-                measured,
-                registration.base_frame,
-                start,
-                loss=loss,
-                f_scale=scale,
-                max_nfev=max_nfev,
-                prior_sigma=prior,
-                **weights,
-            )
-            if f_scale is not None:
-                break
-            previous, scale = scale, _robust_scale(calibration.residuals)
-            if abs(scale - previous) <= 0.05 * previous:
-                break
-    if not calibration.success:
-        raise KinerrError(
-            f"the solver did not converge (best iterate: RMS {calibration.rms:.6g} mm over {n_fit} poses)"
-        )
+        rotation = setup.target[:3, :3] if target_frame else _initial_target_rotation(mm, fit, B0)
+        target0 = frame_matrix(rotation, t0)
+    return setup.replace(
+        base_frame=B0, target=target0, sigma_mm=fit.sigma, sigma_deg=setup.sigma_deg if pose else None, prior_sigma=None
+    )
+
+
+def _robust_fit(mm, fit: Measurements, measured, setup: MeasurementSetup, loss: str, f_scale, max_nfev, calibration):
+    """The fit with a robust loss: its residual scale given, or 2.5 robust standard deviations
+    (1.4826 median |r|) of the residuals of ``calibration`` (the plain fit), re-estimated from each
+    robust fit until it settles."""
+    scale = f_scale if f_scale is not None else _robust_scale(calibration.residuals)
+    for _ in range(1 if f_scale is not None else ROBUST_SCALE_ROUNDS):
+        options = FitOptions(loss=loss, f_scale=scale, max_nfev=max_nfev)
+        calibration = identify(mm, fit.q, measured, setup, options=options)
+        if f_scale is not None:
+            break
+        previous, scale = scale, _robust_scale(calibration.residuals)
+        if abs(scale - previous) <= 0.05 * previous:
+            break
+    return calibration
+
+
+def _summary(mm: MeasurementModel, fit: Measurements, holdout: Measurements, registration, calibration):
+    """RMS and largest residual distances (mm) before and after, and the outlier rows of the fit set."""
     zero = np.zeros(mm.n_errors)
     d = {
         "fit_before": _residual_distances(mm, fit, registration, zero),
@@ -379,6 +414,106 @@ def calibrate(
     after = d["fit_after"]
     bound = max(OUTLIER_FACTOR * float(np.median(after)), OUTLIER_FLOOR_MM)
     outliers = tuple(fit.rows[k] for k in np.flatnonzero(after > bound))
+    return rms, largest, outliers
+
+
+def calibrate(
+    model,
+    fit: Measurements,
+    holdout: Measurements | None = None,
+    setup: MeasurementSetup | None = None,
+    *,
+    loss: str = "linear",
+    f_scale: float | None = None,
+    limits=None,
+    max_nfev: int | None = None,
+) -> CalibrationRun:
+    """Calibrate from measurements (module docstring); ``holdout`` may be None or empty.
+
+    Parameters
+    ----------
+    model : KinematicModel or MeasurementModel
+    fit, holdout : Measurements
+        Position data, or pose data (``rotation`` given) for both.
+    setup : MeasurementSetup, optional
+        ``pose`` (must match the data); ``base_frame`` (``B``, 4x4, mm) and
+        ``target`` (``t`` in ``{n+1}``, mm; with pose data a 4x4 frame also
+        gives the start of the target's rotation, else it starts at the
+        chordal mean), held when ``base_frame_known`` / ``target_known``, else
+        the start values (default: the Kabsch registration of the nominal
+        robot); ``sigma_deg`` (pose data: the standard deviation of the
+        measured orientation components, deg, against that of the position
+        coordinates, the file's ``sigma`` column or 1 mm; default 1 deg);
+        ``prior_sigma`` (prior standard deviations of the errors,
+        :func:`prior_sigmas` of the robot's tolerances, for a MAP fit: the
+        measurement noise is estimated from a first, plain fit and the
+        measurement rows weighted by it). ``sigma_mm`` must be None (the
+        position sigmas are the file's ``sigma`` column); the noise fields are
+        not used. Default ``MeasurementSetup(pose=fit.pose)``.
+    loss : str
+        ``"linear"`` or a robust loss (``"huber"``, ``"soft_l1"``, ``"cauchy"``).
+    f_scale : float, optional
+        Residual (mm) beyond which a robust loss down-weights; default 2.5 times
+        the robust standard deviation (1.4826 median absolute residual) of the
+        residuals, first of the plain fit, then of each robust fit until it changes
+        by less than 5 % (at most :data:`ROBUST_SCALE_ROUNDS` fits).
+    limits : array (n, 2), optional
+        Joint limits (deg, mm) of the random poses that find how many unknowns
+        the data can identify at best; default :func:`pose_limits`.
+    max_nfev : int, optional
+        Cap on the solver's function evaluations (a fit that hits it did not converge).
+
+    Returns
+    -------
+    CalibrationRun
+
+    Raises
+    ------
+    KinerrError
+        Held-out data of another kind, a setup for another kind of data or with
+        ``sigma_mm``, too few or identical poses, an unknown loss, a fit that did
+        not converge.
+    """
+    setup = MeasurementSetup(pose=fit.pose) if setup is None else setup
+    mm = measurement_model(model)
+    kin = mm.model
+    pose = fit.pose
+    holdout = holdout if holdout is not None else fit.subset([])
+    if len(holdout) and holdout.pose != pose:
+        raise KinerrError(
+            f"{holdout.source}: the held-out data must be of the same kind (position or pose) as the fit data"
+        )
+    if setup.pose != pose:
+        kind = ("position", "pose")
+        raise KinerrError(f"{fit.source}: {kind[pose]} data, but the measurement setup is for {kind[setup.pose]} data")
+    if setup.sigma_mm is not None:
+        raise KinerrError("calibrate: the position sigmas are the measurement file's sigma column (setup.sigma_mm)")
+    _check_fit_set(mm, fit, setup, limits)
+    n_fit = len(fit)
+    measured = (fit.position, _rotations(fit)) if pose else fit.position
+    fit_setup = _fit_setup(mm, fit, setup)
+    registration = register(mm, fit.q, measured, fit_setup)
+    start = registration.target_frame if pose else registration.target
+    fit_setup = fit_setup.replace(base_frame=registration.base_frame, target=start)
+    calibration = identify(mm, fit.q, measured, fit_setup, options=FitOptions(max_nfev=max_nfev))
+    prior = setup.prior_sigma
+    if prior is not None:
+        # the measurement noise of the plain fit: weight the rows by it, so that e_j / sigma_j is a true prior
+        scale = 1.0 if fit.sigma is None else fit.sigma
+        noise = max(float(np.sqrt(np.mean((calibration.residuals / np.reshape(scale, (-1, 1))) ** 2))), 1e-9)
+        fit_setup = fit_setup.replace(
+            sigma_mm=noise * (np.ones(n_fit) if fit.sigma is None else fit.sigma),
+            sigma_deg=noise * (1.0 if setup.sigma_deg is None else setup.sigma_deg) if pose else None,
+            prior_sigma=prior,
+        )
+        calibration = identify(mm, fit.q, measured, fit_setup, options=FitOptions(max_nfev=max_nfev))
+    if loss != "linear":
+        calibration = _robust_fit(mm, fit, measured, fit_setup, loss, f_scale, max_nfev, calibration)
+    if not calibration.success:
+        raise KinerrError(
+            f"the solver did not converge (best iterate: RMS {calibration.rms:.6g} mm over {n_fit} poses)"
+        )
+    rms, largest, outliers = _summary(mm, fit, holdout, registration, calibration)
     return CalibrationRun(
         robot=kin.robot.name,
         error_model=kin.robot.error_model,
@@ -397,7 +532,24 @@ def calibrate(
 def random_frames(seed) -> tuple[np.ndarray, np.ndarray]:
     """A random instrument frame ``B`` and target ``t`` for simulations: ``B``
     a uniformly random rotation and a translation of 2000 mm in a random
-    direction; ``t`` uniform in a 100 mm cube centred 50 mm along z of ``{n+1}``."""
+    direction; ``t`` uniform in a 100 mm cube centred 50 mm along z of ``{n+1}``.
+
+    Parameters
+    ----------
+    seed : int or numpy Generator
+
+    Returns
+    -------
+    B : array (4, 4)
+        Frame ``{0}`` in the instrument frame, mm.
+    t : array (3,)
+        The target in ``{n+1}``, mm.
+
+    Raises
+    ------
+    KinerrError
+        Never.
+    """
     rng = np.random.default_rng(seed)
     quaternion = rng.normal(size=4)
     w, x, y, z = quaternion / np.linalg.norm(quaternion)
