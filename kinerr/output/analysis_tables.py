@@ -65,6 +65,20 @@ def sensitivity_table(analysis: SensitivityAnalysis, title: str, top: int | None
     return "\n".join(lines)
 
 
+def _sampling(analysis) -> list[str]:
+    """The lines of a Monte Carlo analysis's samples, seed and tolerances, then a blank one."""
+    return [
+        f"  {analysis.samples} samples, seed {analysis.seed}",
+        "  tolerances: " + ", ".join(f"{name} {tolerance}" for name, tolerance, _ in analysis.tolerances.given()),
+        "",
+    ]
+
+
+def _ratio(bound: float, largest: float) -> str:
+    """The worst case over the largest sample (``wc/max``), 8 wide; ``-`` if that is 0."""
+    return f"{bound / largest:>8.3f}" if largest > 0 else f"{'-':>8}"
+
+
 def _worst_case_note(formula: str, tolerances) -> str:
     """The footnote of a tolerance table: what its worst case is."""
     normal = "" if tolerances.strict else f" or {NORMAL_BOUND_SIGMAS:g} sigma_j (normal tolerances: not a strict bound)"
@@ -76,9 +90,7 @@ def tolerance_table(analysis: ToleranceAnalysis, title: str) -> str:
     lines = [
         f"{title}: Monte Carlo tolerance analysis, end effector in frame {{0}}",
         *_configuration(analysis.inputs),
-        f"  {analysis.samples} samples, seed {analysis.seed}",
-        "  tolerances: " + ", ".join(f"{name} {tolerance}" for name, tolerance, _ in analysis.tolerances.given()),
-        "",
+        *_sampling(analysis),
     ]
     header = (
         f"{'|delta|':<24}{'unit':<9}{'mean':>12}{'std':>12}{'p95':>12}{'p99':>12}{'max':>12}"
@@ -87,10 +99,9 @@ def tolerance_table(analysis: ToleranceAnalysis, title: str) -> str:
     lines += [header, "-" * len(header)]
     for name in DELTA_QUANTITIES:
         s, bound = analysis.statistics[name], analysis.worst_case[name]
-        ratio = f"{bound / s.max:>8.3f}" if s.max > 0 else f"{'-':>8}"
         lines.append(
             f"{LABELS[name]:<24}{DELTA_UNITS[name]:<9}{s.mean:>12.6g}{s.std:>12.6g}{s.p95:>12.6g}"
-            f"{s.p99:>12.6g}{s.max:>12.6g}{bound:>13.6g}{ratio}"
+            f"{s.p99:>12.6g}{s.max:>12.6g}{bound:>13.6g}{_ratio(bound, s.max)}"
         )
     lines.append("-" * len(header))
     lines.append(_worst_case_note("|| sum_j |S_j| h_j ||", analysis.tolerances))
@@ -152,9 +163,7 @@ def torque_tolerance_table(analysis: TorqueToleranceAnalysis, robot: Robot) -> s
     """Tolerances, then per joint statistics of ``|delta tau_i|`` beside the first-order worst case."""
     lines = [
         *_torque_heading(robot, analysis.inputs, analysis.payload, "Monte Carlo tolerance analysis, joint torques"),
-        f"  {analysis.samples} samples, seed {analysis.seed}",
-        "  tolerances: " + ", ".join(f"{name} {tolerance}" for name, tolerance, _ in analysis.tolerances.given()),
-        "",
+        *_sampling(analysis),
     ]
     header = (
         f"{'|delta tau|':<12}{'unit':<5}{'nominal':>12}{'mean':>12}{'std':>12}{'p95':>12}{'p99':>12}{'max':>12}"
@@ -163,10 +172,9 @@ def torque_tolerance_table(analysis: TorqueToleranceAnalysis, robot: Robot) -> s
     lines += [header, "-" * len(header)]
     for i, (unit, s) in enumerate(zip(analysis.units, analysis.statistics)):
         bound = float(analysis.worst_case[i])
-        ratio = f"{bound / s.max:>8.3f}" if s.max > 0 else f"{'-':>8}"
         lines.append(
             f"{'tau' + str(i + 1):<12}{unit:<5}{analysis.nominal[i]:>12.6g}{s.mean:>12.6g}{s.std:>12.6g}"
-            f"{s.p95:>12.6g}{s.p99:>12.6g}{s.max:>12.6g}{bound:>13.6g}{ratio}"
+            f"{s.p95:>12.6g}{s.p99:>12.6g}{s.max:>12.6g}{bound:>13.6g}{_ratio(bound, s.max)}"
         )
     lines.append("-" * len(header))
     lines.append(_worst_case_note("sum_j |S_ij| h_j", analysis.tolerances))

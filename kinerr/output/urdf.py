@@ -179,7 +179,37 @@ def _urdf_inertial(yourdfpy, body):
 
 
 def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = False) -> str:
-    """The robot's chain as URDF text (metres, radians), nominal or real."""
+    """The robot's chain as URDF text (metres, radians), nominal or real.
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot (:func:`kinerr.load_robot`).
+    inputs : Inputs or None
+        The parameters (mm, deg) and, for ``real``, the errors (mm, deg) and
+        joint errors ``dq`` (deg or mm) the chain is taken at; None: the robot
+        file's example (:func:`kinerr.numeric.example_inputs`).
+    real : bool
+        The real chain (every error of the error model folded into the joint
+        origins, ``dq_i`` as ``Fixed_i Motion_i(dq_i)``) instead of the nominal one.
+
+    Returns
+    -------
+    str
+        The URDF document: links ``link0`` (the base, frame ``{0}``) ..
+        ``link<n>`` and ``tool``, joints ``joint1`` .. ``joint<n>`` and
+        ``tool_joint``; each joint's origin the pose of frame ``{i}`` in frame
+        ``{i-1}`` (m, rad), its limits in rad or m; the mass properties (kg,
+        m, kg m^2, in the axes of each link's frame) and friction where the
+        robot file has them (module docstring).
+
+    Raises
+    ------
+    KinerrError
+        A joint origin, axis, limit, mass property or friction is not finite
+        (parameters or errors too large for double precision): the message
+        names the joint or link and the field.
+    """
     yourdfpy = yourdfpy_module()
     inputs = inputs or example_inputs(robot)
     with np.errstate(all="ignore"):  # a value that is not finite is named below, not warned about

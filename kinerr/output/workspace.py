@@ -91,8 +91,37 @@ def check_workspace_path(path: str | Path) -> None:
 
 
 def save_workspace(path: str | Path, model: KinematicModel, analysis: Analysis | None = None) -> None:
-    """Save the model's symbolic results (and an analysis, if given): JSON for
-    ``.json``, a MATLAB data file for ``.mat`` (:mod:`kinerr.output.matfile`)."""
+    """Save the model's symbolic results (and an analysis, if given), atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file: JSON for ``.json``, a MATLAB data file for ``.mat``
+        (:mod:`kinerr.output.matfile`), in an existing writable folder.
+    model : KinematicModel
+        The derived model: each base-frame quantity (position mm, rotation,
+        v mm/s, omega rad/s, v_dot mm/s^2, omega_dot rad/s^2, all in frame
+        ``{0}``) is saved as expression strings of the model's symbols
+        (angles in rad, lengths in mm).
+    analysis : Analysis or None
+        The numbers of :func:`kinerr.analyze` to save with it (its inputs in
+        deg and mm, nominal, real and delta in frame ``{0}``), or None.
+
+    Returns
+    -------
+    None
+        The file is written through a temporary file and a rename: a failed
+        or killed run leaves no partial file (:func:`~kinerr.output.files.write_atomically`).
+
+    Raises
+    ------
+    KinerrError
+        ``path`` is not a ``.json`` or ``.mat`` file name, or cannot be
+        written (:func:`~kinerr.output.files.check_destination`); the analysis
+        holds a number that is not finite; for ``.mat``, the expressions are too
+        large to write out whole (:func:`kinerr.display.require_printable`);
+        writing fails (the message names the file).
+    """
     check_workspace_path(path)
     suffix = Path(path).suffix.lower()
     if suffix == ".json":
@@ -487,10 +516,32 @@ def _field_with_variable(field: str, variables: Mapping[str, str]) -> str:
 def load_workspace(path: str | Path, *, keep_expressions: bool = True) -> Workspace:
     """Load a workspace written by :func:`save_workspace` (``.json`` or ``.mat``).
 
-    Every field is checked before use (:func:`workspace_from_dict`); a file of
-    the wrong shape raises a :class:`KinerrError` naming the field. With
-    ``keep_expressions=False`` the expressions are checked but not kept (only
-    their texts: :func:`workspace_from_dict`), for printing a large workspace.
+    Parameters
+    ----------
+    path : str or Path
+        The file: a ``.mat`` name is read as a MATLAB data file, any other as
+        JSON; a regular file of at most :data:`~kinerr.limits.MAX_WORKSPACE_BYTES`.
+    keep_expressions : bool
+        Keep the expressions (checked either way); False keeps only their
+        texts (:func:`workspace_from_dict`), for printing a large workspace.
+
+    Returns
+    -------
+    Workspace
+        The robot's name and source, whether the model has gravity, ``frame0``
+        (each base-frame quantity as a SymPy matrix in the model's symbols:
+        angles in rad, lengths in mm; position mm, v mm/s, omega rad/s, v_dot
+        mm/s^2, omega_dot rad/s^2, all in frame ``{0}``) and the saved
+        analysis (inputs in deg and mm), or None.
+
+    Raises
+    ------
+    KinerrError
+        The file is missing, not a regular file or too large; it is not a
+        kinerr workspace (not JSON or MATLAB data, no ``kinerr_workspace``
+        key); or a field has the wrong type, shape or value (every field is
+        checked before use, :func:`workspace_from_dict`): the message names the
+        field, e.g. ``analysis.nominal.position``.
     """
     content = read_workspace_bytes(path)
     name = repr(str(path))

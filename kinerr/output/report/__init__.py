@@ -1,0 +1,42 @@
+"""One self-contained HTML report of a robot's error analysis.
+
+:func:`~kinerr.output.report.compute.make_report` computes everything a report
+shows (the example's nominal, real and delta; the first-order sensitivity
+ranking; the Monte Carlo tolerance statistics; a picture of the robot at the
+example, nominal and real (:mod:`kinerr.output.robot_figure`); a map of
+``|delta position|`` over two joints' ranges
+(:func:`kinerr.analysis.error_map.error_map`); a trajectory with its plots; for
+a robot with inertial data, the joint torques nominal, real and delta at the
+example and along the trajectory; optionally a calibration result,
+:mod:`kinerr.output.calibration_report`);
+:func:`~kinerr.output.report.page.report_html` turns it into one HTML file that
+needs no network to view: the equations are MathML (SymPy's presentation
+printer, rendered natively by browsers), the plots are PNG images embedded as
+``data:`` URIs, the style sheet is inline. The only script is the interactive
+3D view of the robot (plotly.js, inline once, with a static PNG of the same
+picture beside it); ``interactive=False`` writes a page without any script.
+
+The equations are the base-frame position, rotation, v, w, vd, wd of the
+tool, either in the compact sigma form of :mod:`kinerr.display.compact`
+(docs/concepts.md#the-compact-sigma-form), or in full.
+
+Modules, lowest first: :mod:`~kinerr.output.report.content` (what a report
+holds), :mod:`~kinerr.output.report.compute` (computing it),
+:mod:`~kinerr.output.report.markup` (HTML helpers), one module per section
+(:mod:`~kinerr.output.report.robot_section`,
+:mod:`~kinerr.output.report.equations`,
+:mod:`~kinerr.output.report.recursive_section`,
+:mod:`~kinerr.output.report.example_sections`,
+:mod:`~kinerr.output.report.analysis_sections`,
+:mod:`~kinerr.output.report.dynamics_section`,
+:mod:`~kinerr.output.report.calibration_section`) and
+:mod:`~kinerr.output.report.page` (the page).
+"""
+
+from .analysis_sections import RANKING_ROWS
+from .compute import make_report
+from .content import Equation, Report, model_equations
+from .equations import MAX_FULL_CHARACTERS
+from .page import report_html
+
+__all__ = ["MAX_FULL_CHARACTERS", "RANKING_ROWS", "Equation", "Report", "make_report", "model_equations", "report_html"]
