@@ -24,7 +24,7 @@ c. evaluation of the nominal and the real torques of N configurations (q, qd,
    the generated C compiled ``-O2`` and looped over the configurations in C
    (the C reference, benchmarks/c_reference.py); and Pinocchio's ``rnea``
    called from Python, twice per configuration (the nominal and the real
-   model, built as tests/dynamics_oracle.py builds them, rotor inertias as
+   model, built as tests/helpers/dynamics_oracle.py builds them, rotor inertias as
    armature), plus the friction in NumPy. Before timing, the three are checked
    against each other on a few configurations (the largest difference is printed).
 
@@ -224,13 +224,13 @@ def bench_operations(quick: bool) -> dict:
 
 def pinocchio_models(robot, data: dict, errors: dict):
     """The nominal and the real Pinocchio models (SI), built as
-    tests/dynamics_oracle.py builds them: numeric placements with the robot's
+    tests/helpers/dynamics_oracle.py builds them: numeric placements with the robot's
     errors, mass properties from the robot-file data (a standard DH row's
     converted from its link frame), rotor inertias as armature."""
     import pinocchio as pin
-    from chain_oracle import numeric_placements
-    from dynamics_oracle import MM, _body, _value, chain_rows
-    from oracles import rodrigues
+    from helpers.chain_oracle import numeric_placements
+    from helpers.dynamics_oracle import MM, _body, _value, chain_rows
+    from helpers.oracles import rodrigues
 
     parameters = dict(robot.parameters)
     key, rows = chain_rows(data)

@@ -139,7 +139,7 @@ def random_batch(robot, model, n_rows: int, seed: int = 0):
 
 
 def pinocchio_setup(robot, errors_by_name: dict):
-    from chain_oracle import numeric_placements, pinocchio_from_chain
+    from helpers.chain_oracle import numeric_placements, pinocchio_from_chain
 
     parameters = dict(robot.parameters)
     zero = dict.fromkeys(errors_by_name, 0.0)

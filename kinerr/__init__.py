@@ -1,14 +1,16 @@
 """kinerr: symbolic kinematic models of serial robots with their geometric errors.
 
 The package is built in layers, lowest first; a layer imports only from the
-layers below it (``tests/test_layers.py`` checks it):
+layers below it (``tests/project/test_layers.py`` checks it); the equations of
+each step are defined in docs/concepts.md:
 
-0. :mod:`kinerr.errors`, :mod:`kinerr._version` -- the error type and the version;
+0. :mod:`kinerr.errors`, :mod:`kinerr._version`, :mod:`kinerr.units`, :mod:`kinerr.limits` -- the
+   error type, the version, the units (defined once), the input limits and their checks;
 1. :mod:`kinerr.robot` -- the frozen robot description, its file formats, the built-in robots;
 2. :mod:`kinerr.symbolic` -- location matrices, the forward chain, the kinematic recursion, the model;
 3. :mod:`kinerr.numeric` -- nominal, real and delta, at one configuration and in batches;
 4. :mod:`kinerr.display` -- the compact σ-form, printers, derivation documents;
-5. :mod:`kinerr.analysis` -- sensitivity, tolerance, trajectories;
+5. :mod:`kinerr.analysis` -- sensitivity, tolerance, trajectories, calibration;
 6. :mod:`kinerr.output` -- workspaces, generated code, URDF export, report, plots, tables;
 7. :mod:`kinerr.cli` -- the command line (argument parsing only).
 

@@ -236,3 +236,85 @@ def require_finite(data, what: str) -> None:
             f"{what} is not finite: {path or 'the value'} = {value} (the inputs are too large for double "
             "precision, or a robot cell divides by zero or leaves the real numbers at these values)"
         )
+
+
+def _power_of_ten(value: float) -> str:
+    """``1e12``, ``1e-9``, ``1e6``: a limit as the documentation writes it."""
+    mantissa, exponent = f"{value:e}".split("e")
+    return f"{mantissa.rstrip('0').rstrip('.')}e{int(exponent)}"
+
+
+def _mib(size: int) -> str:
+    return f"{size // _MIB} MiB" if size % _MIB == 0 else f"{size:,} bytes"
+
+
+def documented_limits() -> list[tuple[str, str]]:
+    """The ``(input, limit)`` rows of the limits table of the documentation
+    (docs/topics/limits.md), built from the constants of this module.
+
+    >>> documented_limits()[0][1]
+    'finite, |value| <= 1e12 (mm, deg, s and their rates)'
+    >>> dict(documented_limits())["joints"]
+    '500'
+    """
+    magnitude = _power_of_ten(MAX_MAGNITUDE)
+    seed_bits = MAX_SEED.bit_length()
+    seeds = f"2**{seed_bits} - 1" if MAX_SEED == 2**seed_bits - 1 else f"{MAX_SEED:,}"
+    if MAX_CSV_ROWS == MAX_TRAJECTORY_SAMPLES:
+        samples = f"{MAX_TRAJECTORY_SAMPLES:,}"
+    else:
+        samples = f"trajectory samples {MAX_TRAJECTORY_SAMPLES:,}, CSV rows {MAX_CSV_ROWS:,}"
+    results = (
+        f"dynamics results {_mib(MAX_DYNAMICS_RESULT_BYTES)}, calibration results {_mib(MAX_CALIBRATION_RESULT_BYTES)}"
+        if MAX_DYNAMICS_RESULT_BYTES != MAX_CALIBRATION_RESULT_BYTES
+        else f"dynamics and calibration results {_mib(MAX_DYNAMICS_RESULT_BYTES)}"
+    )
+    return [
+        (
+            "any number (option values, robot file numbers and cells, CSV cells, tolerances)",
+            f"finite, |value| <= {magnitude} (mm, deg, s and their rates)",
+        ),
+        (
+            "robot file cells with parameters",
+            f"finite, real and within {magnitude} at the nominal values, again at `--param` values and, in the "
+            "`parameters` error model, at the real values `p + dp`",
+        ),
+        (
+            "expressions in cells",
+            f"{MAX_EXPRESSION_LENGTH:,} characters; nesting {MAX_NESTING_DEPTH}; numbers of at most "
+            f"{MAX_LITERAL_DIGITS} digits (ASCII 0-9); integer powers |exponent| <= {MAX_EXPONENT} and at most "
+            f"{MAX_POWER_DIGITS:,} digits; non-integer powers only of bases positive at their values",
+        ),
+        ("seeds", f"whole numbers 0 to {seeds}"),
+        ("Monte Carlo samples", f"1 to {MAX_MONTE_CARLO_SAMPLES:,}"),
+        ("trajectory samples (waypoints) and CSV rows", samples),
+        ("segment times", f"at least {_power_of_ten(MIN_TIME)} s"),
+        ("joints", f"{MAX_JOINTS}"),
+        (
+            "files",
+            f"robot files {_mib(MAX_ROBOT_FILE_BYTES)}, URDF {_mib(MAX_URDF_BYTES)}, workspaces "
+            f"{_mib(MAX_WORKSPACE_BYTES)}, CSV {_mib(MAX_CSV_BYTES)}, {results}; only regular files (no devices, "
+            "FIFOs or folders)",
+        ),
+        (
+            "names in a workspace",
+            f"robot name, source and parameter names {MAX_TEXT_CHARS:,} characters; names of quantities and errors "
+            f"{MAX_NAME_CHARS:,}",
+        ),
+        (
+            "calibration poses",
+            f"`simulate-measurements --poses` 1 to {MAX_SIMULATED_POSES:,}; `identifiability --poses` 1 to "
+            f"{MAX_IDENTIFIABILITY_POSES:,}; `plan-poses --count` 1 to {MAX_PLANNED_POSES:,} and `--candidates` 1 to "
+            f"{MAX_CANDIDATE_POSES:,}",
+        ),
+        (
+            "calibration options",
+            f"simulated noise 0 to {MAX_NOISE_MM:g} mm and 0 to {MAX_NOISE_DEG:g} deg; frame and target "
+            f"coordinates within {_power_of_ten(MAX_COORDINATE_MM)} mm",
+        ),
+        (
+            "TOML and URDF structure",
+            "nested arrays or inline tables too deep for the reader, URDF joint cycles and XML entity tricks are "
+            "refused",
+        ),
+    ]

@@ -18,12 +18,15 @@ into ``docs/_generated/`` (git-ignored):
 * ``api/*.rst``: one page per public layer, an ``automodule`` per public module
   found by :mod:`pkgutil` (modules whose name starts with ``_`` are private);
   ``fragments/api-toplevel.md``: where each name of ``kinerr.__all__`` lives.
+* ``fragments/limits.md``: the table of input limits,
+  :func:`kinerr.limits.documented_limits`, whose numbers are the constants of
+  :mod:`kinerr.limits`.
 * ``images/fanuc-lr-mate-100ib.png``: ``kinerr plot fanuc-lr-mate-100ib --real``,
   drawn by the library's own functions.
 * ``examples/``: a copy of ``examples/*.ipynb`` (myst-nb executes them at
   build time) and ``fragments/examples-toctree.md`` listing them.
 
-Each generator is a plain function returning text (the picture: PNG bytes), so ``tests/test_docs.py``
+Each generator is a plain function returning text (the picture: PNG bytes), so ``tests/project/test_docs.py``
 checks them without building the site.
 """
 
@@ -355,6 +358,22 @@ def cli_table() -> str:
 
 
 # --------------------------------------------------------------------------
+# Input limits
+
+
+def limits_table() -> str:
+    """The input limits as a Markdown table (:func:`kinerr.limits.documented_limits`)."""
+    from kinerr.limits import documented_limits
+
+    lines = ["| input | limit |", "|---|---|"]
+    for what, limit in documented_limits():
+        # ``2**64`` outside a code span: its stars escaped, or Markdown reads them as emphasis
+        limit = _cell(limit).replace("*", "\\*")
+        lines.append(f"| {_cell(what)} | {limit} |")
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------
 # Python API
 
 #: The public layers with a page each, lowest first (kinerr.cli is documented
@@ -362,6 +381,7 @@ def cli_table() -> str:
 API_PACKAGES = (
     ("kinerr.errors", "Layer 0: the error type"),
     ("kinerr.limits", "Layer 0: the input limits"),
+    ("kinerr.units", "Layer 0: the units"),
     ("kinerr.robot", "Layer 1: the robot description"),
     ("kinerr.symbolic", "Layer 2: the symbolic model"),
     ("kinerr.numeric", "Layer 3: numbers"),
@@ -498,6 +518,7 @@ def generate(docs: Path = DOCS) -> None:
     _write(fragments / "robots.md", robots_page())
     _write(fragments / "cli-commands.md", cli_table())
     _write(fragments / "api-toplevel.md", api_toplevel())
+    _write(fragments / "limits.md", limits_table())
     picture = docs / "_generated" / "images" / f"{PICTURE_ROBOT}.png"
     picture.parent.mkdir(parents=True, exist_ok=True)
     picture.write_bytes(robot_picture_png())
