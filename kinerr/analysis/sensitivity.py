@@ -222,8 +222,9 @@ class SensitivityEvaluator:
 
         Parameters
         ----------
-        arguments : array, shape (N, len(evaluator.args)) or (len(args),)
-            Argument rows of the evaluator (the error columns are not used).
+        arguments : numpy.ndarray
+            Argument rows of the evaluator, shape ``(N, len(evaluator.args))``,
+            or one row (the error columns are not used).
 
         Returns
         -------

@@ -110,8 +110,9 @@ class TorqueSensitivityEvaluator:
 
         Parameters
         ----------
-        arguments : array, shape (N, len(args)) or (len(args),)
-            Argument rows of the dynamics evaluator (the error columns are not used).
+        arguments : numpy.ndarray
+            Argument rows of the dynamics evaluator, shape ``(N, len(args))``,
+            or one row (the error columns are not used).
 
         Returns
         -------
