@@ -8,9 +8,14 @@ pose and error Jacobian compiled once) is shared too; it holds no input of a
 test, only its compiled functions.
 
 The oracles and other helpers are in the package ``tests/helpers``
-(``from helpers.oracles import ...``). The slowest tests are marked ``slow`` here
-(:data:`SLOW`).
+(``from helpers.oracles import ...``). The slowest tests (about 5 s or more
+each in a run of ``pytest -n auto --durations=30``) carry ``@pytest.mark.slow``:
+``pytest -n auto -m "not slow"`` leaves them out while developing.
 """
+
+import os
+import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -19,36 +24,6 @@ from kinerr.robot import load_robot
 from kinerr.symbolic import derive_dynamics, derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
-
-#: The slowest tests (about 5 s or more each in a run of ``pytest -n auto --durations=30``),
-#: marked ``slow`` here: ``pytest -n auto -m "not slow"`` leaves them out while developing.
-#: Node ids without their parameters (every parameter set of a test is marked).
-SLOW = frozenset(
-    {
-        "tests/analysis/test_torque_errors.py::test_cli_gravity_and_payload",
-        "tests/cli/test_cli.py::test_derive_json_reads_back_with_sympify",
-        "tests/cli/test_cli.py::test_errors_option_replaces_the_error_model",
-        "tests/cli/test_cli_contract.py::test_csv_files_keep_the_cli_contract",
-        "tests/cli/test_cli_contract.py::test_option_vectors_keep_the_cli_contract",
-        "tests/cli/test_cli_contract.py::test_robot_files_keep_the_cli_contract",
-        "tests/cli/test_cli_contract.py::test_trajectory_option_vectors_keep_the_cli_contract",
-        "tests/cli/test_crash_safety.py::test_a_save_killed_at_random_moments_leaves_the_old_or_the_new_file",
-        "tests/output/test_report_calibration.py::test_calibration_section_renders_in_headless_chromium",
-        "tests/output/test_report_calibration.py::test_report_json_summary_names_the_calibration",
-        "tests/output/test_report_calibration.py::test_report_with_calibration_holds_the_numbers_and_two_more_images",
-        "tests/output/test_report_dynamics.py::test_report_shows_the_recursive_forms_and_their_operation_counts",
-        "tests/output/test_report_dynamics.py::test_report_without_trajectory_and_with_other_gravity",
-        "tests/project/test_benchmark.py::test_benchmark_quick_mode_writes_the_report",
-        "tests/symbolic/test_model_against_oracles.py::test_pinocchio_max_difference_report",
-    }
-)
-
-
-def pytest_collection_modifyitems(items):
-    """Mark the tests of :data:`SLOW` ``slow``."""
-    for item in items:
-        if item.nodeid.split("[", 1)[0] in SLOW:
-            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")
@@ -87,12 +62,22 @@ def puma_measurement(puma):
     return MeasurementModel(puma)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def session_cache():
+    """The compiled kernels and cached functions of the whole session (of each
+    worker under ``pytest -n``) in one private temporary folder, never in the
+    user's cache: every test and every CLI it runs sees ``KINERR_CACHE_DIR``."""
+    with tempfile.TemporaryDirectory(prefix="kinerr-test-cache-") as folder, pytest.MonkeyPatch.context() as patch:
+        os.chmod(folder, 0o700)
+        patch.setenv("KINERR_CACHE_DIR", folder)
+        yield Path(folder)
+
+
 @pytest.fixture
-def kernel_cache(tmp_path_factory, monkeypatch):
-    """One private folder of compiled kernels for the whole test session (so
-    each model compiles once), and no thread count from the environment."""
-    folder = tmp_path_factory.getbasetemp() / "kinerr-kernel-cache"
-    folder.mkdir(mode=0o700, exist_ok=True)
+def kernel_cache(session_cache, monkeypatch):
+    """The session's private folder of compiled kernels (so each model
+    compiles once), and no thread count from the environment."""
+    folder = session_cache
     monkeypatch.setenv("KINERR_CACHE_DIR", str(folder))
     monkeypatch.delenv("KINERR_THREADS", raising=False)
     return folder

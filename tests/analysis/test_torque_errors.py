@@ -212,6 +212,7 @@ def test_cli_sensitivity_json_and_table_agree_with_the_library(capsys, puma_torq
     assert block[6].startswith("---")  # --top 3: three rows only
 
 
+@pytest.mark.slow
 def test_cli_gravity_and_payload(capsys, puma_torques):
     robot, *_ = puma_torques
     _, out, _ = run_cli(capsys, "sensitivity", "puma-560", "--dynamics", "--format", "json", "--g", "0")

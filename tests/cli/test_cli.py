@@ -102,6 +102,7 @@ def test_analyze_overrides(capsys):
     assert json.loads(out)["inputs"]["errors"]["dl1"] == 0.2
 
 
+@pytest.mark.slow
 def test_derive_json_reads_back_with_sympify(capsys):
     status, out, _ = run(capsys, "derive", "--format", "json")
     data = json.loads(out)
@@ -320,6 +321,7 @@ def test_installed_console_script_prints_one_line_and_no_traceback(tmp_path):
     assert "delta" in ok.stdout
 
 
+@pytest.mark.slow
 def test_errors_option_replaces_the_error_model(capsys):
     status, out, _ = run(capsys, "analyze", "puma-560", "--errors", "full", "--format", "json")
     data = json.loads(out)

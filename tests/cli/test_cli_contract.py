@@ -148,24 +148,28 @@ def check_contract(test: str, case) -> None:
 
 @contract_settings("robot files")
 @given(robot_file_cases(slow=SLOW))
+@pytest.mark.slow
 def test_robot_files_keep_the_cli_contract(case):
     check_contract("robot files", case)
 
 
 @contract_settings("options")
 @given(option_cases())
+@pytest.mark.slow
 def test_option_vectors_keep_the_cli_contract(case):
     check_contract("options", case)
 
 
 @contract_settings("trajectory options")
 @given(option_cases(commands=("trajectory",)))
+@pytest.mark.slow
 def test_trajectory_option_vectors_keep_the_cli_contract(case):
     check_contract("trajectory options", case)
 
 
 @contract_settings("csv files")
 @given(csv_cases())
+@pytest.mark.slow
 def test_csv_files_keep_the_cli_contract(case):
     check_contract("csv files", case)
 

@@ -487,6 +487,7 @@ def _wait_for_temporary(folder: Path, child: subprocess.Popen, deadline: float) 
 
 
 @pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs SIGKILL")
+@pytest.mark.slow
 def test_a_save_killed_at_random_moments_leaves_the_old_or_the_new_file(tmp_path):
     rng = random.Random(20240911)
     target = tmp_path / "W.json"

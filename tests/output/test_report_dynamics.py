@@ -126,6 +126,7 @@ def test_fanuc_report_has_no_dynamics_section(tmp_path, capsys):
     assert 'id="trajectory"' in text  # the rest of the report is there
 
 
+@pytest.mark.slow
 def test_report_without_trajectory_and_with_other_gravity():
     """make_report: the section at the example only when there is no trajectory;
     the report's gravity (mm/s^2) is the torques' gravity."""
@@ -147,6 +148,7 @@ def test_report_without_trajectory_and_with_other_gravity():
     assert with_gravity.real["tau"][1] - report.dynamics.real["tau"][1] > 20.0
 
 
+@pytest.mark.slow
 def test_report_shows_the_recursive_forms_and_their_operation_counts(tmp_path, capsys):
     """The report's recursive form section: the kinematic recursion and, for a
     robot with inertial data, the torques', with the counts `derive --form

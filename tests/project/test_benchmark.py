@@ -4,9 +4,11 @@ import json
 import subprocess
 import sys
 
+import pytest
 from helpers import ROOT
 
 
+@pytest.mark.slow
 def test_benchmark_quick_mode_writes_the_report(tmp_path):
     target = tmp_path / "bench.json"
     proc = subprocess.run(

@@ -82,6 +82,7 @@ def test_gravity_option_adds_g_to_every_linear_acceleration(seed):
         np.testing.assert_allclose(heavy.real[name], plain.real[name], rtol=1e-13, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_pinocchio_max_difference_report(capsys):
     """Prints the largest relative difference against Pinocchio (FANUC + 60 random chains)."""
     worst = 0.0
