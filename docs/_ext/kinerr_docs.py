@@ -134,6 +134,12 @@ KEY_DOCS: dict[str, dict[str, tuple[str, str, str]]] = {
         "fv": ("N m s/rad (N s/m)", "0", "viscous friction, `fv_i qd_i`"),
         "fc": ("N m (N)", "0", "Coulomb friction, `fc_i sign(qd_i)`"),
         "check_triangle": ("true or false", "`true`", "`false` accepts published data that break the triangle rule"),
+        "missing": (
+            "`true`",
+            "absent",
+            "the link's mass properties are unknown (no mass, com, inertia): kinematics work, the dynamic model "
+            "is refused naming the link (`import-urdf` writes it for a link with zero or missing inertia)",
+        ),
     },
     "[tool]": {
         "origin": ("mm; numbers or expressions", "`[0, 0, 0]`", "origin of `{n+1}` in `{n}`"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from kinerr.analysis.calibration import corrected_base_frame
+from kinerr.analysis.calibration.measurements import ANGLE_UNITS, LENGTH_UNITS, FileUnits
 from kinerr.errors import KinerrError
 from kinerr.limits import MAX_COORDINATE_MM
 
@@ -42,3 +43,24 @@ def positive_integer(text: str, label: str, largest: int) -> int:
     if not 1 <= value <= largest:
         raise KinerrError(f"{label}: expected a whole number from 1 to {largest}, got {value}")
     return value
+
+
+def add_unit_arguments(parser, what: str = "the measured positions and sigma, and the prismatic joint columns") -> None:
+    """``--units m|mm`` and ``--joint-units rad|deg``: the units of a data file's columns
+    (read by :func:`file_units`; checked there, so that a bad value is one line, exit 2)."""
+    parser.add_argument("--units", metavar="m|mm", default="mm", help=f"units of {what} (default mm)")
+    parser.add_argument(
+        "--joint-units",
+        metavar="rad|deg",
+        default="deg",
+        help="units of the revolute joint columns (and of rx, ry, rz) (default deg)",
+    )
+
+
+def file_units(args) -> FileUnits:
+    """The :class:`FileUnits` of ``--units`` and ``--joint-units``, checked."""
+    if args.units not in LENGTH_UNITS:
+        raise KinerrError(f"--units: expected m or mm, got {args.units!r}")
+    if args.joint_units not in ANGLE_UNITS:
+        raise KinerrError(f"--joint-units: expected rad or deg, got {args.joint_units!r}")
+    return FileUnits(args.units, args.joint_units)

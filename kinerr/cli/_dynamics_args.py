@@ -11,6 +11,7 @@ from kinerr.errors import KinerrError
 from kinerr.limits import check_positive
 from kinerr.numeric import Inputs
 from kinerr.robot import Inertial, Robot, exact_number
+from kinerr.robot.inertial import missing_data_message
 from kinerr.units import MM_PER_M, STANDARD_GRAVITY
 
 from ._analysis_args import inputs_from_args
@@ -23,7 +24,11 @@ NO_INERTIAL_DATA = (
 
 
 def require_inertial_data(robot: Robot, name: str) -> None:
-    """One line naming the robot as the user gave it, when it has no mass properties."""
+    """One line naming the robot as the user gave it, when it has no mass properties,
+    or the first link whose mass properties its file marks missing."""
+    message = missing_data_message(robot, name)
+    if message is not None:
+        raise KinerrError(message)
     if not robot.has_inertial_data:
         raise KinerrError(NO_INERTIAL_DATA.format(robot=name))
 

@@ -15,6 +15,7 @@ from kinerr.output import check_destination, write_atomically
 from kinerr.output.calibration_tables import compensation_dict, compensation_table
 from kinerr.symbolic import derive_model
 
+from ._calibration_args import add_unit_arguments, file_units
 from ._common import add_robot_argument, assignments, print_json, robot_from_args, vector
 
 
@@ -36,6 +37,7 @@ def register(sub) -> None:
     parser.add_argument(
         "--param", action="append", metavar="NAME=VALUE", help="set a parameter or an error (mm or deg); repeatable"
     )
+    add_unit_arguments(parser, "the prismatic joint columns of --csv and of -o")
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.add_argument("-o", "--output", metavar="FILE.csv", help="write the compensated trajectory (with --csv)")
     parser.set_defaults(func=run)
@@ -43,6 +45,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     robot = robot_from_args(args)
+    units = file_units(args)  # --units, --joint-units: of the --csv file and of -o
     out = Path(args.output) if args.output is not None else None
     if out is not None and (out.is_dir() or out.suffix.lower() != ".csv"):
         raise KinerrError(f"-o: {args.output!r}: give the path of a .csv file")
@@ -55,6 +58,7 @@ def run(args) -> int:
     )
     if args.csv is not None:
         t, q, lines = read_joint_samples(args.csv, robot.n, lines=True)
+        q = units.joints_to_interface(q, robot)  # the file's units to deg and mm, once
         limits = robot.joint_limits
         outside = np.argwhere((q < limits[:, 0]) | (q > limits[:, 1]))
         if outside.size:
@@ -77,7 +81,7 @@ def run(args) -> int:
     result = compensate(derive_model(robot), q, errors, robot.joint_limits, parameters=parameters)
     require_finite(compensation_dict(result, robot.name, single=args.csv is None), "the compensation")
     if out is not None:
-        write_atomically(out, joint_trajectory_csv(t, result.q_command))
+        write_atomically(out, joint_trajectory_csv(t, units.joints_from_interface(result.q_command, robot)))
     if args.format == "json":
         print_json(compensation_dict(result, robot.name, single=args.csv is None))
     else:

@@ -24,7 +24,7 @@ from kinerr.numeric import example_inputs, with_overrides
 from kinerr.output import check_destinations, write_files_atomically
 from kinerr.symbolic import derive_model
 
-from ._calibration_args import frame_from_text, point_from_text, positive_integer
+from ._calibration_args import add_unit_arguments, file_units, frame_from_text, point_from_text, positive_integer
 from ._common import add_robot_argument, assignments, number, robot_from_args, seed, vector
 
 
@@ -37,7 +37,9 @@ def register(sub) -> None:
             "--param) at random poses within the joint limits, or at the poses of a file: the "
             "target's position in the instrument's frame, with Gaussian noise. The instrument "
             "frame and the target are random unless given. With -o FILE.csv the truth (errors, "
-            "frames, noise) is written beside it as FILE.truth.json."
+            "frames, noise) is written beside it as FILE.truth.json. With --noise, the CSV has a sigma column "
+            "(the noise used, per row). --units and --joint-units give the units of the CSV files (--at and the "
+            "output); the options and the truth file stay in mm and deg."
         ),
     )
     add_robot_argument(parser)
@@ -56,12 +58,14 @@ def register(sub) -> None:
     )
     parser.add_argument("--base-frame", metavar="X,Y,Z,RX,RY,RZ", help="instrument frame B: mm, rotation vector deg")
     parser.add_argument("--target", metavar="X,Y,Z", help="target in the tool frame {n+1}, mm")
+    add_unit_arguments(parser, "the written positions and sigma, and the prismatic joint columns (--at and output)")
     parser.add_argument("-o", "--output", metavar="FILE.csv", help="the CSV file (default: standard output)")
     parser.set_defaults(func=run)
 
 
 def run(args) -> int:
     robot = robot_from_args(args)
+    units = file_units(args)
     count = positive_integer(args.poses, "--poses", MAX_SIMULATED_POSES) if args.poses is not None else None
     rng_seed = seed(args.seed)
     noise = number(args.noise, "--noise", bounded=False)
@@ -88,7 +92,7 @@ def run(args) -> int:
     errors = {f"dq{i}": v for i, v in enumerate(inputs.dq, start=1)} | dict(inputs.errors)
     model = derive_model(robot)
     if count is None:
-        q = read_poses(args.at, robot)
+        q = read_poses(args.at, robot, units.length, units.angle)
         count = len(q)
     else:
         q = random_poses(model, count, pose_limits(robot), rng)
@@ -101,7 +105,8 @@ def run(args) -> int:
     if not np.all(np.isfinite(data.measured)):
         raise KinerrError("the simulated measurements are not finite numbers: --noise or --target is too large")
     rotation = np.degrees(rotation_log(data.measured_rotation)) if args.pose else None
-    text = measurements_csv(data.q, data.measured, rotation)
+    sigma = noise if noise > 0 else None  # the noise used, per row: calibrate weights the rows by it
+    text = measurements_csv(data.q, data.measured, rotation, sigma, units=units, robot=robot)
     truth = truth_dict(model, errors, B, t, noise, count)
     if args.pose:
         truth |= {"target_rotation": target[:3, :3].tolist(), "noise_deg": noise_deg}

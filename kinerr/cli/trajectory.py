@@ -20,7 +20,7 @@ from ._analysis_args import (
     trajectory_from_args,
 )
 from ._common import add_robot_argument, print_json, robot_from_args
-from ._dynamics_args import NO_INERTIAL_DATA
+from ._dynamics_args import NO_INERTIAL_DATA, missing_data_message
 
 #: Files written to the output folder.
 FILES = ("trajectory.csv", "contributions.csv", "delta_norms.png", "contributions.png")
@@ -83,7 +83,8 @@ def run(args) -> int:
 
     robot = robot_from_args(args)
     if args.dynamics and not robot.has_inertial_data:
-        raise KinerrError("--dynamics: " + NO_INERTIAL_DATA.format(robot=args.robot))
+        problem = missing_data_message(robot, args.robot) or NO_INERTIAL_DATA.format(robot=args.robot)
+        raise KinerrError("--dynamics: " + problem)
     inputs = inputs_from_args(robot, args)
     top = integer(args.top, "--top")
     if top < 1:

@@ -151,6 +151,9 @@ class Joint:
     ``inertial`` holds the mass properties of link ``i`` (the body that joint
     ``i`` moves) in frame ``{i}``; None for a massless link. ``drive`` holds
     the joint's rotor inertia and friction (zero when the file gives none).
+    ``inertial_missing`` is True when the file says the link's mass properties
+    are unknown (``missing = true``, e.g. a URDF link with zero inertia): the
+    kinematics work, the dynamic model is refused naming the link.
     ``name`` is the joint's name in the robot file, or None.
     """
 
@@ -161,6 +164,7 @@ class Joint:
     inertial: Inertial | None = None
     drive: Drive = Drive()
     name: str | None = field(default=None, compare=False)
+    inertial_missing: bool = False
 
 
 @dataclass(frozen=True)
@@ -292,8 +296,13 @@ class Robot:
 
     @property
     def has_inertial_data(self) -> bool:
-        """Whether any link has mass properties (the dynamic model needs them)."""
-        return any(joint.inertial is not None for joint in self.joints)
+        """Whether any link has mass properties and none lacks them (the dynamic model needs them)."""
+        return any(joint.inertial is not None for joint in self.joints) and not self.links_without_inertial_data
+
+    @property
+    def links_without_inertial_data(self) -> tuple[int, ...]:
+        """The links (1-based) whose mass properties the file marks unknown (``missing = true``)."""
+        return tuple(i for i, joint in enumerate(self.joints, start=1) if joint.inertial_missing)
 
     def joint_label(self, i: int) -> str:
         """``joint i`` or ``joint i (name)`` (1-based ``i``), for messages."""

@@ -29,7 +29,11 @@ Every cell is a number or an expression in the parameters (as for lengths);
 expressions are taken at the nominal parameters: the geometric errors move the
 link's frame, and its mass moves with it, rigidly. A link without ``inertial``
 is massless (a table of ``Ia``, ``fv``, ``fc`` only gives a massless link
-its drive); a robot whose links have no mass has no dynamic model.
+its drive); a robot whose links have no mass has no dynamic model. A table
+``missing = true`` (with drive keys or none, as ``kinerr import-urdf`` writes
+for a URDF link with zero or missing inertia) says that the link's mass
+properties are unknown: the kinematics work, the dynamic model is refused,
+naming the link (:attr:`kinerr.robot.Robot.links_without_inertial_data`).
 
 Checks: ``mass`` finite and positive; ``com`` three cells; ``inertia`` six
 cells making a positive definite tensor whose principal moments obey the
@@ -58,7 +62,7 @@ from .description import Drive, Inertial
 from .expr import cell_value, exact_number, is_finite_number, parse_expression
 
 #: The keys of a link's ``inertial`` table, and of the ``[payload]``.
-LINK_KEYS = frozenset({"mass", "com", "inertia", "Ia", "fv", "fc", "check_triangle"})
+LINK_KEYS = frozenset({"mass", "com", "inertia", "Ia", "fv", "fc", "check_triangle", "missing"})
 PAYLOAD_KEYS = frozenset({"mass", "com", "inertia"})
 #: Relative tolerance of the triangle inequality (of the largest principal moment).
 TRIANGLE_TOLERANCE = 1e-9
@@ -156,12 +160,34 @@ def read_drive(table: Mapping, names: Mapping, values: Mapping, where: str) -> D
 def read_link(table: Mapping, names: Mapping, values: Mapping, where: str) -> tuple[Inertial | None, Drive]:
     """The body and the drive of a chain row's ``inertial`` table; the body is
     None (a massless link) when the table has only drive keys (``Ia``, ``fv``, ``fc``)."""
+    if isinstance(table, Mapping) and "missing" in table:
+        if table["missing"] is not True or set(table) & {*_BODY_KEYS, "check_triangle"}:
+            raise KinerrError(f"{where}.missing: only `missing = true`, without mass, com and inertia")
     if isinstance(table, Mapping) and not set(table) & {*_BODY_KEYS, "check_triangle"}:
         unknown = sorted(set(table) - LINK_KEYS)
         if unknown:
             raise KinerrError(f"{where}.{unknown[0]}: unknown field (allowed: {', '.join(sorted(LINK_KEYS))})")
         return None, read_drive(table, names, values, where)
     return read_body(table, names, values, where, LINK_KEYS), read_drive(table, names, values, where)
+
+
+def missing_data_message(robot, name: str) -> str | None:
+    """One line naming the first link of ``robot`` (given as ``name``) whose mass properties
+    the file marks unknown, or None when there is none."""
+    links = robot.links_without_inertial_data
+    if not links:
+        return None
+    others = f" (and {len(links) - 1} more links)" if len(links) > 1 else ""
+    return (
+        f"{name}: link {links[0]} (moved by {robot.joint_label(links[0])}) has no inertial data{others}: its inertial "
+        "table says missing = true; give its mass, com and inertia for the dynamic model"
+    )
+
+
+def data_missing(row: Mapping) -> bool:
+    """Whether a chain row's ``inertial`` table says ``missing = true`` (checked by :func:`read_link`)."""
+    table = row.get("inertial")
+    return isinstance(table, Mapping) and table.get("missing") is True
 
 
 def in_parent_frame(body: Inertial, R: se.Matrix, p: se.Matrix) -> Inertial:

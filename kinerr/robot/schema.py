@@ -399,6 +399,7 @@ def _listed_joints(tables: list, symbols, names, source: str) -> list[Joint]:
                 inertial=body,
                 drive=drive,
                 name=joint_name,
+                inertial_missing=inertial.data_missing(jtable),
             )
         )
     return joints
@@ -432,6 +433,7 @@ def _dh_joints(dh_data: tuple, tool: FixedTransform, symbols, names, source: str
                 inertial=body,
                 drive=drive,
                 name=row.name,
+                inertial_missing=inertial.data_missing(rows[i - 1]),
             )
         )
     tool = FixedTransform(origin=tool.origin, rpy=tool.rpy, steps=dh.tool_steps(table))

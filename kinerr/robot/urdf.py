@@ -34,9 +34,18 @@ into frame ``{i}`` exactly, ``c = R xyz + p``, ``I = R I_urdf R^T`` with
 parallel-axis theorem (:func:`merge_bodies`); the result is written as the
 row's ``[joints.inertial]`` (mass kg, com mm, inertia kg m^2 about the com). A
 link without ``<inertial>``, or with zero mass and inertia, is massless, and a
-massless chain gets no inertial tables (but for friction, below). A mass that is
-negative or not finite, or an inertia that is not positive definite, is refused,
-naming the link.
+massless chain gets no inertial tables (but for friction, below).
+
+Only what the chain needs stops an import. A link whose ``<inertial>`` has no
+``<mass>``, or a positive mass with a zero or missing ``<inertia>`` (common for
+tool and sensor links), and any link hanging from the chain (beyond the tip, or
+on a side branch) whose ``<inertial>`` or joint origin is unusable, makes the
+body it belongs to unknown: that row gets ``[joints.inertial] missing = true``
+(the kinematics, calibration and export work; the dynamic model is refused
+naming the link), with one note naming the URDF link. A link of the chain
+itself (the child of a joint from ``base`` to ``tip``) whose mass is negative
+or not finite, or whose inertia is not positive definite (and not zero), is
+refused, naming the link.
 
 Friction (:func:`_drive`): a moving joint's ``<dynamics damping friction>``
 is its drive's viscous ``fv`` (damping, N m s/rad or N s/m) and Coulomb ``fc``
@@ -65,6 +74,8 @@ from .inertial import TRIANGLE_TOLERANCE, check_inertia
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _NAMED_AXES = {(1, 0, 0): "x", (0, 1, 0): "y", (0, 0, 1): "z", (-1, 0, 0): "-x", (0, -1, 0): "-y", (0, 0, -1): "-z"}
+#: The body of a link whose mass properties are unknown (written ``missing = true``).
+_MISSING = "missing"
 #: Rounding of imported numbers (mm, deg): far below any tolerance of interest,
 #: it turns 89.99999999999999 into 90.
 _DIGITS = 10
@@ -273,7 +284,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         raise KinerrError(f"{path}: the chain from link {base!r} to link {end!r} has no moving joint")
     first = chain[0].parent if chain else base
     last = chain[-1].child
-    bodies, notes = _chain_bodies(urdf, moving, path)
+    bodies, notes = _chain_bodies(urdf, moving, {j.child for j in chain}, path)
     lines = [
         f"# Imported from {Path(path).name} by kinerr import-urdf: the chain from link",
         f"# {first!r} to link {last!r}. URDF metres are converted to mm, radians to degrees.",
@@ -282,6 +293,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         "# prismatic joints are kept (deg, mm); continuous joints have none.",
         "# Each link's <inertial> (and those of the links fixed to it) is link i's",
         "# [joints.inertial] in frame {i}: mass kg, com mm, inertia kg m^2 about the com.",
+        *(["# A link marked missing = true has no usable <inertial> (see the notes)."] if _MISSING in bodies else []),
         *(f"# Note: {note}." for note in notes),
         "",
         f"name = {_quote(_identifier(urdf.robot.name))}",
@@ -328,7 +340,10 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             examples["qdd"].append(10.0 if jtype == "revolute" else 50.0)
         table += [f'origin = ["x{i}", "y{i}", "z{i}"]', f"rpy = [{', '.join(rpy)}]"]
         drive = _drive(joint, path) if joint is not None else (0.0, 0.0)
-        if joint is not None and bodies[i - 1] is not None:
+        if joint is not None and bodies[i - 1] is _MISSING:
+            table += ["[joints.inertial]          # unknown: the URDF's <inertial> is unusable", "missing = true"]
+            table += _drive_lines(drive)
+        elif joint is not None and bodies[i - 1] is not None:
             table += _inertial_table(bodies[i - 1]) + _drive_lines(drive)
         elif any(drive):
             table += ["[joints.inertial]          # a massless link: its drive only", *_drive_lines(drive)]
@@ -443,14 +458,54 @@ def merge_bodies(bodies) -> tuple[float, np.ndarray, np.ndarray]:
     return mass, com, inertia
 
 
-def _chain_bodies(urdf, moving: list, path) -> tuple[list, list[str]]:
+def _lacking(link) -> str | None:
+    """Why a link's ``<inertial>`` gives no mass properties though the link has one
+    (no ``<mass>``; a positive mass with a zero or missing ``<inertia>``), or None."""
+    inertial = link.inertial
+    if inertial is None:
+        return None
+    if inertial.mass is None:
+        return "its <inertial> has no <mass>"
+    try:
+        mass = float(inertial.mass)
+    except (TypeError, ValueError):
+        return None  # refused by _link_body
+    if mass > 0 and inertial.inertia is None:
+        return f"its <inertial> has a mass ({mass:g} kg) but no <inertia>"
+    if mass > 0 and not np.any(np.asarray(inertial.inertia, dtype=float)):
+        return f"its <inertia> is zero (mass {mass:g} kg)"
+    return None
+
+
+def _part(link, T, on_chain: bool, path):
+    """``(body in the moving link's frame or None, why it is unknown or None)`` of one URDF link
+    at ``T``: a link off the chain whose ``<inertial>`` is refused is unknown, not an error."""
+    reason = _lacking(link)
+    if reason is not None:
+        return None, reason
+    try:
+        body = _link_body(link, path)
+    except KinerrError as exc:
+        if on_chain:
+            raise
+        return None, str(exc).removeprefix(f"{path}: link {link.name!r}: ")
+    if body is None:
+        return None, None
+    m, c, tensor = body
+    R = T[:3, :3]
+    return (m, R @ c + T[:3, 3], R @ tensor @ R.T), None
+
+
+def _chain_bodies(urdf, moving: list, on_chain: set, path) -> tuple[list, list[str]]:
     """The body of each moving joint's link, in its frame ``{i}`` (the child link
-    of moving joint ``i``), SI, or None (massless): that link and every link
-    hanging from it, except through the next moving joint of the chain; links
-    joined by fixed joints are merged, links behind other moving joints (beyond
+    of moving joint ``i``), SI, or None (massless), or :data:`_MISSING`: that link and
+    every link hanging from it, except through the next moving joint of the chain;
+    links joined by fixed joints are merged, links behind other moving joints (beyond
     the tip, or on a side branch) are folded in at joint value 0 (their origin
-    only). Also the notes: one per joint held at 0, one per link whose inertia
-    breaks the triangle inequality. A massless chain has no body at all."""
+    only). ``on_chain``: the links from base to tip (their bad data are errors; off
+    the chain they make the body unknown). Also the notes: one per joint held at 0,
+    one per link whose data are unknown, one per link whose inertia breaks the
+    triangle inequality. A massless chain has no body at all."""
     links = {link.name: link for link in urdf.robot.links}
     children = {}
     for j in urdf.robot.joints:
@@ -458,18 +513,34 @@ def _chain_bodies(urdf, moving: list, path) -> tuple[list, list[str]]:
     bodies, notes = [], []
     for i, joint in enumerate(moving):
         stop = moving[i + 1].name if i + 1 < len(moving) else None
-        parts, stack = [], [(joint.child, np.eye(4))]
+        parts, stack, missing = [], [(joint.child, np.eye(4))], False
+        where = f"link {i + 1} ({joint.child!r})"
         while stack:
             name, T = stack.pop()
-            body = _link_body(links[name], path) if name in links else None
+            body, reason = _part(links[name], T, name in on_chain, path) if name in links else (None, None)
+            if reason is not None:
+                notes.append(
+                    f"link {name!r}: {reason}: {where} is imported without inertial data (missing = true; "
+                    "kinematics, calibration and export work, the dynamic model needs its data)"
+                )
+                missing = True
             if body is not None:
-                m, c, tensor = body
-                R = T[:3, :3]
-                parts.append((m, R @ c + T[:3, 3], R @ tensor @ R.T))
+                parts.append(body)
             for below in children.get(name, []):
                 if below.name == stop:
                     continue
-                _check_joint_numbers(below, path)
+                try:
+                    _check_joint_numbers(below, path)
+                except KinerrError as exc:
+                    if below.child in on_chain:
+                        raise
+                    notes.append(
+                        f"joint {below.name!r} is not in the chain and unusable "
+                        f"({str(exc).removeprefix(f'{path}: ')}): the links behind it are left out, "
+                        f"{where} is imported without inertial data (missing = true)"
+                    )
+                    missing = True
+                    continue
                 if below.type != "fixed":
                     notes.append(
                         f"joint {below.name!r} ({below.type}) is not in the chain: held at 0, the links behind it "
@@ -477,8 +548,8 @@ def _chain_bodies(urdf, moving: list, path) -> tuple[list, list[str]]:
                     )
                 origin = np.eye(4) if below.origin is None else np.asarray(below.origin, dtype=float)
                 stack.append((below.child, T @ origin))
-        body = merge_bodies(parts) if parts else None
-        if body is not None and _breaks_triangle(body[2]):
+        body = _MISSING if missing else merge_bodies(parts) if parts else None
+        if body is not None and body is not _MISSING and _breaks_triangle(body[2]):
             notes.append(
                 f"the inertia of link {i + 1} breaks the triangle inequality: kept, with check_triangle = false"
             )

@@ -49,6 +49,7 @@ import symengine as se
 
 from kinerr.errors import KinerrError
 from kinerr.robot import Drive, Inertial, JointType, Robot
+from kinerr.robot.inertial import missing_data_message
 
 from .geometry import rotation_part, skew_matrix, translation_part
 from .kinematics import LinkState
@@ -251,6 +252,8 @@ def derive_dynamics(
     >>> len(model.tau), len(model.forces)
     (6, 7)
     """
+    if robot.links_without_inertial_data:
+        raise KinerrError(missing_data_message(robot, robot.source))
     if not robot.has_inertial_data:
         raise KinerrError(f"{robot.source}: the robot has no inertial data (no link has a mass)")
     kinematic = kinematic or derive_model(robot, gravity=True)

@@ -10,27 +10,92 @@ A CSV file with a header row, one row per pose, columns in any order:
 * optionally ``sigma``: the standard deviation of this row's position
   coordinates, mm (a per-row weight; > 0).
 
+Units: the readers take the file's units, ``units`` (``"mm"`` or ``"m"``: the
+positions, the ``sigma`` column and the prismatic joint columns) and
+``joint_units`` (``"deg"`` or ``"rad"``: the revolute joint columns and the
+rotation columns ``rx, ry, rz``), and convert to kinerr's mm and deg once, as
+the file is read (metres times 1000, radians times 180/pi); everything after
+works in mm and deg.
+
 Every cell must be a finite number within :data:`kinerr.limits.MAX_MAGNITUDE`
-(1e12) and every ``q`` within the robot's joint limits; messages name the file,
-the line and the column. Files are read with the streamed CSV reader of
+(1e12); messages name the file, the line and the column. A joint value past the
+robot's joint limits is accepted (it is what the robot did), with one
+:class:`kinerr.errors.KinerrNote` naming the first such row and joint and the
+number of rows past a limit. Files are read with the streamed CSV reader of
 :mod:`kinerr.analysis.csvdata` (a byte-order mark ignored, at most
 :data:`kinerr.limits.MAX_CSV_ROWS` rows).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from kinerr.errors import KinerrError
+from kinerr.errors import KinerrError, KinerrNote
 from kinerr.robot import Robot
+from kinerr.units import MM_PER_M
 
 from ..csvdata import csv_text, numeric_table, read_numeric_table
 
 POSITION_COLUMNS = ("x", "y", "z")
 ROTATION_COLUMNS = ("rx", "ry", "rz")
+#: The length units of a data file (positions, sigma, prismatic joints), and the angle units
+#: (revolute joints, rotation vectors); the first of each is kinerr's.
+LENGTH_UNITS = ("mm", "m")
+ANGLE_UNITS = ("deg", "rad")
+
+
+@dataclass(frozen=True)
+class FileUnits:
+    """The units of a measurement or poses file: ``length`` ``"mm"`` or ``"m"``
+    (positions, ``sigma``, prismatic joint columns), ``angle`` ``"deg"`` or ``"rad"``
+    (revolute joint columns, ``rx, ry, rz``). Anything else is refused."""
+
+    length: str = "mm"
+    angle: str = "deg"
+
+    def __post_init__(self):
+        if self.length not in LENGTH_UNITS:
+            raise KinerrError(f"units: expected m or mm for lengths, got {self.length!r}")
+        if self.angle not in ANGLE_UNITS:
+            raise KinerrError(f"units: expected rad or deg for joint angles, got {self.angle!r}")
+
+    @property
+    def length_factor(self) -> float:
+        """File lengths to mm."""
+        return MM_PER_M if self.length == "m" else 1.0
+
+    def joints_to_interface(self, q: np.ndarray, robot: Robot) -> np.ndarray:
+        """Joint columns (N, n) of the file to deg (revolute) and mm (prismatic)."""
+        revolute = np.array(robot.joint_is_revolute(), dtype=bool)
+        q = np.array(q, dtype=float)
+        if self.angle == "rad":
+            q[:, revolute] = np.degrees(q[:, revolute])
+        q[:, ~revolute] *= self.length_factor
+        return q
+
+    def joints_from_interface(self, q: np.ndarray, robot: Robot) -> np.ndarray:
+        """Joint columns (N, n) in deg and mm to the file's units (for writing)."""
+        revolute = np.array(robot.joint_is_revolute(), dtype=bool)
+        q = np.array(q, dtype=float)
+        if self.angle == "rad":
+            q[:, revolute] = np.radians(q[:, revolute])
+        q[:, ~revolute] /= self.length_factor
+        return q
+
+    def angles_to_interface(self, values: np.ndarray) -> np.ndarray:
+        """Rotation-vector columns to deg."""
+        return np.degrees(values) if self.angle == "rad" else values
+
+    def angles_from_interface(self, values: np.ndarray) -> np.ndarray:
+        return np.radians(values) if self.angle == "rad" else values
+
+
+def _file_units(units, joint_units) -> FileUnits:
+    return FileUnits("mm" if units is None else units, "deg" if joint_units is None else joint_units)
 
 
 @dataclass(frozen=True)
@@ -83,6 +148,15 @@ class Measurements:
             rows=tuple(self.rows[k] for k in rows),
         )
 
+    def with_sigma(self, sigma_mm: float, label: str = "sigma_mm") -> Measurements:
+        """These measurements with every row's position sigma ``sigma_mm`` (mm, > 0);
+        refused when the file has its own ``sigma`` column (``label`` names the value in messages)."""
+        if not (np.isfinite(sigma_mm) and sigma_mm > 0):
+            raise KinerrError(f"{label}: expected a value > 0 mm, got {sigma_mm:g}")
+        if self.sigma is not None:
+            raise KinerrError(f"{label}: {self.source} has its own sigma column (one or the other)")
+        return replace(self, sigma=np.full(len(self.q), float(sigma_mm)))
+
 
 def _unit(revolute: bool) -> str:
     return "deg" if revolute else "mm"
@@ -99,33 +173,41 @@ def _poses_columns(robot: Robot) -> tuple[set, str]:
     return allowed, f"q1..q{robot.n} (other measurement columns are ignored)"
 
 
-def measurements_from_csv_text(text: str, robot: Robot, source: str = "<csv>") -> Measurements:
+def measurements_from_csv_text(
+    text: str, robot: Robot, source: str = "<csv>", units: str = "mm", joint_units: str = "deg"
+) -> Measurements:
     """Read measurement rows (module docstring) for ``robot``.
 
     Parameters
     ----------
     text : str
-        The CSV text: ``q1..qn`` (deg or mm), ``x, y, z`` (mm, instrument frame), optionally
-        ``rx, ry, rz`` (deg) and ``sigma`` (mm).
+        The CSV text: ``q1..qn``, ``x, y, z`` (instrument frame), optionally
+        ``rx, ry, rz`` and ``sigma``.
     robot : Robot
         The robot (its number of joints and joint limits).
     source : str
         The name of the text in messages.
+    units : str
+        ``"mm"`` (default) or ``"m"``: the positions, ``sigma`` and the prismatic joint columns.
+    joint_units : str
+        ``"deg"`` (default) or ``"rad"``: the revolute joint columns and ``rx, ry, rz``.
 
     Returns
     -------
     Measurements
+        In mm and deg, whatever the file's units.
 
     Raises
     ------
     KinerrError
-        Missing columns, no rows, cells that are not finite numbers, joint values outside
-        the limits, a sigma that is not positive (naming the line and the column).
+        Units other than those above, missing columns, no rows, cells that are not finite
+        numbers, a sigma that is not positive (naming the line and the column).
     """
-    return _measurements(numeric_table(text, source, *_measurement_columns(robot)), robot, source)
+    table = numeric_table(text, source, *_measurement_columns(robot))
+    return _measurements(table, robot, source, _file_units(units, joint_units))
 
 
-def _measurements(table, robot: Robot, source: str) -> Measurements:
+def _measurements(table, robot: Robot, source: str, units: FileUnits) -> Measurements:
     names, data, lines = table
     lines = np.asarray(lines).tolist()  # Python ints: Measurements.lines is a tuple of int
     n = robot.n
@@ -142,46 +224,59 @@ def _measurements(table, robot: Robot, source: str) -> Measurements:
     if len(data) == 0:
         raise KinerrError(f"{source}: the file has a header but no measurements")
     column = {name: data[:, k] for k, name in enumerate(names)}
-    q = np.column_stack([column[c] for c in joints])
-    _check_limits(q, robot, source, lines)
     sigma = column.get("sigma")
     if sigma is not None and np.any(sigma <= 0):
         k = int(np.flatnonzero(sigma <= 0)[0])
-        raise KinerrError(f"{source}, line {lines[k]}, column sigma: {sigma[k]:g} mm is not positive")
+        raise KinerrError(f"{source}, line {lines[k]}, column sigma: {sigma[k]:g} {units.length} is not positive")
+    q = units.joints_to_interface(np.column_stack([column[c] for c in joints]), robot)
+    _note_limits(q, robot, source, lines)
+    rotation = None
+    if rotation_given:
+        rotation = units.angles_to_interface(np.column_stack([column[c] for c in ROTATION_COLUMNS]))
     return Measurements(
         q=q,
-        position=np.column_stack([column[c] for c in POSITION_COLUMNS]),
-        rotation=np.column_stack([column[c] for c in ROTATION_COLUMNS]) if rotation_given else None,
-        sigma=sigma,
+        position=np.column_stack([column[c] for c in POSITION_COLUMNS]) * units.length_factor,
+        rotation=rotation,
+        sigma=None if sigma is None else sigma * units.length_factor,
         lines=tuple(lines),
         source=source,
         rows=tuple(range(1, len(lines) + 1)),
     )
 
 
-def _check_limits(q: np.ndarray, robot: Robot, source: str, lines) -> None:
+def _note_limits(q: np.ndarray, robot: Robot, source: str, lines) -> None:
+    """One :class:`KinerrNote` when joint values (deg, mm) lie past the joint limits:
+    the first such row and joint, and how many rows."""
     limits = robot.joint_limits
-    revolute = robot.joint_is_revolute()
-    for i in range(robot.n):
-        outside = np.flatnonzero((q[:, i] < limits[i, 0]) | (q[:, i] > limits[i, 1]))
-        if outside.size:
-            k = int(outside[0])
-            unit = _unit(revolute[i])
-            raise KinerrError(
-                f"{source}, line {lines[k]}, column q{i + 1}: {q[k, i]:g} {unit} is outside the joint's "
-                f"limits [{limits[i, 0]:g}, {limits[i, 1]:g}] {unit}"
-            )
+    past = (q < limits[:, 0]) | (q > limits[:, 1])
+    rows = np.flatnonzero(past.any(axis=1))
+    if not rows.size:
+        return
+    k = int(rows[0])
+    i = int(np.flatnonzero(past[k])[0])
+    unit = _unit(robot.joint_is_revolute()[i])
+    others = f"; {rows.size} rows in all have a joint value past a limit" if rows.size > 1 else ""
+    warnings.warn(
+        f"{source}, line {lines[k]}, column q{i + 1}: {q[k, i]:.10g} {unit} is past the joint's limits "
+        f"[{limits[i, 0]:g}, {limits[i, 1]:g}] {unit}; accepted as measured{others}",
+        KinerrNote,
+        stacklevel=4,
+    )
 
 
-def poses_from_csv_text(text: str, robot: Robot, source: str = "<csv>") -> np.ndarray:
-    """The joint coordinates ``q1..qn`` (deg or mm) of a poses file, shape (N, n).
+def poses_from_csv_text(
+    text: str, robot: Robot, source: str = "<csv>", units: str = "mm", joint_units: str = "deg"
+) -> np.ndarray:
+    """The joint coordinates ``q1..qn`` (deg or mm) of a poses file, shape (N, n);
+    ``units`` and ``joint_units`` as :func:`measurements_from_csv_text` (prismatic and revolute columns).
 
     A measurement file is a poses file too: its other columns are not read.
     """
-    return _poses(numeric_table(text, source, *_poses_columns(robot)), robot, source)
+    table = numeric_table(text, source, *_poses_columns(robot))
+    return _poses(table, robot, source, _file_units(units, joint_units))
 
 
-def _poses(table, robot: Robot, source: str) -> np.ndarray:
+def _poses(table, robot: Robot, source: str, units: FileUnits) -> np.ndarray:
     names, data, lines = table
     n = robot.n
     joints = [f"q{i}" for i in range(1, n + 1)]
@@ -190,20 +285,23 @@ def _poses(table, robot: Robot, source: str) -> np.ndarray:
         raise KinerrError(f"{source}: missing columns {', '.join(missing)} (need q1..q{n})")
     if len(data) == 0:
         raise KinerrError(f"{source}: the file has a header but no poses")
-    q = np.column_stack([data[:, names.index(c)] for c in joints])
-    _check_limits(q, robot, source, lines)
+    q = units.joints_to_interface(np.column_stack([data[:, names.index(c)] for c in joints]), robot)
+    _note_limits(q, robot, source, lines)
     return q
 
 
-def read_poses(path: str | Path, robot: Robot) -> np.ndarray:
+def read_poses(path: str | Path, robot: Robot, units: str = "mm", joint_units: str = "deg") -> np.ndarray:
     """Read a poses file (:func:`poses_from_csv_text`), streamed
     (:func:`kinerr.analysis.csvdata.read_numeric_table`).
 
     Parameters
     ----------
     path : str or Path
-        A CSV file with the columns ``q1..qn`` (deg or mm); a measurement file will do.
+        A CSV file with the columns ``q1..qn``; a measurement file will do.
     robot : Robot
+    units, joint_units : str
+        The file's units of the prismatic (``"mm"`` or ``"m"``) and the revolute
+        (``"deg"`` or ``"rad"``) joint columns.
 
     Returns
     -------
@@ -213,10 +311,10 @@ def read_poses(path: str | Path, robot: Robot) -> np.ndarray:
     Raises
     ------
     KinerrError
-        An unreadable or too large file, missing columns, no rows, bad cells, joint values
-        outside the limits.
+        Bad units, an unreadable or too large file, missing columns, no rows, bad cells.
     """
-    return _poses(read_numeric_table(path, "poses file", *_poses_columns(robot)), robot, str(path))
+    file_units = _file_units(units, joint_units)
+    return _poses(read_numeric_table(path, "poses file", *_poses_columns(robot)), robot, str(path), file_units)
 
 
 def poses_csv(q) -> str:
@@ -225,7 +323,7 @@ def poses_csv(q) -> str:
     return csv_text([f"q{i}" for i in range(1, q.shape[1] + 1)], list(q.T))
 
 
-def read_measurements(path: str | Path, robot: Robot) -> Measurements:
+def read_measurements(path: str | Path, robot: Robot, units: str = "mm", joint_units: str = "deg") -> Measurements:
     """Read a measurement file (module docstring), streamed
     (:func:`kinerr.analysis.csvdata.read_numeric_table`).
 
@@ -234,20 +332,25 @@ def read_measurements(path: str | Path, robot: Robot) -> Measurements:
     path : str or Path
         The CSV file (:func:`measurements_from_csv_text`).
     robot : Robot
+    units, joint_units : str
+        The file's units (:func:`measurements_from_csv_text`): ``"mm"`` or ``"m"``, ``"deg"`` or ``"rad"``.
 
     Returns
     -------
     Measurements
+        In mm and deg.
 
     Raises
     ------
     KinerrError
         As :func:`measurements_from_csv_text`, and an unreadable or too large file.
     """
-    return _measurements(read_numeric_table(path, "measurement file", *_measurement_columns(robot)), robot, str(path))
+    file_units = _file_units(units, joint_units)
+    table = read_numeric_table(path, "measurement file", *_measurement_columns(robot))
+    return _measurements(table, robot, str(path), file_units)
 
 
-def measurements_csv(q, position, rotation=None, sigma=None) -> str:
+def measurements_csv(q, position, rotation=None, sigma=None, *, units: FileUnits | None = None, robot=None) -> str:
     """The CSV text of measurements, numbers written so that they read back exactly.
 
     Parameters
@@ -260,6 +363,10 @@ def measurements_csv(q, position, rotation=None, sigma=None) -> str:
         Measured orientations as rotation vectors, deg (``rx, ry, rz``).
     sigma : float or array (N,), optional
         Per-row standard deviation of the position, mm (``sigma``).
+    units : FileUnits, optional
+        Write in these units (default mm and deg); other than mm and deg it needs ``robot``
+        (which joints are revolute).
+    robot : Robot, optional
 
     Returns
     -------
@@ -271,13 +378,17 @@ def measurements_csv(q, position, rotation=None, sigma=None) -> str:
     ValueError
         Arrays whose shapes do not fit together.
     """
+    units = FileUnits() if units is None else units
     q = np.atleast_2d(np.asarray(q, dtype=float))
+    if units != FileUnits():
+        q = units.joints_from_interface(q, robot)
+    scale = units.length_factor
     header = [f"q{i}" for i in range(1, q.shape[1] + 1)] + list(POSITION_COLUMNS)
-    columns = [*q.T, *np.asarray(position, dtype=float).reshape(-1, 3).T]
+    columns = [*q.T, *(np.asarray(position, dtype=float).reshape(-1, 3) / scale).T]
     if rotation is not None:
         header += list(ROTATION_COLUMNS)
-        columns += list(np.asarray(rotation, dtype=float).reshape(-1, 3).T)
+        columns += list(units.angles_from_interface(np.asarray(rotation, dtype=float).reshape(-1, 3)).T)
     if sigma is not None:
         header.append("sigma")
-        columns.append(np.broadcast_to(np.asarray(sigma, dtype=float), (q.shape[0],)))
+        columns.append(np.broadcast_to(np.asarray(sigma, dtype=float) / scale, (q.shape[0],)))
     return csv_text(header, columns)
