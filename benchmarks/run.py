@@ -25,6 +25,10 @@ Franka Panda, each with the error model of its robot file; the Panda's is "dh"):
   SymForce's generated C++ and CasADi's generated C (benchmarks/peers.py,
   where they are installed), and the Monte Carlo end to end, with the targets
   of issue 13.
+* ``--only calibration-speed`` (benchmarks/calibration_speed.py): ``kinerr
+  calibrate`` of an 8-joint URDF chain with the full error model, first run
+  and fresh process afterwards (the Jacobian from the disk cache), and the
+  PUMA from 1,000 poses (issue 21).
 
 Every figure is a median over repeated runs, with its spread (min and max).
 Before timing, the contenders are checked against each other on a few rows.
@@ -51,6 +55,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "tests"))
 
 import c_reference
+import calibration_speed
 import naive
 import speed
 
@@ -455,9 +460,9 @@ def main(argv=None) -> int:
     parser.add_argument("--json", metavar="FILE", help="also write the report as JSON")
     parser.add_argument(
         "--only",
-        choices=("speed",),
+        choices=("speed", "calibration-speed"),
         help="run only the speed section (benchmarks/speed.py: the vectorized kernel, its limit, its peers, "
-        "the Monte Carlo end to end)",
+        "the Monte Carlo end to end) or the calibration's (benchmarks/calibration_speed.py)",
     )
     parser.add_argument(
         "--robots",
@@ -465,6 +470,13 @@ def main(argv=None) -> int:
         f"{','.join(DEFAULT_ROBOTS)}, and {','.join(EXTRA_ROBOTS)} without --quick)",
     )
     args = parser.parse_args(argv)
+    if args.only == "calibration-speed":
+        report = {"machine": machine(), "quick": args.quick}
+        report["calibration_speed"] = calibration_speed.run(args.quick)
+        calibration_speed.print_report(report["calibration_speed"])
+        if args.json:
+            Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
+        return 0
     if args.only == "speed":
         report = {"machine": machine(), "quick": args.quick}
         report["speed"] = speed.run((args.robots or ",".join(speed.DEFAULT_ROBOTS)).split(","), args.quick)

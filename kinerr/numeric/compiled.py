@@ -334,12 +334,21 @@ class LazyKernel:
     kernel's place among the routes of evaluation: see the table of
     :class:`kinerr.numeric.Evaluator`."""
 
-    def __init__(self, args: Sequence, outputs: Sequence, **options):
-        self.args, self.outputs, self.options = list(args), list(outputs), options
+    def __init__(self, args: Sequence, outputs, **options):
+        # ``outputs``: the expressions, or a function giving them (made on first need)
+        self.args, self.options = list(args), options
+        self._outputs = outputs if callable(outputs) else list(outputs)
         self._kernel = None
         self._looked_up = False  # the disk cache was searched
         self._compiled = False  # a compilation was attempted
         self._rows = 0  # rows asked for by calls of KERNEL_MIN_ROWS or more
+
+    @property
+    def outputs(self) -> list:
+        """The output expressions (made now if they were given as a function)."""
+        if callable(self._outputs):
+            self._outputs = list(self._outputs())
+        return self._outputs
 
     def get(self, compile: bool = True) -> ColumnKernel | None:
         """The kernel, compiled if need be (``compile``) or only if in the cache."""

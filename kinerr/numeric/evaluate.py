@@ -107,6 +107,7 @@ MAX_LLVM_DAG_SIZE = 4000
 class Vectorized:
     """A compiled function of argument rows (``f(rows, out=None)``, as a
     SymEngine ``Lambdify``): large calls take the column kernel of ``outputs``
+    (the expressions, or a function giving them, called on first need)
     in ``args`` (:class:`kinerr.numeric.compiled.LazyKernel`), the others
     ``small`` (the LLVM or NumPy function), as do all calls where the kernel
     cannot be had (said once): the rule is the table of routes of

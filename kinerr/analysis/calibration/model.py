@@ -56,9 +56,11 @@ import numpy as np
 import symengine as se
 
 from kinerr.errors import KinerrError
-from kinerr.numeric import error_symbols, lambdify
+from kinerr.numeric import error_symbols
 from kinerr.numeric.evaluate import Vectorized
+from kinerr.numeric.llvm_cache import cached_lambdify, expression_key
 from kinerr.symbolic import KinematicModel
+from kinerr.symbolic.cse import substitute_together
 from kinerr.units import DEG
 
 #: Names of the instrument-frame correction ``b`` and of the target ``t``.
@@ -209,7 +211,11 @@ class ToolPoseDerivatives:
     identification Jacobian) or every joint coordinate (``"joints"``:
     ``dp/dq_k``, ``dR/dq_k``, for compensation), as functions of ``q``, the
     errors and the nominal parameters (internal units, rad and mm). The
-    derivatives are evaluated at the errors given, not at zero.
+    derivatives are evaluated at the errors given, not at zero. The LLVM
+    function is compiled once per robot, error model and ``wrt`` and kept in
+    the disk cache (:func:`kinerr.numeric.llvm_cache.cached_lambdify`, keyed
+    by the expressions): a later instance, in this process or another, loads
+    it in milliseconds, with the same numbers bit for bit.
 
     Parameters
     ----------
@@ -227,18 +233,38 @@ class ToolPoseDerivatives:
         self.model = model
         self.errors = error_symbols(model)
         self.args = list(s.q) + [e.symbol for e in self.errors] + list(s.params)
-        variables = [e.symbol for e in self.errors] if wrt == "errors" else list(s.q)
-        p = list(model.frame0["position"])
-        R = list(model.frame0["rotation"])
-        outputs = p + R
-        outputs += [se.diff(f, x) for f in p for x in variables]
-        outputs += [se.diff(f, x) for f in R for x in variables]
+        n, m = len(s.q), len(self.errors)
+        columns = range(n, n + m) if wrt == "errors" else range(n)
+        frame = list(model.frame0["position"]) + list(model.frame0["rotation"])
+        variables = [self.args[k] for k in columns]
+        dummies = [se.Symbol(f"kinerr_arg_{k}") for k in range(len(self.args))]
+
+        made: list = []
+
+        def outputs():
+            if made:
+                return made[0]
+            # differentiated, then renamed as kinerr.numeric.lambdify does (no clash with the
+            # cse names); renaming first gives equal expressions whose terms are summed in
+            # another order, so other last bits
+            p, R = frame[:3], frame[3:]
+            derivatives = [se.diff(f, x) for f in p for x in variables] + [se.diff(f, x) for f in R for x in variables]
+            made.append(substitute_together(frame + derivatives, dict(zip(self.args, dummies))))
+            return made[0]
+
         vectorized = backend is None
         if backend is None:
             backend = "llvm" if getattr(se, "have_llvm", False) else "lambda"
-        self._function = lambdify(self.args, outputs, backend=backend)
-        if vectorized:  # calls of many poses: the compiled column kernel
-            self._function = Vectorized(self.args, outputs, self._function)
+        # compiled once, then kept in the disk cache (kinerr.numeric.llvm_cache)
+        key = expression_key(
+            frame,
+            "ToolPoseDerivatives 1: position (3), rotation (9) and their derivatives, row by row, "
+            f"with respect to the arguments {columns.start}..{columns.stop - 1}, arguments renamed",
+            "\0".join(map(str, self.args)),
+        )
+        self._function = cached_lambdify(dummies, outputs, key, backend=backend)
+        if vectorized:  # calls of many poses: the compiled column kernel (its outputs made on first need)
+            self._function = Vectorized(dummies, outputs, self._function)
         robot = model.robot
         self._joint_scale = np.where(np.array(robot.joint_is_revolute(), dtype=bool), DEG, 1.0)
         self._error_scale = np.array([e.to_internal for e in self.errors])
