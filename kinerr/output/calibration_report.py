@@ -16,7 +16,19 @@ target's 3x3 rotation in ``{n+1}``), and
   the calibration; the held-out lists are empty without held-out poses (with
   pose data too, these are the position residuals);
 * ``"rows"``: ``{"fit": [...], "holdout": [...]}``, the data row number of each
-  pose in its measurement file (1-based, header not counted).
+  pose in its measurement file (1-based, header not counted);
+* ``"residual_vectors"``: the same four sets, each the list of the residuals
+  ``measured - predicted`` ``[x, y, z]`` (mm, instrument frame) of every pose
+  (their lengths are ``"residuals"``);
+* with pose data, ``"orientation_residuals"``: the same four sets, each the list
+  of the orientation residuals ``log(R_pred^T R_meas)`` ``[x, y, z]`` (deg,
+  target frame) of every pose.
+
+``"warnings"`` (``[{"code": ..., "message": ...}, ...]``, what the checks of the
+result found) is read where present. Files written before
+``"residual_vectors"``, ``"orientation_residuals"`` or ``"warnings"`` existed
+still load (without them). Top-level fields this reader does not know (written
+by a newer ``to_dict``) are kept as they are, unchecked but finite.
 
 :func:`calibration_result_dict` builds it from a
 :class:`~kinerr.analysis.calibration.CalibrationRun`, :func:`calibration_result_json`
@@ -34,10 +46,18 @@ from pathlib import Path
 
 import numpy as np
 
-from kinerr.analysis.calibration import LOSSES, CalibrationRun, measurement_model, predict
+from kinerr.analysis.calibration import (
+    LOSSES,
+    CalibrationRun,
+    measurement_model,
+    predict,
+    rotation_exp_rows,
+    rotation_log,
+)
 from kinerr.errors import KinerrError
 from kinerr.limits import MAX_CALIBRATION_RESULT_BYTES, require_finite
 from kinerr.robot import read_bounded_text
+from kinerr.units import DEG
 
 #: The residual sets, in the order of the report's tables.
 SETS = ("fit_before", "fit_after", "holdout_before", "holdout_after")
@@ -62,9 +82,15 @@ FIELDS = (
     "rows",
 )
 #: Entries present with pose data only.
-POSE_FIELDS = ("target_rotation",)
+POSE_FIELDS = ("target_rotation", "orientation_residuals")
+#: The per-axis residuals, left out of a file that would be too large with them.
+PER_AXIS_FIELDS = ("residual_vectors", "orientation_residuals")
+#: Entries that older files lack (read where present).
+OPTIONAL_FIELDS = ("warnings", "residual_vectors")
 _ERROR_FIELDS = ("value", "std", "status", "reason")
-_STATUSES = ("identified", "fixed")
+#: The statuses of an error; ``identified`` ones have a standard error, ``fixed`` ones none.
+STATUSES = ("identified", "poorly identified", "fixed", "not observed")
+_STATUSES = STATUSES
 _UNITS = ("deg", "mm")
 #: How closely the saved RMS and largest residuals must match the saved lists (relative).
 _CONSISTENCY = 1e-9
@@ -95,10 +121,48 @@ def residual_distances(run: CalibrationRun, model) -> dict:
     return out
 
 
+def residual_vectors(run: CalibrationRun, model) -> tuple[dict, dict | None]:
+    """The residuals ``measured - predicted`` of every pose of ``run``'s fit and
+    held-out sets, before (registration only) and after calibration: a dict of the
+    four :data:`SETS` to arrays (N, 3), mm, instrument frame; and, with pose data,
+    the orientation residuals ``log(R_pred^T R_meas)`` (N, 3), deg, target frame
+    (else None). Their lengths are :func:`residual_distances`."""
+    mm = measurement_model(model)
+    zero = np.zeros(len(run.calibration.errors))
+    pose = run.fit.pose
+    positions, orientations = {}, {} if pose else None
+    for part in ("fit", "holdout"):
+        data = getattr(run, part)
+        for when, fit, errors in (
+            ("before", run.registration, zero),
+            ("after", run.calibration, run.calibration.errors),
+        ):
+            key = f"{part}_{when}"
+            if len(data) == 0:
+                positions[key] = np.zeros((0, 3))
+                if pose:
+                    orientations[key] = np.zeros((0, 3))
+                continue
+            if not pose:
+                positions[key] = np.asarray(data.position) - predict(mm, data.q, errors, fit.base_frame, fit.target)
+                continue
+            predicted = predict(mm, data.q, errors, fit.base_frame, fit.target_frame, pose=True)
+            positions[key] = np.asarray(data.position) - predicted[:, :3, 3]
+            measured = rotation_exp_rows(np.asarray(data.rotation) * DEG)
+            relative = np.transpose(predicted[:, :3, :3], (0, 2, 1)) @ measured
+            orientations[key] = rotation_log(relative) / DEG
+    return positions, orientations
+
+
+def _lists(arrays: dict) -> dict:
+    return {k: [[float(v) for v in row] for row in np.asarray(arrays[k])] for k in SETS}
+
+
 def calibration_result_dict(run: CalibrationRun, model) -> dict:
     """The saved calibration result (module docstring): ``run.to_dict()`` plus
-    ``units``, ``loss``, ``residuals`` and ``rows``; checked as
-    :func:`read_calibration_result` checks a file."""
+    ``units``, ``loss``, ``residuals``, ``rows``, ``residual_vectors`` and (pose
+    data) ``orientation_residuals``; checked as :func:`read_calibration_result`
+    checks a file."""
     result = dict(run.to_dict())
     rows = run.error_rows()
     result["units"] = {row["name"]: row["unit"] for row in rows}
@@ -106,15 +170,29 @@ def calibration_result_dict(run: CalibrationRun, model) -> dict:
     distances = residual_distances(run, model)
     result["residuals"] = {k: [float(v) for v in distances[k]] for k in SETS}
     result["rows"] = {"fit": [int(r) for r in run.fit.rows], "holdout": [int(r) for r in run.holdout.rows]}
+    positions, orientations = residual_vectors(run, model)
+    result["residual_vectors"] = _lists(positions)
+    if orientations is not None:
+        result["orientation_residuals"] = _lists(orientations)
     calibration_result_from_dict(result, "the calibration result")
     return result
 
 
 def calibration_result_json(run: CalibrationRun, model) -> str:
-    """The text of the saved calibration result file (JSON, one indent, finite numbers only)."""
+    """The text of the saved calibration result file (JSON, one indent, finite numbers only).
+
+    A result of so many poses that the file would exceed
+    :data:`MAX_CALIBRATION_RESULT_BYTES` (what :func:`read_calibration_result`
+    reads) with the per-axis residuals is written without them
+    (``residual_vectors``, ``orientation_residuals``)."""
     data = calibration_result_dict(run, model)
     require_finite(data, "the calibration result")
-    return json.dumps(data, indent=1, allow_nan=False) + "\n"
+    text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+    if len(text.encode("utf-8")) > MAX_CALIBRATION_RESULT_BYTES:
+        for key in PER_AXIS_FIELDS:
+            data.pop(key, None)
+        text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+    return text
 
 
 # ------------------------------------------------------------------ reading
@@ -207,8 +285,34 @@ def _rotation(matrix: np.ndarray) -> bool:
     return bool(np.allclose(matrix.T @ matrix, np.eye(3), atol=1e-6) and np.linalg.det(matrix) > 0)
 
 
+def _warnings(value) -> list[dict]:
+    out = []
+    for k, entry in enumerate(_list(value, "warnings")):
+        field = f"warnings[{k}]"
+        entry = _object(entry, field, ("code", "message"))
+        code, message = _string(entry["code"], f"{field}.code"), _string(entry["message"], f"{field}.message")
+        out.append({"code": code, "message": message})
+    return out
+
+
+def _vectors(value, field: str, counts: dict, lengths: dict | None) -> dict:
+    """Per set, the lists of ``[x, y, z]`` of every pose; with ``lengths``, their norms must be those."""
+    entries = _object(value, field, SETS)
+    out = {}
+    for k in SETS:
+        rows = _list(entries[k], f"{field}.{k}", counts[k.split("_")[0]])
+        out[k] = [_numbers(row, f"{field}.{k}[{i}]", 3) for i, row in enumerate(rows)]
+        if lengths is None:
+            continue
+        for i, (row, length) in enumerate(zip(out[k], lengths[k])):
+            norm = math.sqrt(sum(v * v for v in row))
+            if abs(norm - length) > 1e-6 * max(length, 1e-6):
+                raise _Invalid(f"{field}.{k}[{i}]", f"its length {norm:.9g} is not residuals.{k}[{i}] ({length:.9g})")
+    return out
+
+
 def _check(data) -> dict:
-    data = _object(data, "", FIELDS, POSE_FIELDS)
+    data = _object(data, "", FIELDS, tuple(data) if isinstance(data, dict) else ())
     out = {
         "robot": _string(data["robot"], "robot"),
         "error_model": _string(data["error_model"], "error_model"),
@@ -223,8 +327,10 @@ def _check(data) -> dict:
         if not _rotation(R):
             raise _Invalid("target_rotation", "is not a rotation")
         out["target_rotation"] = R.tolist()
-    elif "target_rotation" in data:
-        raise _Invalid("target_rotation", "unknown field for position data")
+    else:
+        for field in POSE_FIELDS:
+            if field in data:
+                raise _Invalid(field, "unknown field for position data")
     poses = _object(data["poses"], "poses", ("fit", "holdout"))
     counts = {"fit": _integer(poses["fit"], "poses.fit", 1), "holdout": _integer(poses["holdout"], "poses.holdout", 0)}
     out["poses"] = counts
@@ -237,7 +343,7 @@ def _check(data) -> dict:
         field = f"errors.{name}"
         entry = _object(entry, field, _ERROR_FIELDS)
         status = _string(entry["status"], f"{field}.status", _STATUSES)
-        std = _number(entry["std"], f"{field}.std", 0.0, nullable=status == "fixed")
+        std = _number(entry["std"], f"{field}.std", 0.0, nullable=status != "identified")
         if status == "fixed" and std is not None:
             raise _Invalid(f"{field}.std", "a fixed error has no standard error (expected null)")
         out["errors"][name] = {
@@ -290,12 +396,25 @@ def _check(data) -> dict:
                 )
             out[table][k] = value
 
+    out["warnings"] = _warnings(data["warnings"]) if "warnings" in data else []
+    if "residual_vectors" in data:
+        out["residual_vectors"] = _vectors(data["residual_vectors"], "residual_vectors", counts, out["residuals"])
+    if out["measurement"] == "pose" and "orientation_residuals" in data:
+        out["orientation_residuals"] = _vectors(data["orientation_residuals"], "orientation_residuals", counts, None)
+
     outliers = _list(data["outliers"], "outliers")
     out["outliers"] = [_integer(v, f"outliers[{k}]", 1) for k, v in enumerate(outliers)]
     fit_rows = set(out["rows"]["fit"])
     for k, row in enumerate(out["outliers"]):
         if row not in fit_rows:
             raise _Invalid(f"outliers[{k}]", f"row {row} is not a row of the fit set (rows.fit)")
+    for key, value in data.items():  # written by a newer to_dict: kept as it is
+        if key not in FIELDS and key not in POSE_FIELDS and key not in OPTIONAL_FIELDS:
+            try:
+                require_finite(value, key)
+            except KinerrError:
+                raise _Invalid(key, "holds a number that is not finite") from None
+            out[key] = value
     return out
 
 

@@ -162,6 +162,47 @@ def tolerance_png(analysis: ToleranceAnalysis) -> bytes:
     return _png(figure)
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def log_tick_label(value: float) -> str:
+    """A log axis's tick label as plain text (no mathtext, which is drawn
+    verbatim, ``$\\mathdefault{10^{0}}$``, when the plot's text is plain):
+    ``%g`` from 0.001 to 1000 (``0.01``, ``2``, ``500``), else a power of ten
+    with Unicode superscripts (``10⁻⁵``), other values ``%.2g`` (``3e+04``).
+
+    >>> [log_tick_label(v) for v in (1.0, 0.02, 1e-5, 3e4)]
+    ['1', '0.02', '10⁻⁵', '3e+04']
+    """
+    if value <= 0 or not np.isfinite(value):
+        return ""
+    if 1e-3 <= value <= 1e3:
+        return f"{value:.3g}"
+    exponent = int(np.floor(np.log10(value) + 1e-9))
+    mantissa = value / 10.0**exponent
+    power = "10" + str(exponent).translate(_SUPERSCRIPT)
+    return power if abs(mantissa - 1) < 1e-6 else f"{value:.2g}"
+
+
+def _plain_log_axis(axis) -> None:
+    """Label a log axis (``ax.yaxis``) with :func:`log_tick_label`: the decades, and
+    the minor ticks 2 and 5 of each decade as well when the axis spans at most
+    two decades (else the minor ticks have no label)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    def minor(value, _position):
+        low, high = sorted(axis.get_view_interval())
+        if low <= 0 or np.log10(high / low) > 2.0:
+            return ""
+        leading = round(value / 10.0 ** np.floor(np.log10(value) + 1e-9))
+        return log_tick_label(value) if leading in (2, 5) else ""
+
+    axis.set_major_locator(LogLocator(base=10.0))
+    axis.set_major_formatter(FuncFormatter(lambda value, _position: log_tick_label(value)))
+    axis.set_minor_locator(LogLocator(base=10.0, subs=np.arange(2, 10)))
+    axis.set_minor_formatter(FuncFormatter(minor))
+
+
 def _positive(values, floor: float) -> np.ndarray:
     """Values for a log axis: those below ``floor`` drawn at ``floor``."""
     return np.maximum(np.asarray(values, dtype=float), floor)
@@ -170,11 +211,18 @@ def _positive(values, floor: float) -> np.ndarray:
 @_plain_text
 def calibration_residuals_png(residuals: dict, rows: dict, title: str) -> bytes:
     """The residual distance of every pose before (registration only) and after
-    calibration, against its data row, fit and held-out poses apart (log scale).
+    calibration, against its data row, fit and held-out poses apart (log scale,
+    its ticks labelled as plain text: :func:`log_tick_label`).
 
     ``residuals``: ``fit_before``, ``fit_after``, ``holdout_before``,
     ``holdout_after`` (mm, lists); ``rows``: ``fit`` and ``holdout`` (data rows).
     """
+    return _png(calibration_residuals_figure(residuals, rows, title))
+
+
+def calibration_residuals_figure(residuals: dict, rows: dict, title: str) -> Figure:
+    """The figure of :func:`calibration_residuals_png` (draw it with plain text:
+    ``text.parse_math`` off)."""
     figure = Figure(figsize=(10, 4.2), layout="constrained")
     ax = figure.subplots()
     values = np.concatenate([np.asarray(v, dtype=float) for v in residuals.values()])
@@ -191,11 +239,46 @@ def calibration_residuals_png(residuals: dict, rows: dict, title: str) -> bytes:
         ax.scatter(x, before, marker=marker, facecolors="none", edgecolors="0.45", label=f"{label}, before", zorder=2)
         ax.scatter(x, after, marker=marker, color=color, label=f"{label}, after", zorder=3)
     ax.set_yscale("log")
+    _plain_log_axis(ax.yaxis)
     ax.set_xlabel("data row of the measurement file")
     ax.set_ylabel("residual distance (mm)")
     ax.set_title(title)
     ax.grid(True, which="both", axis="y", alpha=0.3)
     figure.legend(loc="outside lower center", ncols=4, fontsize="small")
+    return figure
+
+
+@_plain_text
+def calibration_axes_png(vectors: dict, rows: dict, title: str, unit: str = "mm", labels=("x", "y", "z")) -> bytes:
+    """The residual of every pose along each axis (one panel per axis, signed),
+    before (registration only, hollow grey) and after calibration (filled),
+    against its data row, fit and held-out poses apart.
+
+    ``vectors``: ``fit_before``, ``fit_after``, ``holdout_before``,
+    ``holdout_after``, each a list of ``[x, y, z]`` (``unit``); ``rows``: ``fit``
+    and ``holdout`` (data rows); ``labels``: the panels' axis names.
+    """
+    figure = Figure(figsize=(10, 7.2), layout="constrained")
+    axes = figure.subplots(3, 1, sharex=True)
+    styles = {"fit": ("o", "tab:blue", "fit"), "holdout": ("^", "tab:orange", "held out")}
+    for k, (ax, label) in enumerate(zip(axes, labels)):
+        for part, (marker, color, name) in styles.items():
+            x = np.asarray(rows[part], dtype=float)
+            if x.size == 0:
+                continue
+            before = np.asarray(vectors[f"{part}_before"], dtype=float).reshape(-1, 3)[:, k]
+            after = np.asarray(vectors[f"{part}_after"], dtype=float).reshape(-1, 3)[:, k]
+            ax.scatter(
+                x, before, s=14, marker=marker, facecolors="none", edgecolors="0.5", label=f"{name}, before", zorder=2
+            )
+            ax.scatter(x, after, s=14, marker=marker, color=color, label=f"{name}, after", zorder=3)
+        ax.axhline(0.0, color="0.3", linewidth=0.8, zorder=1)
+        ax.set_ylabel(f"{label} ({unit})")
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("data row of the measurement file")
+    axes[0].set_title(title)
+    handles, names = axes[0].get_legend_handles_labels()
+    figure.legend(handles, names, loc="outside lower center", ncols=4, fontsize="small")
     return _png(figure)
 
 

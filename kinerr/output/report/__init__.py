@@ -29,7 +29,8 @@ holds), :mod:`~kinerr.output.report.compute` (computing it),
 :mod:`~kinerr.output.report.example_sections`,
 :mod:`~kinerr.output.report.analysis_sections`,
 :mod:`~kinerr.output.report.dynamics_section`,
-:mod:`~kinerr.output.report.calibration_section`) and
+:mod:`~kinerr.output.report.calibration_section`, with the calibrated chain of
+:mod:`~kinerr.output.report.calibration_chain`) and
 :mod:`~kinerr.output.report.page` (the page).
 """
 

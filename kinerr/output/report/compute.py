@@ -200,8 +200,9 @@ def _dynamics_parts(plots, model: KinematicModel, inputs: Inputs, trajectory, fi
 
 
 def _calibration_plots(plots, model: KinematicModel, calibration: dict, figures: dict) -> None:
-    """The residual distance per pose, before and after calibration, and their
-    histogram after, into ``figures``."""
+    """The residual distance per pose, before and after calibration, their
+    histogram after, and (where the result has them) the residuals per axis,
+    position and orientation, into ``figures``."""
     residuals, rows = calibration["residuals"], calibration["rows"]
     figures["calibration_residuals"] = plots.calibration_residuals_png(
         residuals, rows, f"{model.robot.title}: residual distance per pose, before and after calibration"
@@ -209,3 +210,17 @@ def _calibration_plots(plots, model: KinematicModel, calibration: dict, figures:
     figures["calibration_histogram"] = plots.calibration_histogram_png(
         residuals, f"{model.robot.title}: residual distances after calibration"
     )
+    if "residual_vectors" in calibration:
+        figures["calibration_axes"] = plots.calibration_axes_png(
+            calibration["residual_vectors"],
+            rows,
+            f"{model.robot.title}: position residual per axis (instrument frame), before and after calibration",
+        )
+    if "orientation_residuals" in calibration:
+        figures["calibration_orientation"] = plots.calibration_axes_png(
+            calibration["orientation_residuals"],
+            rows,
+            f"{model.robot.title}: orientation residual per axis (target frame), before and after calibration",
+            unit="deg",
+            labels=("rx", "ry", "rz"),
+        )
