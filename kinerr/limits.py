@@ -104,6 +104,8 @@ MAX_NOISE_MM = 1000.0
 MAX_NOISE_DEG = 90.0
 #: Largest coordinate of a frame or target given on the command line (mm): 1 km.
 MAX_COORDINATE_MM = 1e6
+#: Smallest residual scale of a robust loss (mm, --f-scale): below it the scaled residuals overflow.
+MIN_F_SCALE_MM = 1e-9
 
 
 def _shown(value) -> str:

@@ -6,7 +6,16 @@ import hashlib
 from pathlib import Path
 
 from kinerr.analysis import model_tolerances
-from kinerr.analysis.calibration import LOSSES, MeasurementSetup, calibrate, prior_sigmas, read_measurements, split
+from kinerr.analysis.calibration import (
+    LOSSES,
+    CalibrationOptions,
+    MeasurementSetup,
+    calibrate,
+    prior_sigmas,
+    read_measurements,
+    split,
+)
+from kinerr.analysis.calibration.trust import PLAUSIBLE_DEG, PLAUSIBLE_MM, Plausibility, positive_scale
 from kinerr.errors import KinerrError
 from kinerr.limits import require_finite
 from kinerr.output import check_destinations, write_files_atomically
@@ -15,7 +24,7 @@ from kinerr.output.calibration_report import calibration_result_json
 from kinerr.output.calibration_tables import calibration_table
 from kinerr.symbolic import derive_model
 
-from ._calibration_args import frame_from_text, point_from_text
+from ._calibration_args import add_unit_arguments, file_units, frame_from_text, point_from_text
 from ._common import add_robot_argument, number, print_json, robot_from_args, seed
 
 
@@ -44,7 +53,7 @@ def register(sub) -> None:
     parser.add_argument(
         "--sigma-deg",
         metavar="DEG",
-        help="pose data: orientation noise (deg) against position noise (the sigma column, or 1 mm); default 1",
+        help="pose data: orientation noise (deg) against position noise (sigma column, --sigma-mm, or 1 mm); default 1",
     )
     parser.add_argument(
         "--base-frame",
@@ -53,6 +62,29 @@ def register(sub) -> None:
     )
     parser.add_argument("--target", metavar="X,Y,Z", help="the target in {n+1} when it is known (mm): held")
     parser.add_argument("--seed", default="0", help="seed of the held-out split (default 0)")
+    parser.add_argument(
+        "--plausible-deg",
+        metavar="DEG",
+        help="plausible size of an angle error without a tolerance in the robot file (default 2): "
+        "an error whose standard error or value exceeds it is poorly identified, held at 0",
+    )
+    parser.add_argument(
+        "--plausible-mm",
+        metavar="MM",
+        help="plausible size of a length error without a tolerance in the robot file (default 10)",
+    )
+    parser.add_argument(
+        "--select",
+        choices=("cv", "none"),
+        help="choose the errors to fit by k-fold cross-validation on the fit set (cv, the default when there "
+        "are enough rows) or fit every identifiable error (none)",
+    )
+    parser.add_argument(
+        "--sigma-mm",
+        metavar="MM",
+        help="position noise (mm, in mm whatever --units) of every row, for a file without a sigma column; default 1",
+    )
+    add_unit_arguments(parser)
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.add_argument("-o", "--output", metavar="CALIBRATED.toml", help="write the calibrated robot file")
     parser.add_argument(
@@ -61,6 +93,19 @@ def register(sub) -> None:
         help="write the result with per-pose residuals, for kinerr report --calibration",
     )
     parser.set_defaults(func=run)
+
+
+def _tolerances(model, args):
+    """The robot file's tolerances of the model's errors, None when it has none that apply."""
+    try:
+        return model_tolerances(model, strict_file=getattr(args, "errors", None) is None)
+    except KinerrError:
+        return None  # --prior reports them; the plausible scales apply instead
+
+
+def _plausible(text, option: str, unit: str, default: float) -> float:
+    """A plausible scale option: a finite number > 0, or its default."""
+    return default if text is None else positive_scale(number(text, option), option, unit)
 
 
 def run(args) -> int:
@@ -72,9 +117,15 @@ def run(args) -> int:
     if save is not None and (save.is_dir() or save.suffix.lower() != ".json"):
         raise KinerrError(f"--save: {args.save!r}: give the path of a .json file")
     check_destinations([p for p in (out, save) if p is not None])  # before any work
-    data = read_measurements(args.measurements, robot)
+    units = file_units(args)
+    data = read_measurements(args.measurements, robot, units.length, units.angle)
+    if args.sigma_mm is not None:
+        data = data.with_sigma(number(args.sigma_mm, "--sigma-mm"), "--sigma-mm")
     if args.validate:
-        fit, holdout = data, read_measurements(args.validate, robot)
+        holdout = read_measurements(args.validate, robot, units.length, units.angle)
+        if args.sigma_mm is not None and holdout.sigma is None:
+            holdout = holdout.with_sigma(data.sigma[0], "--sigma-mm")
+        fit = data
     else:
         fraction = number(args.holdout, "--holdout") if args.holdout is not None else 0.0
         fit, holdout = split(data, fraction, seed(args.seed))
@@ -102,7 +153,13 @@ def run(args) -> int:
         sigma_deg=sigma_deg,
         prior_sigma=prior,
     )
-    run_ = calibrate(model, fit, holdout, setup, loss=args.loss, f_scale=f_scale)
+    plausibility = Plausibility.from_tolerances(
+        _tolerances(model, args),
+        deg=_plausible(args.plausible_deg, "--plausible-deg", "deg", PLAUSIBLE_DEG),
+        mm=_plausible(args.plausible_mm, "--plausible-mm", "mm", PLAUSIBLE_MM),
+    )
+    options = CalibrationOptions(loss=args.loss, f_scale=f_scale, plausibility=plausibility, select=args.select)
+    run_ = calibrate(model, fit, holdout, setup, options=options)
     require_finite(run_.to_dict(), "the calibration")  # before anything is written
     if out is not None:
         c = run_.calibration
@@ -115,6 +172,7 @@ def run(args) -> int:
             + ", ".join(f"{k} {v:.6g}" for k, v in run_.rms_mm.items() if v is not None)
             + " (before = registration only).",
             "Errors that the data could not identify are fixed at 0 (see kinerr calibrate's report).",
+            *(f"warning: {w.message}" for w in run_.warnings),
             "",
         ]
         m = len(c.errors)  # the errors come first among the unknowns (dq1..dqn, then the geometric ones)

@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
-from kinerr.analysis.calibration import MeasurementSetup, identifiability, pose_limits, random_poses, read_poses
+from kinerr.analysis.calibration import (
+    MeasurementSetup,
+    identifiability,
+    pose_limits,
+    random_poses,
+    read_measurements,
+    read_poses,
+    start_identifiability,
+)
 from kinerr.limits import MAX_IDENTIFIABILITY_POSES, require_finite
 from kinerr.output.calibration_tables import identifiability_dict, identifiability_table
 from kinerr.symbolic import derive_model
 
-from ._calibration_args import point_from_text, positive_integer
+from ._calibration_args import add_unit_arguments, file_units, point_from_text, positive_integer
 from ._common import add_robot_argument, print_json, robot_from_args, seed
 
 
@@ -25,18 +33,42 @@ def register(sub) -> None:
     parser.add_argument("--poses", dest="count", default="50", help="number of random poses (default 50)")
     parser.add_argument("--seed", default="0", help="seed of the random poses (default 0)")
     parser.add_argument(
-        "--target", metavar="X,Y,Z", default="0,0,0", help="the measured point in the tool frame {n+1}, mm (default 0)"
+        "--target",
+        metavar="X,Y,Z",
+        help="the measured point in the tool frame {n+1}, mm (default: with a measurement file, the target of the "
+        "registration, as kinerr calibrate starts from; else 0)",
     )
     parser.add_argument("--pose", action="store_true", help="pose data (position and orientation), not position only")
+    add_unit_arguments(parser, "the positions and sigma of a measurement file, and the prismatic joint columns")
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.set_defaults(func=run)
+
+
+def _has_positions(path) -> bool:
+    """The file's header names the measured position columns x, y, z (a measurement file)."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as handle:
+            for line in handle:
+                if line.strip() and not line.lstrip().startswith("#"):
+                    return {"x", "y", "z"} <= {cell.strip().lower() for cell in line.split(",")}
+    except OSError:
+        return False
+    return False
 
 
 def run(args) -> int:
     robot = robot_from_args(args)
     model = derive_model(robot)
-    if args.poses:
-        q = read_poses(args.poses, robot)
+    units = file_units(args)
+    start = None
+    if args.poses and args.target is None and _has_positions(args.poses):
+        # a measurement file: the same start as kinerr calibrate (registration, the sigma column)
+        data = read_measurements(args.poses, robot, units.length, units.angle)
+        start = start_identifiability(model, data)
+        q = data.q
+        args.pose = data.pose  # the file says what was measured
+    elif args.poses:
+        q = read_poses(args.poses, robot, units.length, units.angle)
     else:
         q = random_poses(
             model,
@@ -44,8 +76,12 @@ def run(args) -> int:
             pose_limits(robot),
             seed(args.seed),
         )
-    target = point_from_text(args.target, "--target")
-    result = identifiability(model, q, MeasurementSetup(pose=args.pose, target=target))
+    if start is not None:
+        result, at = start
+        target = at.start_frames()[1]
+    else:
+        target = point_from_text(args.target or "0,0,0", "--target")
+        result = identifiability(model, q, MeasurementSetup(pose=args.pose, target=target))
     require_finite(identifiability_dict(result, robot.name, robot.error_model, len(q), pose=args.pose), "the result")
     if args.format == "json":
         data = identifiability_dict(result, robot.name, robot.error_model, len(q), pose=args.pose)

@@ -56,14 +56,31 @@ def _mm(value) -> str:
     return "-" if value is None else f"{value:.6f}"
 
 
+def _solution_lines(run: CalibrationRun) -> list[str]:
+    """The rank at the solution when it differs from the start's, the model selection when made."""
+    out = []
+    start, solution = run.calibration.identifiability, run.solution
+    if solution is not None and (solution.rank, solution.identifiable) != (start.rank, start.identifiable):
+        out.append(f"  at the solution: rank {solution.rank}, condition number {solution.condition_number:.6g}")
+    if run.selection is not None:
+        sel = run.selection
+        out.append(f"  errors chosen by {sel['folds']}-fold cross-validation: {sel['chosen']}")
+        for cand in sel["candidates"]:
+            rms = "-" if cand["cv_rms_mm"] is None else f"{cand['cv_rms_mm']:.6g} mm"
+            out.append(f"    {cand['name']:<28}{len(cand['errors']):>4} errors, cross-validated RMS {rms}")
+    return out
+
+
 def calibration_table(run: CalibrationRun, title: str) -> str:
     """The identified errors with standard errors, the frames, and the residuals before and after."""
     c = run.calibration
     analysis = c.identifiability
-    lines = [
+    lines = [f"warning: {w.message}" for w in run.warnings]
+    lines += [
         f"{title}: calibration from {len(run.fit)} poses ({len(run.holdout)} held out), "
         f"error model {run.error_model}, loss {run.loss}",
         f"  unknowns {len(c.names)}, rank {analysis.rank}, condition number {analysis.condition_number:.6g}",
+        *_solution_lines(run),
         "",
         f"{'error':<10}{'value':>14}{'std':>12}  {'unit':<5}status",
         "-" * 60,

@@ -81,7 +81,16 @@ def test_calibrate_json_contract_and_the_truth(simulated, capsys):
         "rms_mm",
         "max_mm",
         "outliers",
+        "rank_at_solution",
+        "condition_number_at_solution",
+        "plausible",
+        "selection",
+        "warnings",
     }
+    assert data["selection"]["method"] == "cv"
+    assert data["selection"]["chosen"] == "plausible set"
+    assert {w["code"] for w in data["warnings"]} <= {"beyond-plausible"}  # its example errors exceed its tolerances
+    assert data["rank_at_solution"] == 15
     assert data["robot"] == FANUC
     assert data["measurement"] == "position"
     assert data["poses"] == {"fit": 48, "holdout": 12}
@@ -196,7 +205,6 @@ HEADER = "q1,q2,q3,q4,q5,x,y,z\n"
         (HEADER + "1,2,3,4,5,6,7,abc\n", "line 2, column z: 'abc' is not a number"),
         (HEADER + "1,2,3,4,5,6,7,nan\n", "line 2, column z: 'nan' is not a finite number"),
         (HEADER + "1,2,3,4,5,6,7\n", "line 2: expected 8 cells, got 7"),
-        (HEADER + "1,200,3,4,5,6,7,8\n", "line 2, column q2: 200 deg is outside the joint's limits"),
         (HEADER, "has a header but no measurements"),
         ("q1,q2,q3,q4,q5,x,y,z,rx\n1,2,3,4,5,6,7,8,9\n", "missing columns ry, rz"),
         (HEADER + "".join(f"{k},2,3,4,5,6,7,8\n" for k in range(3)), "need at least 6 poses"),
@@ -377,3 +385,69 @@ def test_known_instrument_frame_and_target_make_more_errors_identifiable(tmp_pat
     assert both["target"] == pytest.approx([20.0, 30.0, 40.0], abs=0)
     for name, e in both["errors"].items():
         assert abs(e["value"] - truth["errors"][name]) < 4 * e["std"], name
+
+
+# ---------------------------------------------------------------- issue 21: statuses, warnings, selection (H21-trust)
+
+
+@pytest.fixture(scope="module")
+def puma_on_axis(tmp_path_factory):
+    """PUMA 560 (dh errors) measured at a tracker target on the flange axis, free in the fit."""
+    csv = tmp_path_factory.mktemp("axis") / "puma.csv"
+    argv = ["simulate-measurements", "puma-560", "--errors", "dh", "--poses", "50", "--seed", "2"]
+    assert main([*argv, "--noise", "0.01", "--target", "0,0,100", "-o", str(csv)]) == 0
+    return csv
+
+
+def test_calibrate_puma_on_axis_warns_and_holds_the_implausible(puma_on_axis, capsys):
+    status, out, _ = run(capsys, "calibrate", "--errors", "dh", "puma-560", puma_on_axis, "--format", "json")
+    assert status == 0
+    result = json.loads(out)
+    codes = {w["code"]: w["message"] for w in result["warnings"]}
+    assert "target-near-last-axis" in codes
+    assert "100" in codes["target-near-last-axis"]
+    for name, row in result["errors"].items():
+        assert row["status"] in ("identified", "poorly identified", "fixed", "not observed")
+        if row["status"] == "identified":
+            limit = 2.0 if name.startswith(("dq", "dalpha", "dbeta")) else 10.0
+            assert abs(row["value"]) <= limit or "beyond its plausible size" in row["reason"], name
+            assert row["std"] <= limit, name
+    assert result["selection"]["method"] == "cv"
+    assert result["plausible"] == {"deg": 2.0, "mm": 10.0, "tolerances": {}}
+    status, out, _ = run(capsys, "calibrate", "--errors", "dh", "puma-560", puma_on_axis)
+    first = out.splitlines()[0]
+    assert first.startswith("warning: the target t = [")
+    assert "poorly identified: fitted" in out
+    assert "errors chosen by 5-fold cross-validation" in out
+
+
+def test_identifiability_of_a_measurement_file_agrees_with_calibrate(puma_on_axis, capsys):
+    _, out, _ = run(capsys, "identifiability", "--errors", "dh", "puma-560", puma_on_axis, "--format", "json")
+    analysis = json.loads(out)
+    _, out, _ = run(capsys, "calibrate", "--errors", "dh", "puma-560", puma_on_axis, "--format", "json")
+    result = json.loads(out)
+    assert analysis["rank"] == result["rank"]
+    assert analysis["condition_number"] == pytest.approx(result["condition_number"], rel=1e-9)
+    assert abs(analysis["target"][2] - 100.0) < 1.0  # the registration's target, not 0
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        (["--plausible-deg", "0"], "--plausible-deg: expected a finite value > 0 deg, got 0"),
+        (["--plausible-deg", "-2"], "--plausible-deg: expected a finite value > 0 deg"),
+        (["--plausible-mm", "nan"], "--plausible-mm"),
+        (["--plausible-mm", "ten"], "--plausible-mm"),
+        (["--select", "aic"], "--select"),
+    ],
+)
+def test_calibrate_bad_trust_options(puma_on_axis, tmp_path, capsys, option, message):
+    out = tmp_path / "c.toml"
+    fails(capsys, "calibrate", "--errors", "dh", "puma-560", puma_on_axis, *option, "-o", out, message=message)
+    assert not out.exists()
+
+
+def test_calibrate_select_cv_with_fewer_rows_than_folds(puma_on_axis, tmp_path, capsys):
+    small = tmp_path / "small.csv"
+    small.write_text("\n".join(puma_on_axis.read_text().splitlines()[:5]) + "\n")
+    fails(capsys, "calibrate", "--errors", "dh", "puma-560", small, "--select", "cv", message="fewer than the 5 folds")

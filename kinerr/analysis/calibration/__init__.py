@@ -8,8 +8,10 @@ Modules: :mod:`.model` (the compiled measurement model and its Jacobian),
 :mod:`.simulate` (random poses, simulated data), :mod:`.identifiability`
 (rank, dependent parameters, observability), :mod:`.identify` (least squares),
 :mod:`.planning` (pose selection), :mod:`.compensate` (joint commands),
-:mod:`.measurements` (measurement and pose files) and :mod:`.workflow` (the
-whole calibration as ``kinerr calibrate`` runs it).
+:mod:`.measurements` (measurement and pose files), :mod:`.workflow` (the
+whole calibration as ``kinerr calibrate`` runs it), :mod:`.trust` (plausible sizes, the
+statuses, identifiability at the solution, the warnings), :mod:`.selection` (the errors to
+fit, by cross-validation) and :mod:`.result` (:class:`CalibrationRun`).
 """
 
 from .compensate import Compensation, CompensationModel, CompensationOptions, compensate, compensation_model
@@ -41,9 +43,13 @@ from .model import (
     unknown_units,
 )
 from .planning import PLAN_CRITERIA, PlanOptions, PosePlan, plan_poses
+from .result import STATUSES
+from .selection import select_errors
 from .setup import MeasurementSetup, row_weights
 from .simulate import SimulatedData, random_poses, simulate
+from .trust import CalibrationWarning, Plausibility, trusted_fit
 from .workflow import (
+    CalibrationOptions,
     CalibrationRun,
     calibrate,
     initial_frames,
@@ -51,6 +57,7 @@ from .workflow import (
     prior_sigmas,
     random_frames,
     split,
+    start_identifiability,
     truth_dict,
 )
 
@@ -59,8 +66,11 @@ __all__ = [
     "LOSSES",
     "PLAN_CRITERIA",
     "POSE_FRAME_UNKNOWNS",
+    "STATUSES",
     "Calibration",
+    "CalibrationOptions",
     "CalibrationRun",
+    "CalibrationWarning",
     "Compensation",
     "CompensationModel",
     "CompensationOptions",
@@ -71,6 +81,7 @@ __all__ = [
     "MeasurementSetup",
     "Measurements",
     "PlanOptions",
+    "Plausibility",
     "PosePlan",
     "SimulatedData",
     "analyse_jacobian",
@@ -102,8 +113,11 @@ __all__ = [
     "rotation_exp_rows",
     "rotation_log",
     "row_weights",
+    "select_errors",
     "simulate",
     "split",
+    "start_identifiability",
+    "trusted_fit",
     "truth_dict",
     "unknown_names",
     "unknown_units",

@@ -11,6 +11,7 @@ import scipy.optimize
 
 from kinerr import _html
 from kinerr.errors import KinerrError
+from kinerr.limits import MIN_F_SCALE_MM
 from kinerr.units import DEG
 
 from .identifiability import Identifiability, analyse_jacobian, identifiability
@@ -52,7 +53,8 @@ class FitOptions:
     Raises
     ------
     KinerrError
-        An unknown loss, or method ``"lm"`` with a robust loss.
+        An unknown loss, method ``"lm"`` with a robust loss, or ``f_scale`` not finite or below
+        :data:`~kinerr.limits.MIN_F_SCALE_MM`.
     """
 
     loss: str = "linear"
@@ -61,6 +63,9 @@ class FitOptions:
     max_nfev: int | None = None
 
     def __post_init__(self):
+        scale = float(self.f_scale)
+        if not (math.isfinite(scale) and scale >= MIN_F_SCALE_MM):
+            raise KinerrError(f"f_scale: expected a finite residual scale >= {MIN_F_SCALE_MM:g} mm, got {scale:g}")
         if self.loss not in LOSSES:
             raise KinerrError(f"unknown loss {self.loss!r} (use {', '.join(LOSSES)})")
         if self.method == "lm" and self.loss != "linear":
@@ -351,6 +356,7 @@ def identify(
     options: FitOptions | None = None,
     tolerance: float = 1e-9,
     parameters=None,
+    hold=(),
 ) -> Calibration:
     """Fit the identifiable errors, ``B`` and ``t`` to position (or pose) measurements.
 
@@ -396,6 +402,9 @@ def identify(
         Rank tolerance of :func:`identifiability`.
     parameters : array (p,), optional
         Nominal parameters in the robot's order; default the robot's.
+    hold : sequence of str
+        Errors held at 0 (not fitted) even where identifiable (the poorly identified
+        ones of :func:`~kinerr.analysis.calibration.trust.trusted_fit`).
 
     Returns
     -------
@@ -405,7 +414,7 @@ def identify(
     ------
     KinerrError
         Measurements of the wrong shape for the poses, sigmas that are not
-        positive (one number or one per pose).
+        positive (one number or one per pose), a held name that is not an error.
 
     Notes
     -----
@@ -421,6 +430,11 @@ def identify(
     mm = measurement_model(model)
     analysis = identifiability(mm, q_poses, setup, tolerance=tolerance, parameters=parameters)
     mask = analysis.identifiable_mask()
+    held = set(hold)
+    unknown = sorted(held - set(analysis.names[: mm.n_errors]))
+    if unknown:
+        raise KinerrError(f"hold: {unknown[0]!r} is not an error of the model")
+    mask &= np.array([name not in held for name in analysis.names])
     return _fit(mm, q_poses, measured, setup, mask, analysis, options, parameters)
 
 

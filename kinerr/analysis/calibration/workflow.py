@@ -21,17 +21,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
-from kinerr import _html
 from kinerr.errors import KinerrError
 from kinerr.units import DEG
 
+from . import selection as _selection
+from . import trust
 from .identifiability import identifiability
 from .identify import Calibration, FitOptions, identify, register
 from .measurements import Measurements
 from .model import MeasurementModel, frame_matrix, measurement_model, predict, rotation_exp_rows
+from .result import CalibrationRun
 from .setup import MeasurementSetup
 from .simulate import random_poses
 
@@ -45,124 +48,6 @@ OUTLIER_FLOOR_MM = 1e-6
 ROBUST_SCALE_ROUNDS = 5
 #: Random poses used to find how many unknowns the robot's data can identify at best.
 GENERIC_POSES = 60
-
-
-@dataclass(frozen=True)
-class CalibrationRun:
-    """The result of :func:`calibrate` (its :meth:`to_dict` is ``kinerr calibrate``'s JSON).
-
-    Attributes
-    ----------
-    robot, error_model : str
-        The robot's name and its error model.
-    calibration, registration : Calibration
-        The fit with the errors, and the registration-only fit (nominal geometry).
-    fit, holdout : Measurements
-        The rows fitted and the rows held out (possibly none).
-    rms_mm, max_mm : dict
-        ``fit_before``, ``fit_after``, ``holdout_before``, ``holdout_after`` (None without held-out rows).
-    outliers : tuple of int
-        Data rows of the measurement file (1-based, header not counted) with a large residual.
-    loss : str
-        The loss of the fit (:data:`LOSSES`).
-    prior : bool
-        A MAP fit with a prior on the errors (``MeasurementSetup.prior_sigma``).
-    """
-
-    robot: str
-    error_model: str
-    calibration: Calibration
-    registration: Calibration
-    fit: Measurements
-    holdout: Measurements
-    rms_mm: dict
-    max_mm: dict
-    outliers: tuple
-    loss: str
-    prior: bool = False
-
-    def error_rows(self) -> list[dict]:
-        """One row per error: name, unit, value, std, status, reason."""
-        c = self.calibration
-        m = len(c.errors)
-        why = {d.name: d for d in (c.identifiability.unidentifiable if c.identifiability else ())}
-        rows = []
-        for k in range(m):
-            name = c.names[k]
-            if name in c.fitted:
-                status, reason, std = "identified", "", float(c.standard_errors[k])
-            else:
-                status, std = "fixed", None
-                d = why.get(name)
-                if d is None or d.reason == "zero":
-                    reason = "does not move the measured point (zero column): fixed at 0"
-                else:
-                    combination = " + ".join(f"{coef:.6g}·{other}" for other, coef in d.combination)
-                    reason = f"depends on others: its column = {combination or '0'}; fixed at 0"
-            rows.append(
-                {
-                    "name": name,
-                    "unit": c.units[k],
-                    "value": float(c.errors[k]),
-                    "std": std,
-                    "status": status,
-                    "reason": reason,
-                }
-            )
-        return rows
-
-    def _repr_html_(self) -> str:
-        """Jupyter: the errors (value, standard error, status), the instrument frame
-        ``B`` and the target ``t`` (mm), and the RMS and largest position residuals
-        (mm) before (registration only) and after calibration (``kinerr calibrate``)."""
-        c = self.calibration
-        analysis = c.identifiability
-        errors = [
-            [r["name"], r["value"], r["std"], r["unit"], r["status"] + (f": {r['reason']}" if r["reason"] else "")]
-            for r in self.error_rows()
-        ]
-        frame = [[f"row {k + 1}", *map(float, row)] for k, row in enumerate(np.asarray(c.base_frame))]
-        residuals = [
-            [label, *(table[f"{key}_{when}"] for table in (self.rms_mm, self.max_mm) for when in ("before", "after"))]
-            for label, key in (("fit set", "fit"), ("holdout set", "holdout"))
-            if self.rms_mm.get(f"{key}_after") is not None
-        ]
-        rank = f"rank {analysis.rank}, condition number {analysis.condition_number:g}, " if analysis else ""
-        return _html.block(
-            f"{self.robot}: calibration from {len(self.fit)} poses ({len(self.holdout)} held out), "
-            f"{'pose' if self.fit.pose else 'position'} data, loss {self.loss}",
-            _html.paragraph(f"unknowns {len(c.names)}, {rank}error model {self.error_model}"),
-            _html.table(["error", "value", "std", "unit", "status"], errors),
-            _html.table(["B (instrument from {0})", "1", "2", "3", "4 (mm)"], frame),
-            _html.paragraph(f"target t in {{n+1}}: {_html.vector(c.target, 'mm')}"),
-            _html.table(
-                ["position residual", "RMS before", "RMS after", "max before", "max after"],
-                residuals,
-                units=["", "mm", "mm", "mm", "mm"],
-            ),
-            notes=["before = registration only (nominal geometry, B and t fitted); after = calibrated"],
-        )
-
-    def to_dict(self) -> dict:
-        c = self.calibration
-        analysis = c.identifiability
-        errors = {row["name"]: {k: row[k] for k in ("value", "std", "status", "reason")} for row in self.error_rows()}
-        return {
-            "robot": self.robot,
-            "error_model": self.error_model,
-            "measurement": "pose" if self.fit.pose else "position",
-            "poses": {"fit": len(self.fit), "holdout": len(self.holdout)},
-            "errors": errors,
-            "base_frame": np.asarray(c.base_frame).tolist(),
-            "target": [float(v) for v in c.target],
-            **({"target_rotation": np.asarray(c.target_rotation).tolist()} if self.fit.pose else {}),
-            "rank": int(analysis.rank) if analysis else None,
-            "parameters": len(c.names),
-            "condition_number": float(analysis.condition_number) if analysis else None,
-            "rms_mm": dict(self.rms_mm),
-            "max_mm": dict(self.max_mm),
-            "outliers": list(self.outliers),
-        }
 
 
 def _kabsch(points: np.ndarray, measured: np.ndarray) -> np.ndarray:
@@ -382,14 +267,53 @@ def _fit_setup(mm: MeasurementModel, fit: Measurements, setup: MeasurementSetup)
     )
 
 
-def _robust_fit(mm, fit: Measurements, measured, setup: MeasurementSetup, loss: str, f_scale, max_nfev, calibration):
-    """The fit with a robust loss: its residual scale given, or 2.5 robust standard deviations
-    (1.4826 median |r|) of the residuals of ``calibration`` (the plain fit), re-estimated from each
-    robust fit until it settles."""
+def _registered_setup(mm, fit: Measurements, setup: MeasurementSetup):
+    """The setup of the fits with the registration's instrument frame and target as start values,
+    and the registration (:func:`register`)."""
+    fit_setup = _fit_setup(mm, fit, setup)
+    measured = (fit.position, _rotations(fit)) if fit.pose else fit.position
+    registration = register(mm, fit.q, measured, fit_setup)
+    start = registration.target_frame if fit.pose else registration.target
+    return fit_setup.replace(base_frame=registration.base_frame, target=start), registration
+
+
+def start_identifiability(model, fit: Measurements, setup: MeasurementSetup | None = None):
+    """The identifiability that :func:`calibrate` starts from: at the instrument frame and target
+    of the registration of the nominal robot on ``fit`` (free unless known in ``setup``), the
+    rows weighted by the file's sigmas.
+
+    Parameters
+    ----------
+    model : KinematicModel or MeasurementModel
+    fit : Measurements
+    setup : MeasurementSetup, optional
+        As for :func:`calibrate`; default ``MeasurementSetup(pose=fit.pose)``.
+
+    Returns
+    -------
+    Identifiability, MeasurementSetup
+        The analysis, and the setup it was taken at.
+
+    Raises
+    ------
+    KinerrError
+        As :func:`calibrate`'s registration.
+    """
+    mm = measurement_model(model)
+    setup = MeasurementSetup(pose=fit.pose) if setup is None else setup
+    fit_setup, _ = _registered_setup(mm, fit, setup)
+    return identifiability(mm, fit.q, fit_setup), fit_setup
+
+
+def _robust_fit(mm, fit: Measurements, measured, setup: MeasurementSetup, how, calibration, hold):
+    """The fit with a robust loss (``how`` = loss, f_scale, max_nfev), the errors ``hold`` at 0: its
+    residual scale given, or 2.5 robust standard deviations (1.4826 median |r|) of the residuals of
+    ``calibration`` (the plain fit), re-estimated from each robust fit until it settles."""
+    loss, f_scale, max_nfev = how
     scale = f_scale if f_scale is not None else _robust_scale(calibration.residuals)
     for _ in range(1 if f_scale is not None else ROBUST_SCALE_ROUNDS):
         options = FitOptions(loss=loss, f_scale=scale, max_nfev=max_nfev)
-        calibration = identify(mm, fit.q, measured, setup, options=options)
+        calibration = identify(mm, fit.q, measured, setup, options=options, hold=tuple(hold))
         if f_scale is not None:
             break
         previous, scale = scale, _robust_scale(calibration.residuals)
@@ -417,16 +341,50 @@ def _summary(mm: MeasurementModel, fit: Measurements, holdout: Measurements, reg
     return rms, largest, outliers
 
 
+@dataclass(frozen=True)
+class CalibrationOptions:
+    """How :func:`calibrate` fits and checks.
+
+    Parameters
+    ----------
+    loss : str
+        ``"linear"`` or a robust loss (``"huber"``, ``"soft_l1"``, ``"cauchy"``).
+    f_scale : float, optional
+        Residual (mm) beyond which a robust loss down-weights; default 2.5 times
+        the robust standard deviation (1.4826 median absolute residual) of the
+        residuals, first of the plain fit, then of each robust fit until it changes
+        by less than 5 % (at most :data:`ROBUST_SCALE_ROUNDS` fits).
+    max_nfev : int, optional
+        Cap on the solver's function evaluations (a fit that hits it did not converge).
+    plausibility : Plausibility, optional
+        The plausible size of each error (default :class:`~kinerr.analysis.calibration.trust.Plausibility`
+        with the robot file's tolerances, 2 deg and 10 mm): an error whose standard error
+        exceeds it is ``poorly identified``, held at 0 and the fit repeated
+        (:func:`~kinerr.analysis.calibration.trust.trusted_fit`), as is one that is not
+        identifiable at the solution; a value beyond it is flagged.
+    select : str, optional
+        ``"cv"``: choose the errors to fit by k-fold cross-validation on the fit set
+        (:func:`~kinerr.analysis.calibration.selection.select_errors`; the errors left out are
+        ``fixed``); ``"none"``: fit every plausible identifiable error. Default ``"cv"`` with the
+        linear loss when the fit set has at least
+        :data:`~kinerr.analysis.calibration.selection.SELECT_MIN_ROWS` rows, else ``"none"``.
+    """
+
+    loss: str = "linear"
+    f_scale: float | None = None
+    max_nfev: int | None = None
+    plausibility: trust.Plausibility | None = None
+    select: str | None = None
+
+
 def calibrate(
     model,
     fit: Measurements,
     holdout: Measurements | None = None,
     setup: MeasurementSetup | None = None,
     *,
-    loss: str = "linear",
-    f_scale: float | None = None,
+    options: CalibrationOptions | None = None,
     limits=None,
-    max_nfev: int | None = None,
 ) -> CalibrationRun:
     """Calibrate from measurements (module docstring); ``holdout`` may be None or empty.
 
@@ -450,18 +408,11 @@ def calibrate(
         measurement rows weighted by it). ``sigma_mm`` must be None (the
         position sigmas are the file's ``sigma`` column); the noise fields are
         not used. Default ``MeasurementSetup(pose=fit.pose)``.
-    loss : str
-        ``"linear"`` or a robust loss (``"huber"``, ``"soft_l1"``, ``"cauchy"``).
-    f_scale : float, optional
-        Residual (mm) beyond which a robust loss down-weights; default 2.5 times
-        the robust standard deviation (1.4826 median absolute residual) of the
-        residuals, first of the plain fit, then of each robust fit until it changes
-        by less than 5 % (at most :data:`ROBUST_SCALE_ROUNDS` fits).
+    options : CalibrationOptions, optional
+        The loss, its scale, the solver's cap, the plausible sizes and the model selection.
     limits : array (n, 2), optional
         Joint limits (deg, mm) of the random poses that find how many unknowns
         the data can identify at best; default :func:`pose_limits`.
-    max_nfev : int, optional
-        Cap on the solver's function evaluations (a fit that hits it did not converge).
 
     Returns
     -------
@@ -472,51 +423,52 @@ def calibrate(
     KinerrError
         Held-out data of another kind, a setup for another kind of data or with
         ``sigma_mm``, too few or identical poses, an unknown loss, a fit that did
-        not converge.
+        not converge, ``select`` not ``"cv"`` or ``"none"``, or ``"cv"`` with fewer rows than folds.
     """
     setup = MeasurementSetup(pose=fit.pose) if setup is None else setup
+    options = CalibrationOptions() if options is None else options
     mm = measurement_model(model)
-    kin = mm.model
-    pose = fit.pose
     holdout = holdout if holdout is not None else fit.subset([])
-    if len(holdout) and holdout.pose != pose:
-        raise KinerrError(
-            f"{holdout.source}: the held-out data must be of the same kind (position or pose) as the fit data"
-        )
-    if setup.pose != pose:
-        kind = ("position", "pose")
-        raise KinerrError(f"{fit.source}: {kind[pose]} data, but the measurement setup is for {kind[setup.pose]} data")
-    if setup.sigma_mm is not None:
-        raise KinerrError("calibrate: the position sigmas are the measurement file's sigma column (setup.sigma_mm)")
+    _check_data(fit, holdout, setup)
+    select = None if options.select is None else _selection.check_select(options.select, len(fit))
     _check_fit_set(mm, fit, setup, limits)
-    n_fit = len(fit)
-    measured = (fit.position, _rotations(fit)) if pose else fit.position
-    fit_setup = _fit_setup(mm, fit, setup)
-    registration = register(mm, fit.q, measured, fit_setup)
-    start = registration.target_frame if pose else registration.target
-    fit_setup = fit_setup.replace(base_frame=registration.base_frame, target=start)
-    calibration = identify(mm, fit.q, measured, fit_setup, options=FitOptions(max_nfev=max_nfev))
-    prior = setup.prior_sigma
-    if prior is not None:
-        # the measurement noise of the plain fit: weight the rows by it, so that e_j / sigma_j is a true prior
-        scale = 1.0 if fit.sigma is None else fit.sigma
-        noise = max(float(np.sqrt(np.mean((calibration.residuals / np.reshape(scale, (-1, 1))) ** 2))), 1e-9)
-        fit_setup = fit_setup.replace(
-            sigma_mm=noise * (np.ones(n_fit) if fit.sigma is None else fit.sigma),
-            sigma_deg=noise * (1.0 if setup.sigma_deg is None else setup.sigma_deg) if pose else None,
-            prior_sigma=prior,
-        )
-        calibration = identify(mm, fit.q, measured, fit_setup, options=FitOptions(max_nfev=max_nfev))
-    if loss != "linear":
-        calibration = _robust_fit(mm, fit, measured, fit_setup, loss, f_scale, max_nfev, calibration)
+    measured = (fit.position, _rotations(fit)) if fit.pose else fit.position
+    fit_setup, registration = _registered_setup(mm, fit, setup)
+    plausibility = trust.default_plausibility(mm.model) if options.plausibility is None else options.plausibility
+    solver = FitOptions(max_nfev=options.max_nfev)
+
+    def plain(hold, at=fit_setup):
+        return identify(mm, fit.q, measured, at, options=solver, hold=hold)
+
+    trusted = trust.trusted_fit(mm, fit.q, fit_setup, plain, plausibility)
+    if select is None:
+        select = "cv" if options.loss == "linear" and len(fit) >= _selection.SELECT_MIN_ROWS else "none"
+    trusted, selection, not_selected = _selection.refit_selected(
+        mm, fit, fit_setup, trusted, select, plausibility, plain
+    )
+    checks = [trusted]
+    not_chosen = tuple((name, why) for name, why in trusted.held if name in not_selected)
+    if setup.prior_sigma is not None:
+        fit_setup = _prior_setup(fit, fit_setup, setup, trusted.calibration.residuals)
+        checks.append(trust.trusted_fit(mm, fit.q, fit_setup, partial(plain, at=fit_setup), plausibility, trusted.held))
+    if options.loss != "linear":
+        # checked on the robust fits themselves: the plain fit's standard errors carry the outliers
+        first = trusted.calibration
+
+        def robust(hold):
+            how = (options.loss, options.f_scale, options.max_nfev)
+            return _robust_fit(mm, fit, measured, fit_setup, how, first, hold)
+
+        checks.append(trust.trusted_fit(mm, fit.q, fit_setup, robust, plausibility, not_chosen))
+    calibration, held = checks[-1].calibration, checks[-1].held
     if not calibration.success:
         raise KinerrError(
-            f"the solver did not converge (best iterate: RMS {calibration.rms:.6g} mm over {n_fit} poses)"
+            f"the solver did not converge (best iterate: RMS {calibration.rms:.6g} mm over {len(fit)} poses)"
         )
     rms, largest, outliers = _summary(mm, fit, holdout, registration, calibration)
     return CalibrationRun(
-        robot=kin.robot.name,
-        error_model=kin.robot.error_model,
+        robot=mm.model.robot.name,
+        error_model=mm.model.robot.error_model,
         calibration=calibration,
         registration=registration,
         fit=fit,
@@ -524,8 +476,44 @@ def calibrate(
         rms_mm=rms,
         max_mm=largest,
         outliers=outliers,
-        loss=loss,
-        prior=prior is not None,
+        loss=options.loss,
+        prior=setup.prior_sigma is not None,
+        warnings=trust.run_warnings(mm, fit, registration, calibration, checks, rms, setup, plausibility),
+        poorly_identified=tuple((name, why) for name, why in held if name not in not_selected),
+        solution=checks[-1].solution,
+        plausibility=plausibility,
+        selection=selection,
+        not_selected=not_selected,
+    )
+
+
+def _check_data(fit: Measurements, holdout: Measurements, setup: MeasurementSetup) -> None:
+    """The held-out data and the setup are for the fit data's kind; the position sigmas are the file's."""
+    if len(holdout) and holdout.pose != fit.pose:
+        raise KinerrError(
+            f"{holdout.source}: the held-out data must be of the same kind (position or pose) as the fit data"
+        )
+    if setup.pose != fit.pose:
+        kind = ("position", "pose")
+        raise KinerrError(
+            f"{fit.source}: {kind[fit.pose]} data, but the measurement setup is for {kind[setup.pose]} data"
+        )
+    if setup.sigma_mm is not None:
+        raise KinerrError("calibrate: the position sigmas are the measurement file's sigma column (setup.sigma_mm)")
+
+
+def _prior_setup(
+    fit: Measurements, fit_setup: MeasurementSetup, setup: MeasurementSetup, residuals
+) -> MeasurementSetup:
+    """The setup of the MAP fit: ``fit_setup`` (the registered start) with the rows weighted by the
+    measurement noise of the plain fit (its ``residuals``), so that ``e_j / sigma_j`` of the prior
+    ``setup.prior_sigma`` is a true prior."""
+    scale = 1.0 if fit.sigma is None else fit.sigma
+    noise = max(float(np.sqrt(np.mean((residuals / np.reshape(scale, (-1, 1))) ** 2))), 1e-9)
+    return fit_setup.replace(
+        sigma_mm=noise * (np.ones(len(fit)) if fit.sigma is None else fit.sigma),
+        sigma_deg=noise * (1.0 if setup.sigma_deg is None else setup.sigma_deg) if fit.pose else None,
+        prior_sigma=setup.prior_sigma,
     )
 
 

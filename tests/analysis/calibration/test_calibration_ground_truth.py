@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from kinerr.analysis.calibration import (
+    CalibrationOptions,
     FitOptions,
     MeasurementModel,
     MeasurementSetup,
@@ -250,7 +251,7 @@ def gross(models):
 def test_robust_loss_resists_five_percent_gross_errors(gross, loss):
     mm, keep, true_errors = gross["mm"], gross["keep"], gross["errors"]
     # f_scale = 3 sigma: beyond it a residual coordinate is down-weighted
-    run = calibrate(mm, gross["rows"], loss=loss, f_scale=3 * NOISE)
+    run = calibrate(mm, gross["rows"], options=CalibrationOptions(loss=loss, f_scale=3 * NOISE))
     c = run.calibration
     assert c.success
     error = np.abs(c.errors - true_errors)[keep]
@@ -276,7 +277,7 @@ def test_robust_loss_with_the_default_scale_still_beats_the_linear_one(gross, lo
     # Without f_scale the workflow takes 2.5 x the robust deviation of the residuals, first of the
     # plain fit (dragged by the gross errors: about 0.3 mm here), then of each robust fit until the
     # scale settles near the noise; the result is then as good as with f_scale given
-    run = calibrate(gross["mm"], gross["rows"], loss=loss)
+    run = calibrate(gross["mm"], gross["rows"], options=CalibrationOptions(loss=loss))
     error = np.abs(run.calibration.errors - gross["errors"])[gross["keep"]]
     assert run.outliers == gross["bad_rows"]
     assert error.max() < 0.1 * gross["linear_error"]
@@ -296,6 +297,6 @@ def test_a_solver_that_does_not_converge(models):
     with pytest.raises(
         KinerrError, match=r"^the solver did not converge \(best iterate: RMS [0-9.e+-]+ mm over 60 poses\)$"
     ):
-        calibrate(mm, measurements(mm, q, data.measured), max_nfev=1)
+        calibrate(mm, measurements(mm, q, data.measured), options=CalibrationOptions(max_nfev=1))
     # with room to converge, the same data calibrate
     assert calibrate(mm, measurements(mm, q, data.measured)).calibration.success
