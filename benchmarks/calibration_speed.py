@@ -171,7 +171,7 @@ def chain_case(folder: Path, poses: int, repeat: int) -> dict:
 
 def in_process(folder: Path) -> dict:
     """Building the MeasurementModel of the chain in this process: empty cache, then from it."""
-    from kinerr.analysis.calibration.model import MeasurementModel
+    from kinerr.calibration import MeasurementModel
     from kinerr.numeric import llvm_cache
     from kinerr.robot import load_robot
     from kinerr.symbolic import derive_model
