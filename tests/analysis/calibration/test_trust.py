@@ -130,7 +130,9 @@ def test_puma_with_the_target_held_is_within_four_standard_errors(puma):
 def test_statuses_on_clean_data_are_identified_fixed_or_not_observed(puma):
     q = random_poses(puma, 60, pose_limits(puma.model.robot), seed=7)
     B, t = random_frames(8)
-    data = simulate(puma, q, puma.error_vector(PUMA_ERRORS), MeasurementSetup(base_frame=B, target=t, noise_mm=0.01))
+    data = simulate(
+        puma, q, puma.error_vector(PUMA_ERRORS), MeasurementSetup(base_frame=B, target=t, noise_mm=0.01), seed=9
+    )
     run = calibrate(puma, as_data(puma, q, data.measured), options=CalibrationOptions(select="none"))
     assert {r["status"] for r in run.error_rows()} <= {"identified", "fixed", "not observed"}
     assert run.warnings == ()
@@ -143,7 +145,9 @@ def test_plausible_scale_is_the_users_and_the_tolerances(puma):
     q = random_poses(puma, 60, pose_limits(puma.model.robot), seed=7)
     B, t = random_frames(8)
     errors = puma.error_vector(PUMA_ERRORS | {"da2": 3.0})
-    data = as_data(puma, q, simulate(puma, q, errors, MeasurementSetup(base_frame=B, target=t, noise_mm=0.01)).measured)
+    data = as_data(
+        puma, q, simulate(puma, q, errors, MeasurementSetup(base_frame=B, target=t, noise_mm=0.01), seed=9).measured
+    )
     run = calibrate(puma, data, options=CalibrationOptions(select="none"))
     rows = {r["name"]: r for r in run.error_rows()}
     assert rows["da2"]["status"] == "identified"
@@ -211,7 +215,9 @@ def test_holdout_from_another_frame_is_warned_about(puma):
     B, t = random_frames(4)
     B2, _ = random_frames(14)
     errors = puma.error_vector(PUMA_ERRORS)
-    fit = as_data(puma, q, simulate(puma, q, errors, MeasurementSetup(base_frame=B, target=t, noise_mm=0.01)).measured)
+    fit = as_data(
+        puma, q, simulate(puma, q, errors, MeasurementSetup(base_frame=B, target=t, noise_mm=0.01), seed=9).measured
+    )
     held = as_data(puma, other, simulate(puma, other, errors, MeasurementSetup(base_frame=B2, target=t)).measured)
     run = calibrate(puma, fit, held, options=CalibrationOptions(select="none"))
     codes = {w.code: w.message for w in run.warnings}
