@@ -5,7 +5,8 @@ The file is one JSON object: every entry of ``kinerr calibrate --format json``
 (:meth:`~kinerr.analysis.calibration.CalibrationRun.to_dict`, unchanged)
 
 (with pose data, ``"measurement": "pose"``, also ``"target_rotation"``, the
-target's 3x3 rotation in ``{n+1}``), and
+target's 3x3 rotation in ``{n+1}``, and ``"rms_deg"`` and ``"max_deg"``, the RMS
+and largest orientation residual angles in deg with the keys of ``"rms_mm"``), and
 
 * ``"units"``: ``{error name: "deg" | "mm"}``, the unit of each error;
 * ``"loss"``: the loss of the fit (``linear``, ``huber``, ``soft_l1``, ``cauchy``);
@@ -26,7 +27,7 @@ target's 3x3 rotation in ``{n+1}``), and
 
 ``"warnings"`` (``[{"code": ..., "message": ...}, ...]``, what the checks of the
 result found) is read where present. Files written before
-``"residual_vectors"``, ``"orientation_residuals"`` or ``"warnings"`` existed
+``"residual_vectors"``, ``"orientation_residuals"``, ``"rms_deg"`` and ``"max_deg"`` or ``"warnings"`` existed
 still load (without them). Top-level fields this reader does not know (written
 by a newer ``to_dict``) are kept as they are, unchecked but finite.
 
@@ -81,8 +82,10 @@ FIELDS = (
     "residuals",
     "rows",
 )
-#: Entries present with pose data only.
-POSE_FIELDS = ("target_rotation", "orientation_residuals")
+#: Entries present with pose data only (``rms_deg`` and ``max_deg``: the orientation
+#: residual angles of :meth:`~kinerr.analysis.calibration.CalibrationRun.to_dict`,
+#: read where present).
+POSE_FIELDS = ("target_rotation", "orientation_residuals", "rms_deg", "max_deg")
 #: The per-axis residuals, left out of a file that would be too large with them.
 PER_AXIS_FIELDS = ("residual_vectors", "orientation_residuals")
 #: Entries that older files lack (read where present).
@@ -311,6 +314,32 @@ def _vectors(value, field: str, counts: dict, lengths: dict | None) -> dict:
     return out
 
 
+def _orientation_summaries(data: dict, out: dict, counts: dict) -> None:
+    """Pose data: ``rms_deg`` and ``max_deg`` where present (both or neither), each of the
+    :data:`SETS`, and those of ``orientation_residuals`` where that is present."""
+    present = [table for table in ("rms_deg", "max_deg") if table in data]
+    if not present:
+        return
+    if len(present) == 1:
+        raise _Invalid("max_deg" if present == ["rms_deg"] else "rms_deg", "missing (rms_deg and max_deg go together)")
+    vectors = out.get("orientation_residuals")
+    angles = {k: [math.sqrt(sum(v * v for v in row)) for row in vectors[k]] for k in SETS} if vectors else None
+    for table, summary in (("rms_deg", lambda a: math.sqrt(np.mean(np.square(a)))), ("max_deg", max)):
+        entries = _object(data[table], table, SETS)
+        out[table] = {}
+        for k in SETS:
+            field = f"{table}.{k}"
+            held = counts[k.split("_")[0]] > 0
+            value = _number(entries[k], field, 0.0, nullable=not held)
+            if value is not None and not held:
+                raise _Invalid(field, "expected null: there are no held-out poses")
+            if value is not None and angles is not None and not _agrees(value, float(summary(angles[k]))):
+                raise _Invalid(
+                    field, f"{value:.9g} deg is not that of orientation_residuals.{k} ({summary(angles[k]):.9g})"
+                )
+            out[table][k] = value
+
+
 def _check(data) -> dict:
     data = _object(data, "", FIELDS, tuple(data) if isinstance(data, dict) else ())
     out = {
@@ -401,6 +430,8 @@ def _check(data) -> dict:
         out["residual_vectors"] = _vectors(data["residual_vectors"], "residual_vectors", counts, out["residuals"])
     if out["measurement"] == "pose" and "orientation_residuals" in data:
         out["orientation_residuals"] = _vectors(data["orientation_residuals"], "orientation_residuals", counts, None)
+    if out["measurement"] == "pose":
+        _orientation_summaries(data, out, counts)
 
     outliers = _list(data["outliers"], "outliers")
     out["outliers"] = [_integer(v, f"outliers[{k}]", 1) for k, v in enumerate(outliers)]

@@ -56,6 +56,9 @@ def _mm(value) -> str:
     return "-" if value is None else f"{value:.6f}"
 
 
+_deg = _mm  # angles (deg) to the same digits
+
+
 def _solution_lines(run: CalibrationRun) -> list[str]:
     """The rank at the solution when it differs from the start's, the model selection when made."""
     out = []
@@ -99,6 +102,15 @@ def calibration_table(run: CalibrationRun, title: str) -> str:
             f"{part + ' set':<26}{_mm(run.rms_mm[part + '_before']):>12}{_mm(run.rms_mm[part + '_after']):>12}"
             f"{_mm(run.max_mm[part + '_before']):>12}{_mm(run.max_mm[part + '_after']):>12}"
         )
+    if run.rms_deg is not None:
+        lines += [
+            f"{'orientation residual (deg)':<26}{'RMS before':>12}{'RMS after':>12}{'max before':>12}{'max after':>12}"
+        ]
+        for part in ("fit", "holdout"):
+            lines.append(
+                f"{part + ' set':<26}{_deg(run.rms_deg[part + '_before']):>12}{_deg(run.rms_deg[part + '_after']):>12}"
+                f"{_deg(run.max_deg[part + '_before']):>12}{_deg(run.max_deg[part + '_after']):>12}"
+            )
     lines.append("  before = registration only (nominal geometry, B and t fitted); after = calibrated")
     if run.outliers:
         lines.append("outliers (data rows): " + ", ".join(str(r) for r in run.outliers))

@@ -451,3 +451,36 @@ def test_calibrate_select_cv_with_fewer_rows_than_folds(puma_on_axis, tmp_path, 
     small = tmp_path / "small.csv"
     small.write_text("\n".join(puma_on_axis.read_text().splitlines()[:5]) + "\n")
     fails(capsys, "calibrate", "--errors", "dh", "puma-560", small, "--select", "cv", message="fewer than the 5 folds")
+
+
+def test_calibrate_pose_data_reports_orientation_residuals(tmp_path, capsys):
+    csv = tmp_path / "pose.csv"
+    argv = ["simulate-measurements", "puma-560", "--poses", "40", "--seed", "3", "--pose"]
+    assert main([*argv, "--noise", "0", "--noise-deg", "0", "-o", str(csv)]) == 0
+    status, out, err = run(capsys, "calibrate", "puma-560", csv, "--holdout", "0.2")
+    assert status == 0, err
+    lines = out.splitlines()
+    start = lines.index(next(line for line in lines if line.startswith("orientation residual (deg)")))
+    assert lines[start - 3].startswith("position residual (mm)")
+    assert lines[start].split()[3:] == ["RMS", "before", "RMS", "after", "max", "before", "max", "after"]
+    for line, part in zip(lines[start + 1 : start + 3], ("fit set", "holdout set")):
+        assert line.startswith(part)
+        before, after = (float(v) for v in line.split()[2:4])
+        assert before > 1e-3
+        assert after == 0.0
+    status, out, err = run(capsys, "calibrate", "puma-560", csv, "--holdout", "0.2", "--format", "json")
+    assert status == 0, err
+    data = json.loads(out)
+    assert set(data["rms_deg"]) == set(data["max_deg"]) == set(data["rms_mm"])
+    assert data["rms_deg"]["holdout_after"] < 1e-6 < data["rms_deg"]["holdout_before"]
+
+
+def test_calibrate_position_data_have_no_orientation_residuals(simulated, capsys):
+    csv, _ = simulated
+    status, out, err = run(capsys, "calibrate", FANUC, csv)
+    assert status == 0, err
+    assert "orientation residual" not in out
+    status, out, err = run(capsys, "calibrate", FANUC, csv, "--format", "json")
+    assert status == 0, err
+    assert "rms_deg" not in json.loads(out)
+    assert "max_deg" not in json.loads(out)

@@ -32,6 +32,10 @@ class CalibrationRun:
         The rows fitted and the rows held out (possibly none).
     rms_mm, max_mm : dict
         ``fit_before``, ``fit_after``, ``holdout_before``, ``holdout_after`` (None without held-out rows).
+    rms_deg, max_deg : dict or None
+        Pose data: the RMS and largest angle (deg) of the rotation ``R_pred^T R_meas`` between
+        the predicted and the measured orientation, with the keys of ``rms_mm``; None for
+        position data.
     outliers : tuple of int
         Data rows of the measurement file (1-based, header not counted) with a large residual.
     loss : str
@@ -71,6 +75,8 @@ class CalibrationRun:
     plausibility: Plausibility | None = None
     selection: dict | None = None
     not_selected: tuple = ()
+    rms_deg: dict | None = None
+    max_deg: dict | None = None
 
     def error_rows(self) -> list[dict]:
         """One row per error: name, unit, value, std, status (:data:`STATUSES`), reason."""
@@ -111,7 +117,8 @@ class CalibrationRun:
     def _repr_html_(self) -> str:
         """Jupyter: the errors (value, standard error, status), the instrument frame
         ``B`` and the target ``t`` (mm), and the RMS and largest position residuals
-        (mm) before (registration only) and after calibration (``kinerr calibrate``)."""
+        (mm), with pose data also the orientation residual angles (deg), before
+        (registration only) and after calibration (``kinerr calibrate``)."""
         c = self.calibration
         analysis = c.identifiability
         errors = [
@@ -139,8 +146,21 @@ class CalibrationRun:
                 residuals,
                 units=["", "mm", "mm", "mm", "mm"],
             ),
+            *self._orientation_html(),
             notes=["before = registration only (nominal geometry, B and t fitted); after = calibrated"],
         )
+
+    def _orientation_html(self) -> list:
+        """Pose data: the table of the orientation residual angles (deg); else nothing."""
+        if self.rms_deg is None:
+            return []
+        rows = [
+            [label, *(table[f"{key}_{when}"] for table in (self.rms_deg, self.max_deg) for when in ("before", "after"))]
+            for label, key in (("fit set", "fit"), ("holdout set", "holdout"))
+            if self.rms_deg.get(f"{key}_after") is not None
+        ]
+        header = ["orientation residual", "RMS before", "RMS after", "max before", "max after"]
+        return [_html.table(header, rows, units=["", "deg", "deg", "deg", "deg"])]
 
     def to_dict(self) -> dict:
         c = self.calibration
@@ -160,6 +180,7 @@ class CalibrationRun:
             "condition_number": float(analysis.condition_number) if analysis else None,
             "rms_mm": dict(self.rms_mm),
             "max_mm": dict(self.max_mm),
+            **({"rms_deg": dict(self.rms_deg), "max_deg": dict(self.max_deg)} if self.rms_deg is not None else {}),
             "outliers": list(self.outliers),
             "rank_at_solution": int(self.solution.rank) if self.solution else None,
             "condition_number_at_solution": float(self.solution.condition_number) if self.solution else None,

@@ -33,7 +33,7 @@ from . import trust
 from .identifiability import identifiability
 from .identify import Calibration, FitOptions, identify, register
 from .measurements import Measurements
-from .model import MeasurementModel, frame_matrix, measurement_model, predict, rotation_exp_rows
+from .model import MeasurementModel, frame_matrix, measurement_model, predict, rotation_exp_rows, rotation_log
 from .result import CalibrationRun
 from .setup import MeasurementSetup
 from .simulate import random_poses
@@ -112,6 +112,14 @@ def initial_frames(
 def _residual_distances(mm: MeasurementModel, data: Measurements, fit: Calibration, errors) -> np.ndarray:
     predicted = predict(mm, data.q, errors, fit.base_frame, fit.target)
     return np.linalg.norm(predicted - data.position, axis=1)
+
+
+def _orientation_angles(mm: MeasurementModel, data: Measurements, fit: Calibration, errors) -> np.ndarray:
+    """Pose data: the angle (deg) of ``R_pred^T R_meas`` of every pose, the length of its
+    orientation residual ``log(R_pred^T R_meas)`` (as the saved ``orientation_residuals``)."""
+    predicted = predict(mm, data.q, errors, fit.base_frame, fit.target_frame, pose=True)
+    relative = np.transpose(predicted[:, :3, :3], (0, 2, 1)) @ _rotations(data)
+    return np.linalg.norm(rotation_log(relative), axis=1) / DEG
 
 
 def _rotations(data: Measurements) -> np.ndarray:
@@ -323,22 +331,28 @@ def _robust_fit(mm, fit: Measurements, measured, setup: MeasurementSetup, how, c
 
 
 def _summary(mm: MeasurementModel, fit: Measurements, holdout: Measurements, registration, calibration):
-    """RMS and largest residual distances (mm) before and after, and the outlier rows of the fit set."""
+    """RMS and largest residual distances (mm) before and after, the outlier rows of the fit
+    set, and with pose data the RMS and largest orientation residual angles (deg), else None."""
     zero = np.zeros(mm.n_errors)
-    d = {
-        "fit_before": _residual_distances(mm, fit, registration, zero),
-        "fit_after": _residual_distances(mm, fit, calibration, calibration.errors),
-    }
-    if len(holdout):
-        d["holdout_before"] = _residual_distances(mm, holdout, registration, zero)
-        d["holdout_after"] = _residual_distances(mm, holdout, calibration, calibration.errors)
     keys = ("fit_before", "fit_after", "holdout_before", "holdout_after")
-    rms = {k: _rms(d[k]) if k in d else None for k in keys}
-    largest = {k: (float(d[k].max()) if k in d else None) for k in keys}
+
+    def residuals(of):
+        d = {"fit_before": of(mm, fit, registration, zero), "fit_after": of(mm, fit, calibration, calibration.errors)}
+        if len(holdout):
+            d["holdout_before"] = of(mm, holdout, registration, zero)
+            d["holdout_after"] = of(mm, holdout, calibration, calibration.errors)
+        rms = {k: _rms(d[k]) if k in d else None for k in keys}
+        largest = {k: (float(d[k].max()) if k in d else None) for k in keys}
+        return d, rms, largest
+
+    d, rms, largest = residuals(_residual_distances)
     after = d["fit_after"]
     bound = max(OUTLIER_FACTOR * float(np.median(after)), OUTLIER_FLOOR_MM)
     outliers = tuple(fit.rows[k] for k in np.flatnonzero(after > bound))
-    return rms, largest, outliers
+    rms_deg = largest_deg = None
+    if fit.pose:
+        _, rms_deg, largest_deg = residuals(_orientation_angles)
+    return rms, largest, outliers, rms_deg, largest_deg
 
 
 @dataclass(frozen=True)
@@ -465,7 +479,7 @@ def calibrate(
         raise KinerrError(
             f"the solver did not converge (best iterate: RMS {calibration.rms:.6g} mm over {len(fit)} poses)"
         )
-    rms, largest, outliers = _summary(mm, fit, holdout, registration, calibration)
+    rms, largest, outliers, rms_deg, largest_deg = _summary(mm, fit, holdout, registration, calibration)
     return CalibrationRun(
         robot=mm.model.robot.name,
         error_model=mm.model.robot.error_model,
@@ -476,6 +490,8 @@ def calibrate(
         rms_mm=rms,
         max_mm=largest,
         outliers=outliers,
+        rms_deg=rms_deg,
+        max_deg=largest_deg,
         loss=options.loss,
         prior=setup.prior_sigma is not None,
         warnings=trust.run_warnings(mm, fit, registration, calibration, checks, rms, setup, plausibility),
