@@ -13,12 +13,12 @@ from dataclasses import replace
 import matplotlib.legend
 import numpy as np
 import pytest
+from helpers.cli import run
 from helpers.dynamics_oracle import add_random_inertials, pinocchio_dynamics
 from helpers.oracles import inputs_dict, random_robot_data, relative_difference
 
 from kinerr.analysis import Profile, evaluate_trajectory, waypoint_trajectory
 from kinerr.analysis.trajectory import torques_csv, trajectory_torques
-from kinerr.cli import main
 from kinerr.errors import KinerrError
 from kinerr.numeric import DynamicsEvaluator, analyze_dynamics, batch_torques, example_inputs
 from kinerr.robot import load_robot, robot_from_dict
@@ -182,12 +182,6 @@ def test_trajectory_torques_are_analyze_dynamics_at_each_sample(puma_compiled):
     assert header[:2] == ["t", "nominal_tau1"]
     assert header[-1] == "delta_tau6"
     assert len(header) == 1 + 3 * robot.n
-
-
-def run(capsys, *argv):
-    status = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def _read_csv(path):

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import sympy
 from helpers import ROOT
+from helpers.cli import run
 
-from kinerr.cli import main
 from kinerr.errors import KinerrError
 from kinerr.numeric import analyze, example_inputs
 from kinerr.output import load_workspace
@@ -20,12 +20,6 @@ from kinerr.symbolic import QUANTITIES, derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
 FANUC_TOML = (ROOT / "kinerr" / "robot" / "builtin" / f"{FANUC}.toml").read_text()
-
-
-def run(capsys, *argv):
-    status = main(list(argv))
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def test_analyze_default_prints_the_fanuc_table(capsys):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers.cli import fails, run
 
 from kinerr.analysis.calibration import measurement_model, predict, read_measurements
 from kinerr.cli import main
@@ -15,22 +16,6 @@ from kinerr.robot import load_robot
 from kinerr.symbolic import derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
-
-
-def run(capsys, *argv):
-    status = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return status, out, err
-
-
-def fails(capsys, *argv, message):
-    status, out, err = run(capsys, *argv)
-    assert status == 2, (out, err)
-    assert err.count("\n") == 1, err
-    assert err.startswith("kinerr: error: "), err
-    assert message in err, err
-    assert "Traceback" not in err
-    return err
 
 
 @pytest.fixture(scope="module")

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers.cli import fails, run
 
 from kinerr.analysis.calibration.measurements import read_measurements
 from kinerr.cli import main
@@ -13,21 +14,6 @@ from kinerr.errors import KinerrNote
 from kinerr.robot import load_robot
 
 FANUC = "fanuc-lr-mate-100ib"
-
-
-def run(capsys, *argv):
-    status = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return status, out, err
-
-
-def fails(capsys, *argv, message):
-    status, out, err = run(capsys, *argv)
-    assert status == 2, (out, err)
-    assert err.count("\n") == 1, err
-    assert err.startswith("kinerr: error: "), err
-    assert message in err, err
-    return err
 
 
 def _simulate(capsys, path, *extra):

@@ -20,11 +20,11 @@ from importlib import resources
 import numpy as np
 import pytest
 from helpers.chain_oracle import joint_numbers, numeric_placements
+from helpers.cli import run
 from helpers.dynamics_oracle import add_random_inertials, pinocchio_dynamics
 from helpers.oracles import inputs_dict, random_robot_data, relative_difference, rodrigues
 from scipy.io import loadmat, savemat
 
-from kinerr.cli import main
 from kinerr.numeric import DynamicsEvaluator, example_inputs, mass_matrix_at, torque_terms, with_overrides
 from kinerr.robot import JointType, load_robot, robot_from_dict, robot_from_toml_text, robot_text_from_urdf
 from kinerr.symbolic import derive_dynamics
@@ -32,12 +32,6 @@ from kinerr.symbolic import derive_dynamics
 RTOL = 1e-9
 G = 9.80665
 WRENCH = [12.5, -7.0, 30.0, 1.5, -2.25, 0.75]  # N, N m in {n+1}
-
-
-def run(capsys, *argv):
-    status = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def refused(capsys, *argv, match: str) -> str:

@@ -5,20 +5,14 @@ import json
 import numpy as np
 import pytest
 import sympy
+from helpers.cli import run
 from helpers.latex import compile_latex
 
-from kinerr.cli import main
 from kinerr.display import derivation
 from kinerr.robot import load_robot
 from kinerr.symbolic import QUANTITIES, derive_model
 
 FANUC = "fanuc-lr-mate-100ib"
-
-
-def run(capsys, *argv):
-    status = main(list(argv))
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def test_latex_document_compiles(capsys, tmp_path):

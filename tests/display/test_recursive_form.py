@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 import symengine as se
 from helpers import ROOT, puma_data
+from helpers.cli import run
 from helpers.dynamics_oracle import add_random_inertials, pinocchio_dynamics
 from helpers.latex import compile_latex
 from helpers.oracles import inputs_dict, random_robot_data
 
 import kinerr.display.printing as printing
-from kinerr.cli import main
 from kinerr.display import derivation, recursive_dynamics, recursive_form
 from kinerr.display.derivation import frame_matrices
 from kinerr.numeric import DynamicsEvaluator, Evaluator, example_inputs
@@ -267,12 +267,6 @@ def test_operation_counts_by_hand():
 
 
 # ------------------------------------------------------------------ command line
-
-
-def run(capsys, *argv):
-    status = main(list(argv))
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def test_cli_formats(capsys, tmp_path):

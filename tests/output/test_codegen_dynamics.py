@@ -15,10 +15,10 @@ from importlib import resources
 import numpy as np
 import pytest
 import symengine as se
+from helpers.cli import run
 from helpers.dynamics_oracle import add_random_inertials, pinocchio_dynamics
 from helpers.oracles import inputs_dict, random_robot_data, relative_difference
 
-from kinerr.cli import main
 from kinerr.errors import KinerrError
 from kinerr.numeric import DynamicsEvaluator, Inputs, analyze_dynamics, error_symbols, example_inputs
 from kinerr.output.codegen import (
@@ -332,12 +332,6 @@ def test_a_number_that_is_not_finite_is_refused():
     poisoned = replace(model, tau=(model.tau[0] + se.nan, *model.tau[1:]))
     with pytest.raises(KinerrError, match=r"tau_nominal\[0\] holds nan, not a finite number"):
         dynamics_program(poisoned)
-
-
-def run(capsys, *argv):
-    status = main(list(argv))
-    captured = capsys.readouterr()
-    return status, captured.out, captured.err
 
 
 def test_cli_writes_c_header_and_source(tmp_path, capsys):

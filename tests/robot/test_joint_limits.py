@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers.cli import run
 from lxml import etree
 
-from kinerr.cli import main
 from kinerr.errors import KinerrError
 from kinerr.output import urdf_from_robot
 from kinerr.robot import builtin_robot_names, load_robot, robot_from_toml_text, robot_text_from_urdf
@@ -67,12 +67,6 @@ limits = [0, 400]
 [example]
 q = [10, 20, 30]
 """
-
-
-def run(capsys, *argv):
-    status = main(list(argv))
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def _with(text: str, old: str, new: str) -> str:

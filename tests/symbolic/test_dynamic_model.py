@@ -11,10 +11,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from helpers import puma_data
+from helpers.cli import run
 from helpers.dynamics_oracle import add_random_inertials, pinocchio_dynamics, random_body
 from helpers.oracles import inputs_dict, random_robot_data, relative_difference
 
-from kinerr.cli import main
 from kinerr.errors import KinerrError
 from kinerr.numeric import (
     TORQUE_TERMS,
@@ -221,12 +221,6 @@ def test_power_balance_without_friction(seed):
 def test_no_inertial_data_is_refused_by_the_library():
     with pytest.raises(KinerrError, match="has no inertial data"):
         derive_dynamics(load_robot("fanuc-lr-mate-100ib"))
-
-
-def run(capsys, *argv):
-    status = main(list(argv))
-    out, err = capsys.readouterr()
-    return status, out, err
 
 
 def test_cli_table(capsys):
