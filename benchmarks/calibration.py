@@ -63,20 +63,9 @@ import textwrap
 import time
 from pathlib import Path
 
+import blas_threads
 
-def _blas_threads_from_argv() -> str | None:
-    """``--blas-threads N``: set before numpy loads OpenBLAS (its thread count is fixed then)."""
-    for k, arg in enumerate(sys.argv):
-        if arg == "--blas-threads" and k + 1 < len(sys.argv):
-            return sys.argv[k + 1]
-        if arg.startswith("--blas-threads="):
-            return arg.split("=", 1)[1]
-    return None
-
-
-if _blas_threads_from_argv():
-    for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[_name] = _blas_threads_from_argv()
+blas_threads.apply_from_argv()
 
 import numpy as np
 

@@ -52,19 +52,10 @@ import tempfile
 import time
 from pathlib import Path
 
+import blas_threads
 
-def _blas_threads_from_argv() -> str | None:
-    for k, arg in enumerate(sys.argv):
-        if arg == "--blas-threads" and k + 1 < len(sys.argv):
-            return sys.argv[k + 1]
-        if arg.startswith("--blas-threads="):
-            return arg.split("=", 1)[1]
-    return None
-
-
-if __name__ == "__main__" and _blas_threads_from_argv():
-    for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[_name] = _blas_threads_from_argv()
+if __name__ == "__main__":
+    blas_threads.apply_from_argv()
 
 import numpy as np
 
