@@ -64,7 +64,11 @@ def _solution_lines(run: CalibrationRun) -> list[str]:
     out = []
     start, solution = run.calibration.identifiability, run.solution
     if solution is not None and (solution.rank, solution.identifiable) != (start.rank, start.identifiable):
-        out.append(f"  at the solution: rank {solution.rank}, condition number {solution.condition_number:.6g}")
+        fitted = len(run.calibration.fitted)
+        out.append(
+            f"  at the solution: rank {solution.rank} of the {fitted} fitted unknowns, "
+            f"condition number {solution.condition_number:.6g}"
+        )
     if run.selection is not None:
         sel = run.selection
         out.append(f"  errors chosen by {sel['folds']}-fold cross-validation: {sel['chosen']}")

@@ -381,10 +381,11 @@ def significance_warning(c: Calibration, plausibility: Plausibility) -> Calibrat
     )
 
 
-def run_warnings(mm, fit, registration, calibration, checks, rms, setup, plausibility) -> tuple:
+def run_warnings(mm, fit, registration, calibration, checks, rms, setup, plausibility, poorly) -> tuple:
     """The warnings of a calibration run (:func:`~kinerr.analysis.calibration.calibrate`), in a fixed
     order: units, target, condition, the checks' own (``checks``: the :class:`TrustedFit` of each
-    stage), plausibility, significance, the errors held, the held-out data."""
+    stage), plausibility, significance, the errors held as poorly identified (``poorly``: (name,
+    why) pairs; not those the model selection left out), the held-out data."""
     predicted = predict(mm, fit.q, np.zeros(mm.n_errors), np.eye(4), registration.target)
     found = [units_warning(predicted, fit.position, rms["fit_before"])]
     found.append(target_warning(mm, fit.q, calibration, setup.target_known))
@@ -392,7 +393,7 @@ def run_warnings(mm, fit, registration, calibration, checks, rms, setup, plausib
     found += [w for check in checks for w in check.warnings]
     found.append(plausibility_warning(calibration, plausibility))
     found.append(significance_warning(calibration, plausibility))
-    held = [name for name, _ in checks[-1].held]
+    held = [name for name, _ in poorly]
     if held:
         found.append(
             CalibrationWarning(

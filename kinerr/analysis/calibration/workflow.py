@@ -475,6 +475,7 @@ def calibrate(
 
         checks.append(trust.trusted_fit(mm, fit.q, fit_setup, robust, plausibility, not_chosen))
     calibration, held = checks[-1].calibration, checks[-1].held
+    poorly = tuple((name, why) for name, why in held if name not in not_selected)
     if not calibration.success:
         raise KinerrError(
             f"the solver did not converge (best iterate: RMS {calibration.rms:.6g} mm over {len(fit)} poses)"
@@ -494,8 +495,8 @@ def calibrate(
         max_deg=largest_deg,
         loss=options.loss,
         prior=setup.prior_sigma is not None,
-        warnings=trust.run_warnings(mm, fit, registration, calibration, checks, rms, setup, plausibility),
-        poorly_identified=tuple((name, why) for name, why in held if name not in not_selected),
+        warnings=trust.run_warnings(mm, fit, registration, calibration, checks, rms, setup, plausibility, poorly),
+        poorly_identified=poorly,
         solution=checks[-1].solution,
         plausibility=plausibility,
         selection=selection,

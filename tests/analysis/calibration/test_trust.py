@@ -308,3 +308,21 @@ def test_candidates_are_nested_and_start_with_registration():
     assert all(a <= b for a, b in itertools.pairwise(sets))
     assert out[-2][0] == "plausible set"
     assert out[-1][0] == "every identifiable error"
+
+
+def test_errors_left_out_by_the_selection_are_not_called_poorly_identified(puma):
+    # a robot without errors: cross-validation keeps registration only; the errors it leaves out
+    # are "fixed" (not chosen), never "poorly identified", and no poorly-identified warning names them
+    q = random_poses(puma, 60, pose_limits(puma.model.robot), seed=11)
+    B, t = random_frames(12)
+    zero = np.zeros(puma.n_errors)
+    data = as_data(
+        puma, q, simulate(puma, q, zero, MeasurementSetup(base_frame=B, target=t, noise_mm=0.01), seed=13).measured
+    )
+    run = calibrate(puma, data)
+    assert run.selection["chosen"] == "registration only"
+    assert run.not_selected
+    assert run.poorly_identified == ()
+    assert "poorly-identified" not in {w.code for w in run.warnings}
+    statuses = {r["name"]: r["status"] for r in run.error_rows()}
+    assert {statuses[name] for name in run.not_selected} == {"fixed"}
