@@ -88,3 +88,21 @@ def print_json(obj, what: str = "the result") -> None:
     """``obj`` as JSON on stdout, after checking that every number in it is finite."""
     require_finite(obj, what)
     sys.stdout.write(json.dumps(obj, indent=1, allow_nan=False) + "\n")
+
+
+def add_quiet_argument(parser) -> None:
+    """``-q/--quiet``: no ``wrote PATH (what)`` line for the files the command writes."""
+    parser.add_argument(
+        "-q", "--quiet", action="store_true", help="do not print a 'wrote PATH (what)' line for each file written"
+    )
+
+
+def wrote(args, path, what: str = "", stream=None) -> None:
+    """One line ``wrote PATH (what)`` for a file the command has written, unless ``--quiet``
+    (:func:`add_quiet_argument`) was given: on stdout, or on stderr where stdout carries the
+    command's result as data (``--format json``; ``stream`` to choose)."""
+    if getattr(args, "quiet", False):
+        return
+    if stream is None:
+        stream = sys.stderr if getattr(args, "format", None) == "json" else sys.stdout
+    print(f"wrote {path}" + (f" ({what})" if what else ""), file=stream)

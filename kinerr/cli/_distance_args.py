@@ -15,7 +15,7 @@ from kinerr.limits import MAX_COORDINATE_MM, require_finite
 from kinerr.output import write_files_atomically
 
 from ._calibration_args import point_from_text
-from ._common import number
+from ._common import number, wrote
 
 #: The random zero offset of simulated distances (mm): uniform in this range.
 RANDOM_ZERO_OFFSET_MM = (0.0, 100.0)
@@ -99,7 +99,8 @@ def write_simulated_distances(args, model, robot, q, errors, target, noise, unit
     require_finite(truth, "the truth file")
     truth_path = Path(out).with_suffix(".truth.json")
     write_files_atomically({truth_path: json.dumps(truth, indent=1, allow_nan=False) + "\n", Path(out): text})
-    print(f"wrote {out} ({len(q)} postures) and the truth {truth_path}")
+    wrote(args, out, f"{len(q)} simulated distances")
+    wrote(args, truth_path, "the truth: the errors and the setup that made them")
     return 0
 
 

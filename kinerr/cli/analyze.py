@@ -10,7 +10,7 @@ from kinerr.output import analysis_table, check_workspace_path, save_workspace
 from kinerr.symbolic import derive_model
 
 from ._analysis_args import add_configuration_arguments, inputs_from_args
-from ._common import add_robot_argument, print_json, robot_from_args
+from ._common import add_quiet_argument, add_robot_argument, print_json, robot_from_args, wrote
 from ._compliance_args import robot_compliance_dq
 
 
@@ -25,6 +25,7 @@ def register(sub) -> None:
     add_configuration_arguments(parser)
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.add_argument("--save", metavar="FILE", help="also save the workspace to FILE (.json or .mat)")
+    add_quiet_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -58,6 +59,8 @@ def run(args) -> int:
         print(analysis_table(result, f"{robot.title} ({robot.name})"))
         if compliance is not None:
             print(_compliance_line(robot, compliance))
+    if args.save is not None:
+        wrote(args, args.save, "workspace: the model and this analysis")
     return 0
 
 

@@ -20,12 +20,12 @@ from kinerr.errors import KinerrError
 from kinerr.limits import require_finite
 from kinerr.output import check_destinations, write_files_atomically
 from kinerr.output.calibrated import calibrated_robot_text
-from kinerr.output.calibration_report import calibration_result_json
+from kinerr.output.calibration_report import calibration_result_json, calibration_result_mat
 from kinerr.output.calibration_tables import calibration_table
 from kinerr.symbolic import derive_model
 
 from ._calibration_args import add_unit_arguments, file_units, frame_from_text, targets_from_text
-from ._common import add_robot_argument, number, print_json, robot_from_args, seed
+from ._common import add_quiet_argument, add_robot_argument, number, print_json, robot_from_args, seed, wrote
 from ._compliance_args import add_compliance_arguments, model_from_args
 from ._distance_args import refuse_pose_options
 
@@ -97,9 +97,11 @@ def register(sub) -> None:
     parser.add_argument("-o", "--output", metavar="CALIBRATED.toml", help="write the calibrated robot file")
     parser.add_argument(
         "--save",
-        metavar="RESULT.json",
-        help="write the result with per-pose residuals, for kinerr report --calibration",
+        metavar="RESULT.json|.mat",
+        help="write the result with per-pose residuals (JSON, or a MATLAB .mat file), for kinerr report "
+        "--calibration and kinerr show",
     )
+    add_quiet_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -123,8 +125,8 @@ def run(args) -> int:
     check_destinations([p for p in (out, save) if p is not None])  # before any work (folders refused there)
     if out is not None and out.suffix.lower() != ".toml":
         raise KinerrError(f"-o: {args.output!r}: give the path of a .toml robot file")
-    if save is not None and save.suffix.lower() != ".json":
-        raise KinerrError(f"--save: {args.save!r}: give the path of a .json file")
+    if save is not None and save.suffix.lower() not in (".json", ".mat"):
+        raise KinerrError(f"--save: {args.save!r}: give the path of a .json or .mat file")
     units = file_units(args)
     data = read_measurements(args.measurements, robot, units.length, units.angle)
     if args.sigma_mm is not None:
@@ -221,7 +223,10 @@ def run(args) -> int:
             rms_mm={k: v for k, v in run_.rms_mm.items() if v is not None},
             **extra,
         )
-    result_text = calibration_result_json(run_, measurement) if save is not None else None
+    result_text = None
+    if save is not None:
+        mat = save.suffix.lower() == ".mat"
+        result_text = (calibration_result_mat if mat else calibration_result_json)(run_, measurement)
     files = {}
     if out is not None:
         files[out] = text
@@ -232,4 +237,8 @@ def run(args) -> int:
         print_json(run_.to_dict())
     else:
         print(calibration_table(run_, f"{robot.title} ({robot.name})"))
+    if out is not None:
+        wrote(args, out, "the calibrated robot file")
+    if save is not None:
+        wrote(args, save, "the calibration result, for kinerr report --calibration and kinerr show")
     return 0

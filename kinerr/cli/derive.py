@@ -22,7 +22,7 @@ from kinerr.robot import exact_number
 from kinerr.symbolic import derive_dynamics, derive_model
 from kinerr.units import MM_PER_M
 
-from ._common import add_robot_argument, number, print_json, robot_from_args
+from ._common import add_quiet_argument, add_robot_argument, number, print_json, robot_from_args, wrote
 from ._dynamics_args import require_inertial_data
 
 FORMATS = ("text", "latex", "markdown", "json")
@@ -85,6 +85,7 @@ def register(sub) -> None:
     parser.add_argument("--full", action="store_true", help="with --format text: the full expressions")
     parser.add_argument("--gravity", action="store_true", help="seed vd_0 = [0, 0, g] (Newton-Euler)")
     parser.add_argument("--save", metavar="FILE", help="also save the workspace (FILE.json or FILE.mat)")
+    add_quiet_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -128,6 +129,7 @@ def run(args) -> int:
         form = recursive_form(model, frame, quantities)
         if args.save is not None:
             save_workspace(args.save, model)
+            wrote(args, args.save, "workspace: the model", stream=sys.stderr)  # stdout: the equations
         _print_recursive(args, robot.name, form, frame)
         return 0
     result = derivation(model, frame, quantities)
@@ -161,6 +163,7 @@ def run(args) -> int:
             print(f"kinerr: note: {note}", file=sys.stderr)
     if args.save is not None:
         save_workspace(args.save, model)
+        wrote(args, args.save, "workspace: the model", stream=sys.stderr)  # stdout: the equations
     if out is not None:
         print_json(out)
     elif args.format == "latex":

@@ -12,7 +12,7 @@ from kinerr.symbolic import derive_dynamics
 from kinerr.units import MM_PER_M, STANDARD_GRAVITY
 
 from ._analysis_args import add_configuration_arguments
-from ._common import add_robot_argument, robot_from_args
+from ._common import add_quiet_argument, add_robot_argument, robot_from_args, wrote
 from ._dynamics_args import (
     inputs_with_gravity_in_si,
     payload_from_text,
@@ -52,6 +52,7 @@ def register(sub) -> None:
     parser.add_argument("--terms", action="store_true", help="split tau into inertial, Coriolis, gravity, friction")
     parser.add_argument("--format", choices=("table", "json"), default="table")
     parser.add_argument("--save", metavar="FILE", help="also save the result to FILE (.json or .mat; see kinerr show)")
+    add_quiet_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -75,4 +76,6 @@ def run(args) -> int:
         sys.stdout.write(dynamics_json(data))
     else:
         print(dynamics_text(data, f"{robot.title} ({robot.name})"))
+    if args.save is not None:
+        wrote(args, args.save, "the torques")
     return 0

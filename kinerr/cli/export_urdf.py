@@ -7,9 +7,9 @@ import warnings
 from kinerr.errors import KinerrNote
 from kinerr.numeric import example_inputs, with_overrides
 from kinerr.output import check_destination, urdf_from_robot, write_atomically
-from kinerr.output.urdf import rotor_inertias
+from kinerr.output.urdf import urdf_extension_notes
 
-from ._common import add_robot_argument, assignments, robot_from_args, vector
+from ._common import add_quiet_argument, add_robot_argument, assignments, robot_from_args, vector, wrote
 
 
 def register(sub) -> None:
@@ -28,6 +28,7 @@ def register(sub) -> None:
         "--param", action="append", metavar="NAME=VALUE", help="set a parameter or an error (mm or deg); repeatable"
     )
     parser.add_argument("-o", "--output", metavar="FILE.urdf", required=True, help="the URDF file to write")
+    add_quiet_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -39,18 +40,13 @@ def run(args) -> int:
     )
     text = urdf_from_robot(robot, inputs, real=args.real)  # refuses values that are not finite
     write_atomically(args.output, text)
-    dropped = [
-        f"joint {i}{f' {joint.name!r}' if joint.name else ''} ({ia:g})"
-        for i, (joint, ia) in enumerate(zip(robot.joints, rotor_inertias(robot, inputs)), start=1)
-        if ia != 0.0
-    ]
-    if dropped:  # URDF has no rotor inertia: a dynamics library reading the file gives other torques
+    kept = urdf_extension_notes(robot, inputs)
+    if kept:  # a dynamics library reading the file without the extension gives other torques
         warnings.warn(
-            "URDF cannot hold the drives' rotor inertias Ia (kg m^2), not written: "
-            + ", ".join(dropped)
-            + " (torques computed from this URDF lack Ia qdd)",
+            "URDF cannot hold " + "; and ".join(kept) + ": written in the file's <kinerr> element, which kinerr "
+            "import-urdf reads back (other URDF readers ignore it)",
             KinerrNote,
             stacklevel=1,
         )
-    print(f"wrote {args.output} ({'real' if args.real else 'nominal'} chain, {robot.n} joints)")
+    wrote(args, args.output, f"{'real' if args.real else 'nominal'} chain, {robot.n} joints")
     return 0

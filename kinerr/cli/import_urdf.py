@@ -8,6 +8,8 @@ from kinerr.output import check_destination, write_atomically
 from kinerr.robot import robot_from_toml_text
 from kinerr.robot.urdf import import_urdf
 
+from ._common import add_quiet_argument, wrote
+
 
 def register(sub) -> None:
     parser = sub.add_parser(
@@ -26,6 +28,7 @@ def register(sub) -> None:
         "--tip", metavar="LINK", help="last link of the chain (default: follow the chain while it does not branch)"
     )
     parser.add_argument("-o", "--output", metavar="robot.toml", help="write the file here (default: stdout)")
+    add_quiet_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -38,6 +41,7 @@ def run(args) -> int:
         print(f"kinerr: note: {note}", file=sys.stderr)
     if args.output is not None:
         write_atomically(args.output, text)
+        wrote(args, args.output, "robot file")
     else:
         sys.stdout.write(text)
     return 0

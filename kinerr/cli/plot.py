@@ -12,7 +12,7 @@ from kinerr.output.files import safe_file_name
 from kinerr.symbolic import derive_model
 
 from ._analysis_args import add_configuration_arguments, inputs_from_args
-from ._common import add_robot_argument, number, print_json, robot_from_args
+from ._common import add_quiet_argument, add_robot_argument, number, print_json, robot_from_args, wrote
 
 #: The file types ``-o`` may name, by suffix.
 SUFFIXES = (".png", ".svg", ".html")
@@ -48,6 +48,7 @@ def register(sub) -> None:
         default="table",
         help="what to print once the file is written: one line, or the frames drawn as JSON",
     )
+    add_quiet_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -75,5 +76,5 @@ def run(args) -> int:
     if args.format == "json":
         print_json({"file": str(out), "real": real, **frames.to_dict()})
     else:
-        print(f"wrote {out}" + (f" ({picture.caption})" if real else ""))
+        wrote(args, out, picture.caption if real else "the nominal chain")
     return 0

@@ -25,7 +25,7 @@ from kinerr.output import check_destinations, write_files_atomically
 from kinerr.symbolic import derive_model
 
 from ._calibration_args import add_unit_arguments, file_units, frame_from_text, positive_integer, targets_from_text
-from ._common import add_robot_argument, assignments, number, robot_from_args, seed, vector
+from ._common import add_quiet_argument, add_robot_argument, assignments, number, robot_from_args, seed, vector, wrote
 from ._compliance_args import add_compliance_arguments, compliance_truth, simulated_model, split_compliance_values
 from ._distance_args import add_distance_arguments, check_distance_options, write_simulated_distances
 from ._marker_args import add_marker_arguments, marker_options, marker_targets, marker_visible
@@ -71,6 +71,7 @@ def register(sub) -> None:
     add_compliance_arguments(parser)
     add_distance_arguments(parser, simulate=True)
     parser.add_argument("-o", "--output", metavar="FILE.csv", help="the CSV file (default: standard output)")
+    add_quiet_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -141,5 +142,6 @@ def run(args) -> int:
     require_finite(truth, "the truth file")
     truth_path = out.with_suffix(".truth.json")
     write_files_atomically({truth_path: json.dumps(truth, indent=1, allow_nan=False) + "\n", out: text})
-    print(f"wrote {out} ({len(q)} poses) and the truth {truth_path}")
+    wrote(args, out, f"{len(q)} simulated poses")
+    wrote(args, truth_path, "the truth: the errors and the setup that made them")
     return 0

@@ -20,13 +20,21 @@ from ._analysis_args import (
     integer,
     trajectory_from_args,
 )
-from ._common import add_robot_argument, print_json, robot_from_args
+from ._common import add_quiet_argument, add_robot_argument, print_json, robot_from_args, wrote
 from ._dynamics_args import NO_INERTIAL_DATA, missing_data_message
 
 #: Files written to the output folder.
 FILES = ("trajectory.csv", "contributions.csv", "delta_norms.png", "contributions.png")
 #: Files written besides, with --dynamics.
 DYNAMICS_FILES = ("torques.csv", "torques.png")
+#: What each of them holds, for the lines that say what was written.
+FILE_CONTENTS = (
+    "nominal, real and delta at every sample",
+    "each error's contribution to each delta",
+    "plot of the deltas' norms",
+    "plot of the largest contributions",
+)
+DYNAMICS_FILE_CONTENTS = ("nominal, real and delta torques", "plot of the delta torques")
 
 
 def register(sub) -> None:
@@ -41,6 +49,7 @@ def register(sub) -> None:
     add_trajectory_arguments(parser, required=True)
     add_configuration_arguments(parser, joint_values=False)
     parser.add_argument("-o", "--out-dir", default=".", help="folder for the CSV files and plots (default .)")
+    add_quiet_argument(parser)
     parser.add_argument("--top", default="3", help="error sources per plot panel (default 3)")
     parser.add_argument(
         "--dynamics",
@@ -130,7 +139,7 @@ def run(args) -> int:
             printed["dynamics"] = torques.to_dict()
         require_finite(printed, "the trajectory's result")
     else:
-        printed = trajectory_table(result, paths, top)
+        printed = trajectory_table(result, top)
     _, created = prepare_out_dir(args.out_dir, names)
     try:
         write_files_atomically(dict(zip(paths, contents)))  # all or none
@@ -143,4 +152,6 @@ def run(args) -> int:
         print_json(printed)
     else:
         print(printed)
+    for path, what in zip(paths, FILE_CONTENTS + DYNAMICS_FILE_CONTENTS):
+        wrote(args, path, what)
     return 0

@@ -182,7 +182,7 @@ def torque_tolerance_table(analysis: TorqueToleranceAnalysis, robot: Robot) -> s
     return "\n".join(lines)
 
 
-def trajectory_table(result: TrajectoryResult, files: list[str], count: int = 3) -> str:
+def trajectory_table(result: TrajectoryResult, count: int = 3) -> str:
     """Per quantity: the largest ``|delta|``, when, the RMS, and the top error sources."""
     tr = result.trajectory
     summary = result.summary(count)
@@ -203,5 +203,4 @@ def trajectory_table(result: TrajectoryResult, files: list[str], count: int = 3)
         )
     lines.append("-" * len(header))
     lines.append("delta = nominal - real")
-    lines += [f"wrote {f}" for f in files]
     return "\n".join(lines)

@@ -69,8 +69,10 @@ from kinerr.limits import (
     json_int,
     require_finite,
 )
-from kinerr.robot import read_bounded_text
+from kinerr.robot import read_bounded, read_bounded_text
 from kinerr.units import DEG
+
+from .calibration_mat import calibration_mat_bytes, calibration_mat_data
 
 #: The residual sets, in the order of the report's tables.
 SETS = ("fit_before", "fit_after", "holdout_before", "holdout_after")
@@ -218,6 +220,14 @@ def calibration_result_json(run: CalibrationRun, model) -> str:
             data.pop(key, None)
         text = json.dumps(data, indent=1, allow_nan=False) + "\n"
     return text
+
+
+def calibration_result_mat(run: CalibrationRun, model) -> bytes:
+    """The saved calibration result as a MATLAB data file (:mod:`kinerr.output.calibration_mat`):
+    the record of :func:`calibration_result_dict`, whole, and its numbers as MATLAB variables."""
+    data = calibration_result_dict(run, model)
+    require_finite(data, "the calibration result")
+    return calibration_mat_bytes(data)
 
 
 # ------------------------------------------------------------------ reading
@@ -566,18 +576,26 @@ def calibration_result_from_dict(data, source: str = "<calibration result>") -> 
 
 
 def calibration_result_or_none(path: str | Path) -> dict | None:
-    """The checked calibration result (:func:`calibration_result_from_dict`) if ``path`` is a JSON
-    file that ``kinerr calibrate --save`` could have written: a regular file within
-    :data:`MAX_CALIBRATION_RESULT_BYTES` holding one object with a ``"measurement"`` and no
-    ``"kinerr_workspace"``; else None (anything else is left to the workspace readers). The file is
-    read once."""
+    """The checked calibration result (:func:`calibration_result_from_dict`) if ``path`` is a file
+    that ``kinerr calibrate --save`` could have written: a regular file within
+    :data:`MAX_CALIBRATION_RESULT_BYTES` holding one JSON object with a ``"measurement"`` and no
+    ``"kinerr_workspace"``, or a ``.mat`` file with the variable ``kinerr_calibration``
+    (:mod:`kinerr.output.calibration_mat`); else None (anything else is left to the workspace
+    readers). The file is read once."""
     try:
         info = os.stat(path)
         if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_CALIBRATION_RESULT_BYTES:
             return None
         with open(path, "rb") as handle:
-            data = json.loads(handle.read().decode("utf-8-sig"), parse_int=json_int)
-    except (OSError, ValueError, RecursionError):
+            content = handle.read()
+    except OSError:
+        return None
+    if Path(path).suffix.lower() == ".mat":
+        data = calibration_mat_data(content, str(path), MAX_CALIBRATION_RESULT_BYTES)
+        return None if data is None else calibration_result_from_dict(data, str(path))
+    try:
+        data = json.loads(content.decode("utf-8-sig"), parse_int=json_int)
+    except (ValueError, RecursionError):
         return None
     if not (isinstance(data, dict) and "measurement" in data and "kinerr_workspace" not in data):
         return None
@@ -586,9 +604,16 @@ def calibration_result_or_none(path: str | Path) -> dict | None:
 
 def read_calibration_result(path: str | Path) -> dict:
     """Read and check a saved calibration result file (:func:`calibration_result_from_dict`):
-    a regular file of at most :data:`MAX_CALIBRATION_RESULT_BYTES`."""
+    a regular file of at most :data:`MAX_CALIBRATION_RESULT_BYTES`, JSON or ``.mat``
+    (:mod:`kinerr.output.calibration_mat`)."""
     if Path(path).is_dir():
-        raise KinerrError(f"calibration result {str(path)!r} is a folder; give the path of a .json file")
+        raise KinerrError(f"calibration result {str(path)!r} is a folder; give the path of a .json or .mat file")
+    if Path(path).suffix.lower() == ".mat":
+        content = read_bounded(path, "calibration result", MAX_CALIBRATION_RESULT_BYTES)
+        data = calibration_mat_data(content, str(path), MAX_CALIBRATION_RESULT_BYTES)
+        if data is None:
+            raise KinerrError(f"{path}: not a kinerr calibration result: no variable kinerr_calibration")
+        return calibration_result_from_dict(data, str(path))
     text = read_bounded_text(path, "calibration result", MAX_CALIBRATION_RESULT_BYTES, encoding="utf-8-sig")
     try:
         data = json.loads(text, parse_int=json_int)

@@ -22,7 +22,14 @@ the ``tool`` link's. Expressions are taken at the parameters of the inputs.
 Friction: a joint whose drive has ``fv`` or ``fc`` not zero gets
 ``<dynamics damping="fv" friction="fc"/>`` (N m s/rad and N m, or N s/m and
 N for a prismatic joint: the units of both), as ``import-urdf`` reads it back.
-The rotor inertia ``Ia`` is not written: URDF has none.
+What URDF cannot hold, kinerr writes in a ``<kinerr version="1">`` element
+of the ``<robot>`` (URDF readers ignore elements they do not know;
+:mod:`kinerr.robot.urdf` reads it back): each drive's rotor inertia ``Ia``
+(``<drive joint="joint<i>" rotor_inertia="..."/>``, kg m^2 or kg, the inertia
+Pinocchio calls the joint's ``armature``) and the ``[compliance]`` entries
+(``<compliance joint="joint<i>" c="..." s="..."/>``, c in deg/(N m), s
+dimensionless). :func:`urdf_extension_notes` names them, for the one note the
+command prints.
 """
 
 from __future__ import annotations
@@ -37,6 +44,9 @@ from kinerr.numeric import Inputs, example_inputs
 from kinerr.robot import JointType, Robot, yourdfpy_module
 from kinerr.symbolic import fixed_location, make_symbols, matrix_from_axis_angle, model_terms
 from kinerr.units import DEG, MM_PER_M
+
+#: The version of the ``<kinerr>`` extension element (module docstring).
+EXTENSION_VERSION = 1
 
 
 def _motion(joint, dq: float) -> np.ndarray:
@@ -265,7 +275,54 @@ def urdf_from_robot(robot: Robot, inputs: Inputs | None = None, real: bool = Fal
         load_meshes=False,
     )
     text = model.write_xml_string()
-    return text.decode("utf-8") if isinstance(text, bytes) else text
+    text = text.decode("utf-8") if isinstance(text, bytes) else text
+    rotors = rotor_inertias(robot, inputs)
+    if not (any(rotors) or robot.compliance):
+        return text
+    return _with_extension(text, rotors, robot.compliance)
 
 
-__all__ = ["body_numbers", "drive_numbers", "fixed_locations", "rotor_inertias", "urdf_from_robot"]
+def _with_extension(text: str, rotors: list[float], compliance: tuple) -> str:
+    """``text`` with the ``<kinerr>`` element (module docstring) as the last child of ``<robot>``."""
+    from lxml import etree
+
+    root = etree.fromstring(text.encode("utf-8"))
+    extension = etree.SubElement(root, "kinerr", version=str(EXTENSION_VERSION))
+    for i, ia in enumerate(rotors, start=1):
+        if ia != 0.0:
+            etree.SubElement(extension, "drive", joint=f"joint{i}", rotor_inertia=repr(float(ia)))
+    by_joint: dict[int, dict] = {}
+    for name, value in compliance:
+        by_joint.setdefault(int(name[1:]), {})[name[0]] = repr(float(value))
+    for i in sorted(by_joint):
+        etree.SubElement(extension, "compliance", joint=f"joint{i}", **by_joint[i])
+    etree.indent(root, space="  ")
+    return etree.tostring(root, xml_declaration=True, encoding="utf-8", pretty_print=True).decode("utf-8")
+
+
+def urdf_extension_notes(robot: Robot, inputs: Inputs | None = None) -> list[str]:
+    """What :func:`urdf_from_robot` writes in its ``<kinerr>`` element because URDF has no
+    place for it, one phrase per kind (empty when nothing): for the command's note."""
+    inputs = inputs or example_inputs(robot)
+    notes = []
+    rotors = [
+        f"joint {i}{f' {joint.name!r}' if joint.name else ''} ({ia:g})"
+        for i, (joint, ia) in enumerate(zip(robot.joints, rotor_inertias(robot, inputs)), start=1)
+        if ia != 0.0
+    ]
+    if rotors:
+        notes.append("the drives' rotor inertias Ia (kg m^2; Pinocchio's armature): " + ", ".join(rotors))
+    if robot.compliance:
+        notes.append("the joint compliances of [compliance]: " + ", ".join(f"{k} = {v:g}" for k, v in robot.compliance))
+    return notes
+
+
+__all__ = [
+    "EXTENSION_VERSION",
+    "body_numbers",
+    "drive_numbers",
+    "fixed_locations",
+    "rotor_inertias",
+    "urdf_extension_notes",
+    "urdf_from_robot",
+]

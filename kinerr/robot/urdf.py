@@ -56,6 +56,13 @@ is its drive's viscous ``fv`` (damping, N m s/rad or N s/m) and Coulomb ``fc``
 ``fv``, ``fc`` only for a massless link) when not zero; a value that is not a
 finite number, or is negative, is refused, naming the URDF and the joint.
 
+kinerr's own extension (:func:`_extension`): what a URDF cannot hold and
+``kinerr export-urdf`` writes in a ``<kinerr version="1">`` element of the
+``<robot>`` (:mod:`kinerr.output.urdf`) is read back: ``<drive joint
+rotor_inertia>`` becomes the drive's ``Ia`` (kg m^2, or kg), ``<compliance
+joint c s>`` the ``[compliance]`` entries ``c<i>``, ``s<i>``, ``i`` counted
+along the imported chain. Other URDF readers ignore the element.
+
 Export, which needs the symbolic model, is in :mod:`kinerr.output.urdf`.
 """
 
@@ -93,7 +100,7 @@ def yourdfpy_module():
 
 
 def _load(path: str | Path):
-    """Parse strictly (lxml), then read with yourdfpy, without meshes."""
+    """Parse strictly (lxml), then read with yourdfpy, without meshes: ``(urdf, root element)``."""
     from lxml import etree
 
     path = Path(path)
@@ -115,7 +122,7 @@ def _load(path: str | Path):
             seen.add(name)
     yourdfpy = yourdfpy_module()
     try:
-        return yourdfpy.URDF.load(
+        urdf = yourdfpy.URDF.load(
             io.BytesIO(data),
             build_scene_graph=False,
             load_meshes=False,
@@ -124,6 +131,65 @@ def _load(path: str | Path):
         )
     except Exception as exc:  # yourdfpy raises KeyError, AttributeError, ... on bad elements
         raise KinerrError(f"{path}: malformed URDF: {type(exc).__name__}: {exc}") from None
+    return urdf, root
+
+
+def _extension_number(element, attribute: str, where: str, low: float) -> float:
+    value = element.get(attribute)
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise KinerrError(f"{where}: {attribute}={str(value)[:60]!r} is not a number") from None
+    if not math.isfinite(number) or not low <= number <= MAX_MAGNITUDE:
+        raise KinerrError(f"{where}: {attribute}={number:g} is out of range ({low:g} .. {MAX_MAGNITUDE:g})")
+    return number + 0.0
+
+
+def _extension(root, moving: list, path) -> tuple[dict, dict, list[str]]:
+    """What kinerr's ``<kinerr>`` element holds (kinerr.output.urdf: what URDF cannot):
+    ``({joint index: Ia}, {joint index: {"c": .., "s": ..}}, notes)``, joints counted 1.. along the
+    chain; an entry for a joint outside the chain is left out, with a note. A malformed element
+    (an unknown child or attribute, a number out of range, a joint named twice) is refused."""
+    elements = root.findall("kinerr")
+    if not elements:
+        return {}, {}, []
+    if len(elements) > 1:
+        raise KinerrError(f"{path}: malformed URDF: two <kinerr> elements")
+    extension = elements[0]
+    if extension.get("version") != "1":
+        raise KinerrError(f"{path}: <kinerr version={extension.get('version')!r}>: this kinerr reads version '1'")
+    index = {j.name: i for i, j in enumerate(moving, start=1)}
+    known = {"drive": ("joint", "rotor_inertia"), "compliance": ("joint", "c", "s")}
+    rotors, compliance, outside, seen = {}, {}, [], set()
+    for child in extension:
+        if not isinstance(child.tag, str):  # a comment
+            continue
+        where = f"{path}: <kinerr><{child.tag} joint={child.get('joint')!r}>"
+        if child.tag not in known:
+            raise KinerrError(f"{path}: <kinerr>: unknown element <{child.tag}> (expected drive or compliance)")
+        unknown = sorted(set(child.attrib) - set(known[child.tag]))
+        if unknown or child.get("joint") is None:
+            raise KinerrError(f"{where}: unknown attribute {unknown[0]!r}" if unknown else f"{where}: no joint")
+        name = child.get("joint")
+        if (child.tag, name) in seen:
+            raise KinerrError(f"{where}: given twice")
+        seen.add((child.tag, name))
+        if name not in index:
+            outside.append(name)
+            continue
+        i = index[name]
+        if child.tag == "drive":
+            rotors[i] = _extension_number(child, "rotor_inertia", where, 0.0)
+            continue
+        entry = {}
+        for key, low in (("c", 0.0), ("s", -MAX_MAGNITUDE)):
+            if child.get(key) is not None:
+                entry[key] = _extension_number(child, key, where, low)
+        if "c" in entry and moving[i - 1].type == "prismatic":
+            raise KinerrError(f"{where}: a compliance c is for revolute joints only")
+        compliance[i] = entry
+    notes = [f"<kinerr> entries for joints outside the chain left out: {', '.join(map(repr, outside))}"] * bool(outside)
+    return rotors, compliance, notes
 
 
 def _chain(urdf, base: str | None, tip: str | None, path) -> tuple[list, str]:
@@ -296,7 +362,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     """The robot-file text of :func:`robot_text_from_urdf` and its notes
     (joints held at 0 to fold the bodies behind them into a link; inertias
     kept though they break the triangle inequality), for the caller to show."""
-    urdf = _load(path)
+    urdf, root = _load(path)
     chain, base = _chain(urdf, base, tip, path)
     for j in chain:
         _check_joint_numbers(j, path)
@@ -318,6 +384,8 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     first = chain[0].parent if chain else base
     last = chain[-1].child
     bodies, notes = _chain_bodies(urdf, moving, {j.child for j in chain}, path)
+    rotors, compliance, extension_notes = _extension(root, moving, path)
+    notes = [*notes, *extension_notes]
     lines = [
         f"# Imported from {Path(path).name} by kinerr import-urdf: the chain from link",
         f"# {first!r} to link {last!r}. URDF metres are converted to mm, radians to degrees.",
@@ -372,7 +440,7 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             examples["qd"].append(30.0 if jtype == "revolute" else 100.0)
             examples["qdd"].append(10.0 if jtype == "revolute" else 50.0)
         table += [f'origin = ["x{i}", "y{i}", "z{i}"]', f"rpy = [{', '.join(rpy)}]"]
-        drive = _drive(joint, path) if joint is not None else (0.0, 0.0)
+        drive = (*_drive(joint, path), rotors.get(i, 0.0)) if joint is not None else (0.0, 0.0, 0.0)
         if joint is not None and bodies[i - 1] is _MISSING:
             table += ["[joints.inertial]          # unknown: the URDF's <inertial> is unusable", "missing = true"]
             table += _drive_lines(drive)
@@ -382,6 +450,9 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             table += ["[joints.inertial]          # a massless link: its drive only", *_drive_lines(drive)]
         tables += table
     lines += tables
+    if compliance:
+        lines += ["", "[compliance]              # from the URDF's <kinerr> element: c deg/(N m), s 1"]
+        lines += [f"{key}{i} = {value!r}" for i in sorted(compliance) for key, value in compliance[i].items()]
     lines += [
         "",
         "[example]                 # q in deg (mm for prismatic joints); errors are 0",
@@ -418,10 +489,10 @@ def _drive(joint, path) -> tuple[float, float]:
     return out[0], out[1]
 
 
-def _drive_lines(drive: tuple[float, float]) -> list[str]:
-    """The ``fv``, ``fc`` lines of an ``inertial`` table (none for zero)."""
-    fv, fc = drive
-    lines = []
+def _drive_lines(drive: tuple[float, float, float]) -> list[str]:
+    """The ``fv``, ``fc``, ``Ia`` lines of an ``inertial`` table (none for zero)."""
+    fv, fc, ia = drive
+    lines = [f"Ia = {ia!r}                 # <kinerr><drive rotor_inertia>: kg m^2 (kg)"] if ia else []
     if fv:
         lines.append(f"fv = {fv!r}                 # <dynamics damping>: N m s/rad (N s/m)")
     if fc:

@@ -240,7 +240,9 @@ def test_pose_data_round_trip(tmp_path, capsys):
     csv = tmp_path / "pose.csv"
     argv = ["simulate-measurements", "puma-560", "--errors", "dh", "--poses", "60", "--seed", "2", "--pose"]
     assert main([*argv, "-o", str(csv)]) == 0
-    assert capsys.readouterr().out == f"wrote {csv} (60 poses) and the truth {csv.with_suffix('.truth.json')}\n"
+    truth = csv.with_suffix(".truth.json")
+    said = f"wrote {csv} (60 simulated poses)\nwrote {truth} (the truth: the errors and the setup that made them)\n"
+    assert capsys.readouterr().out == said
     assert csv.read_text().splitlines()[0] == "q1,q2,q3,q4,q5,q6,x,y,z,rx,ry,rz"
     truth = json.loads(csv.with_suffix(".truth.json").read_text())
     status, out, err = run(capsys, "calibrate", "puma-560", csv, "--errors", "dh", "--format", "json")

@@ -429,8 +429,10 @@ def violations(outcome: Outcome) -> list[str]:
         if outcome.changes:
             found.append(f"a failed run changed the folder: {outcome.changes[:5]}")
     elif status == 0:
-        others = [line for line in err.splitlines() if not line.startswith("kinerr: note: ")]
-        if others:  # a deliberate note (derive's fallback from the compact form) is fine
+        # a deliberate note (derive's fallback from the compact form) is fine, and so is the line that
+        # says what a file holds (on stderr where stdout carries JSON or equations)
+        others = [line for line in err.splitlines() if not line.startswith(("kinerr: note: ", "wrote "))]
+        if others:
             found.append(f"exit 0 with text on stderr: {_cut(chr(10).join(others), 300)!r}")
         argv = outcome.case.argv
         json_output = "--format" in argv and argv[argv.index("--format") + 1 :][:1] == ("json",)

@@ -12,7 +12,7 @@ from helpers.oracles import random_robot_data
 from kinerr.cli import main
 from kinerr.errors import KinerrError
 from kinerr.numeric import Evaluator
-from kinerr.output import generate, generate_c_header, operation_count, program
+from kinerr.output import generate, generate_c_header, kinematic_program, operation_count, program
 from kinerr.robot import load_robot, robot_from_dict
 from kinerr.symbolic import QUANTITIES, derive_model
 
@@ -84,7 +84,7 @@ def test_generated_python_is_vectorized_and_exact(label, model):
     rng = np.random.default_rng(1)
     ev, args, groups = _inputs(model, rng, 200)
     namespace = {}
-    exec(compile(generate(model, "python"), "generated.py", "exec"), namespace)
+    exec(compile(generate(model, "python", angles="rad"), "generated.py", "exec"), namespace)
     function = namespace[program(model).name]
     ordered = [groups[g] for g in program(model).inputs]
     result = function(*ordered)
@@ -103,7 +103,7 @@ def test_generated_c_compiles_and_matches(tmp_path, label, model):
     assert cc, "a C compiler is needed"
     prog = program(model)
     (tmp_path / "model.h").write_text(generate_c_header(prog))
-    (tmp_path / "model.c").write_text(generate(model, "c", header_name="model.h"))
+    (tmp_path / "model.c").write_text(generate(model, "c", header_name="model.h", angles="rad"))
     library = tmp_path / "model.so"
     proc = subprocess.run(
         [
@@ -153,7 +153,7 @@ def _octave():
 def test_generated_matlab_runs_in_octave(tmp_path, label, model):
     octave = _octave()
     prog = program(model)
-    (tmp_path / "kinerr_model.m").write_text(generate(model, "matlab", name="kinerr_model"))
+    (tmp_path / "kinerr_model.m").write_text(generate(model, "matlab", name="kinerr_model", angles="rad"))
     rng = np.random.default_rng(3)
     ev, args, groups = _inputs(model, rng, 3)
     expected = _expected(ev, args)
@@ -204,7 +204,7 @@ def test_reserved_parameter_names_are_renamed(tmp_path):
     }
     model = derive_model(robot_from_dict(data))
     namespace = {}
-    exec(generate(model, "python"), namespace)
+    exec(generate(model, "python", angles="rad"), namespace)
     out = namespace[program(model).name]([0.0], [1.0], [0.0], [10.0, 20.0, 5.0], [0.0, 0.0, 0.0, 0.0])
     np.testing.assert_allclose(out["position"], [1.0, 10.0, 25.0])
     assert "const double double_" in generate(model, "c")
@@ -232,3 +232,94 @@ def test_cli_codegen_writes_files_and_rejects_bad_input(tmp_path, capsys):
     assert not (tmp_path / "1bad.m").exists()
     with pytest.raises(KinerrError, match="unknown language 'rust'"):
         generate(MODELS[0][1], "rust")
+
+
+def _interface_arguments(model, inputs):
+    """The generated function's arguments in the interface's units (deg, mm), from ``inputs``."""
+    from kinerr.numeric import Evaluator
+
+    errors = Evaluator(model).error_values(inputs)
+    return [list(inputs.q), list(inputs.qd), list(inputs.qdd), [v for _, v in inputs.parameters], list(errors)]
+
+
+@pytest.mark.parametrize("name", ["puma-560", "fanuc-lr-mate-100ib", "stanford-arm"])
+def test_generated_code_takes_the_interface_units_like_analyze(tmp_path, name):
+    """By default the kinematic code takes deg and mm and returns deg/s, as kinerr analyze does:
+    the generated Python and C at the robot file's example against analyze's real numbers."""
+    from kinerr import analyze
+    from kinerr.numeric import example_inputs
+
+    robot = load_robot(name)
+    model = derive_model(robot)
+    inputs = example_inputs(robot)
+    expected = analyze(model, inputs).real
+    arguments = _interface_arguments(model, inputs)
+    namespace = {}
+    exec(generate(model, "python"), namespace)
+    out = namespace[program(model).name](*arguments)
+    for quantity in QUANTITIES:
+        np.testing.assert_allclose(np.ravel(out[quantity]), np.ravel(expected[quantity]), rtol=1e-12, atol=1e-9)
+    cc = shutil.which("cc") or shutil.which("gcc")
+    assert cc, "a C compiler is needed"
+    prog = program(model)
+    header = generate_c_header(kinematic_program(model))
+    assert "Units: deg (revolute joints, angle parameters and errors), mm; outputs mm, mm/s, mm/s^2, deg/s" in header
+    (tmp_path / "m.h").write_text(header)
+    (tmp_path / "m.c").write_text(generate(model, "c", header_name="m.h"))
+    library = tmp_path / "m.so"
+    proc = subprocess.run(
+        [cc, "-std=c99", "-O1", "-shared", "-fPIC", "-o", str(library), str(tmp_path / "m.c"), "-lm"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    function = getattr(ctypes.CDLL(str(library)), prog.name)
+    ins = [np.ascontiguousarray(a, dtype=float) for a in arguments]
+    outs = {q: np.zeros(SIZES[q]) for q in QUANTITIES}
+    function(
+        *[a.ctypes.data_as(ctypes.c_void_p) for a in ins],
+        *[outs[q].ctypes.data_as(ctypes.c_void_p) for q in QUANTITIES],
+    )
+    for quantity in QUANTITIES:
+        np.testing.assert_allclose(outs[quantity], np.ravel(expected[quantity]), rtol=1e-12, atol=1e-9)
+
+
+def test_radians_option_and_dynamics_say_their_units(capsys):
+    assert main(["codegen", "puma-560", "--lang", "python", "--radians"]) == 0
+    assert "Units: rad (revolute joints, angle parameters and errors), mm; outputs mm, mm/s, mm/s^2, rad/s" in (
+        capsys.readouterr().out
+    )
+    assert main(["codegen", "puma-560", "--lang", "c", "--dynamics", "--radians"]) == 0
+    text = capsys.readouterr().out
+    assert "rad, rad/s, rad/s^2 for a" in text
+    assert "* 0.017453292519943295" not in text.split("{", 1)[1]  # nothing scaled: rad in, rad used
+    assert main(["codegen", "puma-560", "--lang", "c", "--dynamics"]) == 0
+    assert "deg, deg/s, deg/s^2 for a" in capsys.readouterr().out
+
+
+def test_dynamics_code_in_radians_gives_the_torques_of_the_code_in_degrees():
+    from kinerr.output import generate_dynamics
+    from kinerr.symbolic import derive_dynamics
+
+    model = derive_dynamics(load_robot("puma-560"))
+    functions = {}
+    for angles in ("deg", "rad"):
+        namespace = {}
+        exec(generate_dynamics(model, "python", angles=angles), namespace)
+        functions[angles] = namespace["kinerr_puma_560_dynamics"]
+    rng = np.random.default_rng(4)
+    q, qd, qdd = rng.uniform(-90, 90, (3, 10, 6))
+    params = [431.8, 20.3, 150.05, 431.8]
+    errors = rng.uniform(-0.1, 0.1, (10, 24))
+    angle = np.array(
+        [
+            n.startswith(("dq", "dalpha"))
+            for n in [f"dq{i}" for i in range(1, 7)] + [f"{k}{i}" for i in range(1, 7) for k in ("dd", "da", "dalpha")]
+        ]
+    )
+    in_rad = np.where(angle, np.radians(errors), errors)
+    a = functions["deg"](q, qd, qdd, params, errors)
+    b = functions["rad"](np.radians(q), np.radians(qd), np.radians(qdd), params, in_rad)
+    assert np.max(np.abs(a["tau_real"])) > 1.0
+    for key in ("tau_nominal", "tau_real", "tau_delta"):
+        np.testing.assert_allclose(b[key], a[key], rtol=1e-12, atol=1e-9)

@@ -336,7 +336,8 @@ def test_a_number_that_is_not_finite_is_refused():
 
 def test_cli_writes_c_header_and_source(tmp_path, capsys):
     status, out, err = run(capsys, "codegen", "puma-560", "--dynamics", "--lang", "c", "-o", str(tmp_path / "tau.c"))
-    assert (status, out, err) == (0, f"wrote {tmp_path / 'tau.c'} and {tmp_path / 'tau.h'}\n", "")
+    said = f"wrote {tmp_path / 'tau.c'} (C source of the torques)\nwrote {tmp_path / 'tau.h'} (its header)\n"
+    assert (status, out, err) == (0, said, "")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tau.c", "tau.h"]
     assert '#include "tau.h"' in (tmp_path / "tau.c").read_text()
     assert "double tau_delta[6]" in (tmp_path / "tau.h").read_text()

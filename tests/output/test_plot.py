@@ -286,7 +286,7 @@ def test_plot_command_formats_and_options(tmp_path, capsys, monkeypatch):
     # no -o: ROBOT.png in the current folder; nominal only without --real
     monkeypatch.chdir(tmp_path)
     assert main(["plot", "ur5"]) == 0
-    assert capsys.readouterr().out == "wrote ur5.png\n"
+    assert capsys.readouterr().out == "wrote ur5.png (the nominal chain)\n"
     assert (tmp_path / "ur5.png").read_bytes()[:8] == PNG_SIGNATURE
     # a robot file with a prismatic joint
     robot_file = tmp_path / "rpr.toml"

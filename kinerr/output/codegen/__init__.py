@@ -6,10 +6,13 @@ effector in frame ``{0}``: position, rotation, v, omega, v_dot, omega_dot. The
 common subexpressions of all outputs are eliminated together (SymEngine
 ``cse``) and shared.
 
-Units of the generated code are the model's internal ones: revolute joint
-values in rad, rad/s, rad/s^2; prismatic ones and every length in mm; angle
-errors in rad. Outputs: position mm, rotation (3x3), v mm/s, omega rad/s,
-v_dot mm/s^2, omega_dot rad/s^2. Argument order: ``q, qd, qdd`` (n each),
+Units of the generated code are the interface's, as every kinerr command
+takes them: revolute joint values in deg, deg/s, deg/s^2; prismatic ones and
+every length in mm; angle parameters and errors in deg. Outputs: position mm,
+rotation (3x3), v mm/s, omega deg/s, v_dot mm/s^2, omega_dot deg/s^2. With
+``angles="rad"`` (``kinerr codegen --radians``) every angle is in rad instead,
+the model's internal unit (:func:`~kinerr.output.codegen.kinematic.kinematic_program`
+holds the factors). Argument order: ``q, qd, qdd`` (n each),
 ``params`` (the robot's parameters in file order), ``errors`` (every error of
 :func:`kinerr.numeric.evaluate.error_symbols`, joint errors first), and ``g`` (mm/s^2)
 for a model derived with gravity.
@@ -23,9 +26,10 @@ for a model derived with gravity.
 The joint torques (:func:`~kinerr.output.codegen.torque_printers.generate_dynamics`,
 docs/concepts.md#the-inverse-dynamic-model-newton-euler) are one
 function of their own: from ``q, qd, qdd, params, errors`` and ``g`` in
-interface units (deg, deg/s, deg/s^2 for revolute joints; mm, mm/s, mm/s^2
-for prismatic ones and lengths; angle parameters and errors in deg; gravity
-in m/s^2 along ``-z`` of ``{0}``, 9.80665 by default), it returns
+the same units (deg, deg/s, deg/s^2 for revolute joints, or rad with
+``angles="rad"``; mm, mm/s, mm/s^2 for prismatic ones and lengths; angle
+parameters and errors in deg or rad; gravity in m/s^2 along ``-z`` of
+``{0}``, 9.80665 by default), it returns
 ``tau_nominal`` (every error 0), ``tau_real`` and ``tau_delta = tau_nominal -
 tau_real``, N m (N for prismatic joints), the common subexpressions of the
 nominal and real torques shared. Rotor inertia and friction are included:
@@ -44,8 +48,8 @@ common-subexpression elimination, checks), :mod:`~kinerr.output.codegen.printers
 :mod:`~kinerr.output.codegen.torque_printers` (the joint torques' function).
 """
 
-from .elimination import LANGUAGES, Program, check_finite_program, function_name, operation_count, program
-from .kinematic import generate, generate_c_header
+from .elimination import ANGLE_UNITS, LANGUAGES, Program, check_finite_program, function_name, operation_count, program
+from .kinematic import generate, generate_c_header, kinematic_program
 from .torque_printers import generate_dynamics, generate_dynamics_c_header, render_dynamics
 from .torque_program import (
     DYNAMICS_OUTPUTS,
@@ -56,6 +60,7 @@ from .torque_program import (
 )
 
 __all__ = [
+    "ANGLE_UNITS",
     "DYNAMICS_OUTPUTS",
     "LANGUAGES",
     "MAX_SYMENGINE_CSE_JOINTS",
@@ -69,6 +74,7 @@ __all__ = [
     "generate_c_header",
     "generate_dynamics",
     "generate_dynamics_c_header",
+    "kinematic_program",
     "operation_count",
     "program",
     "render_dynamics",

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import symengine as se
 
@@ -34,13 +34,31 @@ class Program:
     ``inputs`` maps each argument group (``q, qd, qdd, params, errors`` and
     ``g``) to its symbols; ``temporaries`` are the shared subexpressions in
     evaluation order; ``outputs[name]`` the expressions of each quantity
-    (row by row for rotation).
+    (row by row for rotation), in the model's internal units. The generated
+    code multiplies input ``k`` of ``group`` by ``scales[group][k]`` as it
+    reads it (from the code's units to the internal ones) and each value of
+    output ``name`` by ``output_scales[name]`` (back); a group or output not
+    listed is taken as it is. ``angle_unit`` (``"deg"`` or ``"rad"``) is the
+    unit of the code's angles, for its documentation.
     """
 
     name: str
     inputs: dict
     temporaries: tuple
     outputs: dict
+    scales: dict = field(default_factory=dict)
+    output_scales: dict = field(default_factory=dict)
+    angle_unit: str = "rad"
+
+
+#: The units of angles the generated code may take: the interface's (default) or radians.
+ANGLE_UNITS = ("deg", "rad")
+
+
+def check_angle_unit(angles: str) -> None:
+    """Refuse an angle unit other than :data:`ANGLE_UNITS`."""
+    if angles not in ANGLE_UNITS:
+        raise KinerrError(f"unknown angle unit {angles!r} for generated code (use deg or rad)")
 
 
 def function_name(model: KinematicModel) -> str:

@@ -32,6 +32,11 @@ def code(printer, expr) -> str:
     return printer.doprint(to_sympy(expr))
 
 
+def times(scale: float) -> str:
+    """`` * scale`` to append to a value in generated code, or nothing for 1."""
+    return "" if scale == 1.0 else f" * {scale!r}"
+
+
 def temporary_lines(prog: Program, printer, assign) -> list[str]:
     """One line per temporary of ``prog``, in evaluation order:
     ``assign(symbol, code of its expression)``."""

@@ -18,7 +18,7 @@ from kinerr.symbolic import DynamicModel
 from kinerr.units import STANDARD_GRAVITY_SI
 
 from .elimination import Program, check_language
-from .printers import c_preamble, c_printer, code, matlab_printer, python_printer, temporary_lines
+from .printers import c_preamble, c_printer, code, matlab_printer, python_printer, temporary_lines, times
 from .torque_program import DYNAMICS_OUTPUTS, DynamicsProgram, dynamics_program
 
 
@@ -32,10 +32,6 @@ def _used_symbols(prog: Program) -> set:
     return used
 
 
-def _times(scale: float) -> str:
-    return "" if scale == 1.0 else f" * {scale!r}"
-
-
 def _listing(pairs) -> str:
     return ", ".join(f"{name} {unit}" for name, unit in pairs) or "none"
 
@@ -43,13 +39,14 @@ def _listing(pairs) -> str:
 def _dynamics_doc(prog: DynamicsProgram) -> list[str]:
     """The generated function's documentation, as plain lines."""
     n = len(prog.inputs["q"])
-    kinds = " ".join("R" if unit == "deg" else "P" for _, unit in prog.units["q"])
+    a = prog.angle_unit
+    kinds = " ".join("P" if unit == "mm" else "R" for _, unit in prog.units["q"])
     text = [
         "Joint torques tau of the nominal robot (every error 0) and of the real one, N m "
         "(N for a prismatic joint), by Newton-Euler with gravity, rotor inertia and friction "
         "(Ia qdd + fv qd + fc sign(qd), sign(0) = 0) and the robot file's payload, if any, "
         "without a tool wrench; tau_delta = tau_nominal - tau_real.",
-        f"q, qd, qdd: {n} values each (joints {kinds}), deg, deg/s, deg/s^2 for a revolute "
+        f"q, qd, qdd: {n} values each (joints {kinds}), {a}, {a}/s, {a}/s^2 for a revolute "
         "joint, mm, mm/s, mm/s^2 for a prismatic one.",
         f"params ({len(prog.units['params'])}, the nominal parameters): {_listing(prog.units['params'])}.",
         f"errors ({len(prog.units['errors'])}, joint errors first): {_listing(prog.units['errors'])}.",
@@ -70,7 +67,7 @@ def _assignments(prog: DynamicsProgram, printer, read, assign) -> list[str]:
     for group, symbols in prog.inputs.items():
         for k, (symbol, scale) in enumerate(zip(symbols, prog.scales[group])):
             if symbol in used:
-                lines.append(assign(symbol, read(group, k) + _times(scale)))
+                lines.append(assign(symbol, read(group, k) + times(scale)))
     return lines + temporary_lines(prog, printer, assign)
 
 
@@ -201,13 +198,16 @@ def render_dynamics(prog: DynamicsProgram, lang: str, header_name: str | None = 
     return {"python": _python_dynamics, "matlab": _matlab_dynamics}[lang](prog)
 
 
-def generate_dynamics(model: DynamicModel, lang: str, header_name: str | None = None, name: str | None = None) -> str:
+def generate_dynamics(
+    model: DynamicModel, lang: str, header_name: str | None = None, name: str | None = None, angles: str = "deg"
+) -> str:
     """Source code of the joint torques of ``model`` in ``lang`` (``python``,
     ``c`` or ``matlab``): one function of ``q, qd, qdd, params, errors`` and
-    ``g`` (interface units: deg, deg/s, deg/s^2, mm, m/s^2) returning
-    ``tau_nominal, tau_real, tau_delta`` (N m; N for prismatic joints).
+    ``g`` (interface units: deg, deg/s, deg/s^2, mm, m/s^2; with ``angles="rad"``
+    rad, rad/s, rad/s^2 for the angles) returning ``tau_nominal, tau_real,
+    tau_delta`` (N m; N for prismatic joints).
 
     ``name`` is the function's name (default :func:`~kinerr.output.codegen.torque_program.dynamics_function_name`).
     """
     check_language(lang)
-    return render_dynamics(dynamics_program(model, name), lang, header_name)
+    return render_dynamics(dynamics_program(model, name, angles), lang, header_name)
