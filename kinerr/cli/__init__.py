@@ -49,7 +49,7 @@ def command_module(name: str):
 #: The options (argparse names) whose value is an input file: no output of the run may be one of them.
 INPUT_OPTIONS = ("robot", "csv", "at", "poses", "measurements", "validate", "calibration", "urdf", "file")
 #: Options whose value is a comma-separated vector that may start with '-'.
-VECTOR_OPTIONS = ("--q", "--qd", "--qdd", "--dq", "--waypoints", "--payload")
+VECTOR_OPTIONS = ("--q", "--qd", "--qdd", "--dq", "--waypoints", "--payload", "--floor", "--box", "--instrument")
 
 
 class _Parser(argparse.ArgumentParser):

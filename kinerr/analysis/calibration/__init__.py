@@ -16,6 +16,7 @@ statuses, identifiability at the solution, the warnings), :mod:`.selection` (the
 fit, by cross-validation) and :mod:`.result` (:class:`CalibrationRun`).
 """
 
+from .cell import CellConstraints, CellReport
 from .compensate import Compensation, CompensationModel, CompensationOptions, compensate, compensation_model
 from .compliance import (
     CompliantCompensationModel,
@@ -86,6 +87,8 @@ __all__ = [
     "CalibrationOptions",
     "CalibrationRun",
     "CalibrationWarning",
+    "CellConstraints",
+    "CellReport",
     "Compensation",
     "CompensationModel",
     "CompensationOptions",

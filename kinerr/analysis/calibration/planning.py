@@ -83,6 +83,7 @@ import numpy as np
 from kinerr import _html
 from kinerr.errors import KinerrError
 
+from .cell import CellConstraints, CellReport, cell_filter, range_limits
 from .identifiability import analyse_jacobian
 from .model import measurement_model
 from .setup import MeasurementSetup
@@ -117,11 +118,17 @@ class PlanOptions:
     chunk : int
         Candidates scored at once (memory ``~ 72 chunk · count`` bytes; with
         pose data ``~ 900 chunk · count`` bytes).
+    decimals : int, optional
+        Round every candidate pose to this many decimals of a deg (mm for a
+        prismatic joint) before anything is computed, so that the chosen poses
+        are the rounded ones and the criterion is theirs (``kinerr plan-poses``:
+        3, i.e. 0.001 deg); a value rounded past a joint limit is rounded
+        inwards instead. None (default): not rounded.
 
     Raises
     ------
     KinerrError
-        An unknown criterion or start.
+        An unknown criterion or start, decimals not a whole number from 0 to 12.
     """
 
     criterion: str = "O1"
@@ -130,12 +137,19 @@ class PlanOptions:
     tolerance: float = 1e-10
     rank_tolerance: float = 1e-9
     chunk: int = 2000
+    decimals: int | None = None
 
     def __post_init__(self):
         if self.criterion not in PLAN_CRITERIA:
             raise KinerrError(f"unknown criterion {self.criterion!r} (known: {', '.join(PLAN_CRITERIA)})")
         if self.start not in PLAN_STARTS:
             raise KinerrError(f"unknown start {self.start!r} (known: {', '.join(PLAN_STARTS)})")
+        if self.decimals is not None and (
+            isinstance(self.decimals, bool)
+            or not isinstance(self.decimals, (int, np.integer))
+            or not 0 <= self.decimals <= 12
+        ):
+            raise KinerrError(f"decimals: expected a whole number from 0 to 12, got {self.decimals!r}")
 
 
 @dataclass(frozen=True)
@@ -175,9 +189,13 @@ class PosePlan:
         column, e.g. mm per deg without weights); the scaled Jacobian is
         ``J[:, identifiable] / column_scale`` (``J`` weighted).
     candidates : array (M, n)
-        The candidate pool, deg or mm.
+        The candidate pool, deg or mm (with cell constraints: the candidates
+        that meet them; ``indices`` are rows of it).
     pose : bool
         True for pose data (six rows per pose), False for position data (three).
+    cell : CellReport or None
+        With cell constraints: the candidates drawn and kept, and how many
+        each constraint removed (:class:`~kinerr.analysis.calibration.cell.CellReport`).
     """
 
     poses: np.ndarray
@@ -196,6 +214,7 @@ class PosePlan:
     column_scale: np.ndarray
     candidates: np.ndarray = field(repr=False)
     pose: bool = False
+    cell: CellReport | None = None
 
     def _repr_html_(self) -> str:
         """Jupyter: the criterion of the chosen poses beside that of as many random
@@ -209,6 +228,7 @@ class PosePlan:
                 f"{self.iterations} exchanges ({'converged' if self.converged else 'stopped at the cap'}); "
                 f"identifiable unknowns: {len(self.identifiable)}"
             ),
+            *([_html.paragraph("; ".join(line.strip() for line in self.cell.lines()))] if self.cell else []),
             _html.table(header, rows, units=["", *(["deg | mm"] * self.poses.shape[1])], number=_html.general),
         )
 
@@ -385,6 +405,42 @@ def _candidate_pool(mm, candidates, limits, rng) -> np.ndarray:
     return pool
 
 
+def _default_limits(mm) -> np.ndarray:
+    """+-180 deg (revolute), +-500 mm (prismatic): the limits of :func:`random_poses` when none are given."""
+    half = np.where(np.array(mm.model.robot.joint_is_revolute(), dtype=bool), 180.0, 500.0)
+    return np.stack([-half, half], axis=1)
+
+
+def _joint_units(mm) -> list[str]:
+    return ["deg" if revolute else "mm" for revolute in mm.model.robot.joint_is_revolute()]
+
+
+def _rounded(pool: np.ndarray, decimals: int, bounds: np.ndarray) -> np.ndarray:
+    """``pool`` rounded to ``decimals``; a value that rounding takes past ``bounds`` (n, 2) is
+    rounded inwards (to the nearest rounded value within them)."""
+    step = 10.0**-decimals
+    lo = np.round(bounds[:, 0], decimals)
+    lo = np.where(lo < bounds[:, 0], np.round(lo + step, decimals), lo)
+    hi = np.round(bounds[:, 1], decimals)
+    hi = np.where(hi > bounds[:, 1], np.round(hi - step, decimals), hi)
+    narrow = np.flatnonzero(lo > hi)
+    if narrow.size:
+        i = int(narrow[0])
+        raise KinerrError(
+            f"q{i + 1}: no value rounded to {decimals} decimals lies within {bounds[i, 0]:g}:{bounds[i, 1]:g}"
+        )
+    return np.clip(np.round(pool, decimals), lo, hi)
+
+
+def _too_few(report: CellReport, count: int) -> str:
+    name, what, alone, _ = report.worst
+    return (
+        f"only {report.kept} of {report.drawn} candidate poses meet the cell constraints, fewer than the "
+        f"{count} poses to choose; the {name} constraint removed the most ({alone} alone; {what}): "
+        "give more candidates or loosen it"
+    )
+
+
 def _start_design(pool_rows: _Pool, count: int, r: int, start: str, random_design: np.ndarray):
     """The initial design, ``M^-1`` of it and the start actually used (a singular random design: greedy)."""
     used_start = start
@@ -453,6 +509,7 @@ def plan_poses(
     errors=None,
     parameters=None,
     options: PlanOptions | None = None,
+    cell: CellConstraints | None = None,
 ) -> PosePlan:
     """Choose ``count`` calibration poses from a candidate pool that maximise
     an observability criterion (Fedorov exchange with block updates, :mod:`.planning`).
@@ -491,8 +548,15 @@ def plan_poses(
     parameters : array (p,), optional
         Nominal parameters in the robot's order; default the robot's.
     options : PlanOptions, optional
-        The criterion, the start, the exchange's cap and tolerances and the
-        chunk size; default ``PlanOptions()``.
+        The criterion, the start, the exchange's cap and tolerances, the
+        chunk size and the rounding of the poses (``decimals``); default
+        ``PlanOptions()``.
+    cell : CellConstraints, optional
+        The constraints of the cell (joint sub-ranges, a floor, a workspace
+        box, the instrument's line of sight; :mod:`.cell`): a random pool is
+        drawn within the sub-ranges, then (after the rounding) every candidate
+        that does not meet the constraints is removed before the exchange.
+        The frames are taken at ``errors`` and ``parameters``.
 
     Returns
     -------
@@ -503,7 +567,9 @@ def plan_poses(
     KinerrError
         A ``count`` below 1, above the pool or too small for the identifiable
         unknowns; candidates of the wrong shape, not finite or outside the
-        limits; sigmas that are not positive; no design that identifies them.
+        limits; sigmas that are not positive; no design that identifies them;
+        a sub-range outside the limits; fewer than ``count`` candidates that
+        meet the cell constraints (saying which constraint removed the most).
     """
     setup = MeasurementSetup() if setup is None else setup
     if setup.visible is not None:  # a planned pose sees every marker
@@ -515,7 +581,29 @@ def plan_poses(
     count = int(count)
     if count < 1:
         raise KinerrError(f"count must be at least 1, got {count}")
-    pool = _candidate_pool(mm, candidates, limits, rng)
+    cell = CellConstraints() if cell is None else cell
+    if not isinstance(cell, CellConstraints):
+        raise KinerrError(f"cell: expected CellConstraints, got {type(cell).__name__}")
+    n = mm.model.robot.n
+    if limits is not None:
+        limits = np.asarray(limits, dtype=float)
+        if limits.shape != (n, 2) or np.any(limits[:, 1] < limits[:, 0]):
+            raise KinerrError(f"limits: expected an ({n}, 2) array of (lower, upper)")
+    bounds = _default_limits(mm) if limits is None else limits
+    draw_limits = limits  # the random pool's: the sub-ranges, within the limits
+    if cell.ranges:
+        draw_limits = bounds = range_limits(cell, bounds, _joint_units(mm))
+    drawn = np.ndim(candidates) == 0
+    pool = _candidate_pool(mm, candidates, draw_limits if drawn else limits, rng)
+    if options.decimals is not None:  # within the limits drawn from; a given pool within those it was checked against
+        edges = bounds if drawn else limits if limits is not None else np.tile([-np.inf, np.inf], (n, 1))
+        pool = _rounded(pool, int(options.decimals), edges)
+    report = None
+    if cell.applied:
+        keep, report = cell_filter(mm, pool, cell, bounds, setup.target, errors, parameters)
+        pool = pool[keep]
+        if pool.shape[0] < count:
+            raise KinerrError(_too_few(report, count))
     M_pool = pool.shape[0]
     if count > M_pool:
         raise KinerrError(f"count={count} is more than the {M_pool} candidate poses")
@@ -526,7 +614,7 @@ def plan_poses(
     analysis = analyse_jacobian(J, names, units, mm.n_errors, options.rank_tolerance, 1e-12, 1e-6)
     mask = analysis.identifiable_mask()
     r = int(mask.sum())
-    generic = _generic_rank(mm, setup, J.shape[1], M_pool, limits, errors, parameters, options)
+    generic = _generic_rank(mm, setup, J.shape[1], M_pool, draw_limits, errors, parameters, options)
     r_needed = max(r, generic)  # one rule, whatever the pool: the parameters that random poses identify
     needed = -(-r_needed // rows_per_pose)
     if count < needed:
@@ -566,7 +654,8 @@ def plan_poses(
         column_scale=scale,
         candidates=pool,
         pose=pose,
+        cell=report,
     )
 
 
-__all__ = ["PLAN_CRITERIA", "PlanOptions", "PosePlan", "plan_poses"]
+__all__ = ["PLAN_CRITERIA", "CellConstraints", "CellReport", "PlanOptions", "PosePlan", "plan_poses"]

@@ -3,6 +3,7 @@ monotone and locally optimal, the block update of the criterion agrees with a
 direct SVD of the chosen poses' scaled Jacobian, and the checks of the inputs."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -14,11 +15,16 @@ from kinerr.analysis.calibration import (
     identifiability,
     measurement_jacobian,
     plan_poses,
+    pose_limits,
     random_poses,
     rotation_exp,
     row_weights,
 )
+from kinerr.analysis.calibration.cell import CellConstraints, cell_filter, pose_frames, segment_distance
 from kinerr.errors import KinerrError
+from kinerr.numeric import example_inputs
+from kinerr.numeric.frames import FrameEvaluator, chain_frames
+from kinerr.numeric.inputs import with_overrides
 
 TARGET = [15.0, -25.0, 40.0]
 BASE = np.eye(4)
@@ -46,7 +52,7 @@ def direct(mm, plan: PosePlan, poses, criterion=None):
 
 #: The keyword arguments of the helpers below that are fields of the setup and of the options.
 SETUP_FIELDS = ("base_frame", "target", "pose", "sigma_mm", "sigma_deg")
-OPTION_FIELDS = ("criterion", "start", "max_iterations", "tolerance", "rank_tolerance", "chunk")
+OPTION_FIELDS = ("criterion", "start", "max_iterations", "tolerance", "rank_tolerance", "chunk", "decimals")
 
 
 def plan_with(mm, options):
@@ -265,3 +271,194 @@ def test_pose_data_too_few_poses_counts_six_rows(puma_measurement):
         rf"at least {needed} poses",
     ):
         plan_pose(puma_measurement, count=needed - 1, candidates=300)
+
+
+# --- the cell: joint sub-ranges, a floor, a workspace box, the instrument's line of sight, rounding
+# (kinerr.analysis.calibration.cell). The frames of the checks are chain_frames' (kinerr.numeric.frames),
+# not the filter's own compiled function.
+
+CELL_TARGET = np.array([0.0, 0.0, 50.0])
+
+
+def independent_frames(kin, poses, target=CELL_TARGET):
+    """Per pose: the nominal origins {0}..{n+1} (n+2, 3), the target point (3,) and the tool z
+    axis (3,), mm in {0}, from chain_frames."""
+    evaluator = FrameEvaluator(kin)
+    base = example_inputs(kin.robot)
+    out = []
+    for q in np.atleast_2d(poses):
+        f = chain_frames(kin, with_overrides(kin.robot, base, q=list(q)), exaggeration=1.0, evaluator=evaluator)
+        R = f.nominal_rotations[-1]
+        out.append((f.nominal_origins, f.nominal_origins[-1] + R @ target, R[:, 2]))
+    return out
+
+
+def checked_points(origins, tool_point):
+    """Every joint origin {1}..{n}, the tool origin {n+1} and the target."""
+    return np.vstack([origins[1:], tool_point])
+
+
+def test_pose_frames_agree_with_chain_frames(puma_measurement):
+    poses = random_poses(puma_measurement, 5, seed=4)
+    mine = pose_frames(puma_measurement, poses, CELL_TARGET)
+    for k, (origins, point, z) in enumerate(independent_frames(puma_measurement.model, poses)):
+        np.testing.assert_allclose(mine.origins[k], origins, atol=1e-9)
+        np.testing.assert_allclose(mine.targets[k, 0], point, atol=1e-9)
+        np.testing.assert_allclose(mine.outward[k], z, atol=1e-12)
+
+
+def test_no_chosen_pose_below_the_floor_or_outside_the_box(puma_measurement):
+    kin = puma_measurement.model
+    limits = pose_limits(kin.robot)
+    pool = random_poses(puma_measurement, 600, limits, seed=21)
+    floor, box = -150.0, ((-700.0, 700.0), (-600.0, 800.0), (-150.0, 1000.0))
+    cell = CellConstraints(floor=floor, box=box)
+    p = plan_poses(puma_measurement, 25, pool, MeasurementSetup(target=CELL_TARGET), limits=limits, seed=3, cell=cell)
+    # the filter removed something (the test can fail), and exactly the poses the independent frames refuse
+    frames = independent_frames(kin, pool)
+    below = np.array([np.any(checked_points(o, t)[:, 2] < floor) for o, t, _ in frames])
+    lo, hi = np.array(box).T
+    outside = np.array([np.any((checked_points(o, t) < lo) | (checked_points(o, t) > hi)) for o, t, _ in frames])
+    assert below.sum() > 50
+    assert outside.sum() > 50
+    report = {name: (alone, in_turn) for name, _, alone, in_turn in p.cell.removed}
+    assert report == {"floor": (below.sum(), below.sum()), "box": (outside.sum(), (outside & ~below).sum())}
+    assert p.cell.drawn == 600
+    assert p.cell.kept == (~below & ~outside).sum() == len(p.candidates)
+    np.testing.assert_array_equal(p.candidates, pool[~below & ~outside])
+    # every chosen pose above the floor and inside the box, by the independent frames
+    assert p.count == 25
+    for origins, point, _ in independent_frames(kin, p.poses):
+        points = checked_points(origins, point)
+        assert np.all(points[:, 2] >= floor)
+        assert np.all((points >= lo) & (points <= hi))
+    assert p.value > p.random_value
+    # Jupyter shows the counts
+    assert f"cell constraints: {p.cell.kept} of 600 candidates kept" in p._repr_html_()
+
+
+def _facing_cases(kin):
+    """A PUMA pose, its target and tool z axis, and instrument positions: along +z (faces it),
+    along -z (faces away), and beyond the middle of the upper arm seen from the target (blocked)."""
+    q = np.array([[20.0, -40.0, 150.0, 10.0, 30.0, 0.0]])
+    ((origins, point, z),) = independent_frames(kin, q)
+    facing = point + 1500.0 * z
+    away = point - 1500.0 * z
+    lengths = np.linalg.norm(np.diff(origins, axis=0), axis=1)
+    k = int(np.argmax(lengths[:-1]))  # the longest link that does not end at the tool
+    middle = 0.5 * (origins[k] + origins[k + 1])
+    behind = point + 3.0 * (middle - point)
+    return q, point, z, facing, away, behind
+
+
+def test_line_of_sight_on_hand_made_cases(puma_measurement):
+    q, point, z, facing, away, behind = _facing_cases(puma_measurement.model)
+    mm = puma_measurement
+
+    def kept(instrument, acceptance, radius=None):
+        cell = CellConstraints(instrument=instrument, acceptance=acceptance, link_radius=radius)
+        keep, _ = cell_filter(mm, q, cell, target=CELL_TARGET)
+        return bool(keep[0])
+
+    assert kept(facing, 10.0)
+    assert kept(facing, 10.0, radius=30.0)  # nothing between the target and an instrument straight out of it
+    assert not kept(away, 60.0)
+    assert kept(away, 180.0)  # the whole sphere accepts it
+    # 30 deg off the axis: in a 40 deg cone, not in a 20 deg one
+    side = np.cross(z, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    tilted = point + 1500.0 * (np.cos(np.radians(30.0)) * z + np.sin(np.radians(30.0)) * side)
+    assert kept(tilted, 40.0)
+    assert not kept(tilted, 20.0)
+    # the upper arm between the target and the instrument: seen without links, blocked with them
+    assert kept(behind, 180.0)
+    assert not kept(behind, 180.0, radius=5.0)
+
+
+def test_segment_distance_against_sampling():
+    rng = np.random.default_rng(5)
+    s = np.linspace(0.0, 1.0, 801)
+    for _ in range(40):
+        p1, q1, p2, q2 = rng.normal(size=(4, 3)) * 100.0
+        if rng.random() < 0.2:
+            q2 = p2 + 1e-3 * (q1 - p1)  # nearly parallel, short
+        a = p1 + s[:, None] * (q1 - p1)
+        b = p2 + s[:, None] * (q2 - p2)
+        sampled = np.min(np.linalg.norm(a[:, None] - b[None], axis=2))
+        exact = float(segment_distance(p1, q1, p2, q2))
+        assert exact <= sampled + 1e-9
+        assert exact == pytest.approx(sampled, abs=0.5)  # the sampling's spacing: 1/800 of ~200 mm
+    # parallel and points
+    assert segment_distance([0, 0, 0], [10, 0, 0], [3, 4, 0], [20, 4, 0]) == pytest.approx(4.0)
+    assert segment_distance([0, 0, 0], [0, 0, 0], [3, 4, 0], [3, 4, 0]) == pytest.approx(5.0)
+    assert segment_distance([0, 0, 0], [10, 0, 0], [5, 3, 0], [5, 3, 0]) == pytest.approx(3.0)
+
+
+def test_ranges_are_respected_and_filter_a_given_pool(puma_measurement):
+    limits = pose_limits(puma_measurement.model.robot)
+    cell = CellConstraints(ranges={"q2": (-30.0, 60.0), "q5": (10.0, 80.0)})
+    p = plan(puma_measurement, limits=limits, cell=cell, candidates=800, count=15)
+    for poses in (p.poses, p.candidates):
+        assert np.all((poses[:, 1] >= -30.0) & (poses[:, 1] <= 60.0))
+        assert np.all((poses[:, 4] >= 10.0) & (poses[:, 4] <= 80.0))
+    assert p.candidates.shape[0] == 800  # drawn within the ranges: none removed
+    pool = random_poses(puma_measurement, 500, limits, seed=8)
+    inside = (pool[:, 1] >= -30.0) & (pool[:, 1] <= 60.0) & (pool[:, 4] >= 10.0) & (pool[:, 4] <= 80.0)
+    p = plan(puma_measurement, limits=limits, cell=cell, candidates=pool, count=15)
+    np.testing.assert_array_equal(p.candidates, pool[inside])
+    assert p.cell.removed[0][2] == (~inside).sum() > 0
+    with pytest.raises(KinerrError, match=r"range q2=-30:300 deg: outside joint 2's limits"):
+        plan(puma_measurement, limits=limits, cell=CellConstraints(ranges={"q2": (-30.0, 300.0)}))
+    with pytest.raises(KinerrError, match="the robot has 6 joints"):
+        plan(puma_measurement, limits=limits, cell=CellConstraints(ranges={"q7": (0.0, 1.0)}))
+
+
+def test_rounding_to_a_thousandth_of_a_degree_and_the_criterion_of_the_rounded_poses(puma_measurement):
+    limits = pose_limits(puma_measurement.model.robot)
+    p = plan(puma_measurement, limits=limits, decimals=3)
+    for poses in (p.poses, p.candidates, p.random_poses):
+        thousandths = poses * 1000.0
+        np.testing.assert_allclose(thousandths, np.round(thousandths), rtol=0, atol=1e-6)
+        assert np.all((poses >= limits[:, 0]) & (poses <= limits[:, 1]))
+    assert p.value == pytest.approx(direct(puma_measurement, p, p.poses), rel=1e-9)
+    # not rounded by default: the random pool has all its digits
+    assert not np.allclose(plan(puma_measurement).poses * 1000.0 % 1.0, 0.0)
+    # a limit that is not a multiple of 0.001: rounded inwards
+    odd = limits.copy()
+    odd[1] = (-30.0004, 59.9996)
+    q = plan(puma_measurement, limits=odd, decimals=3, candidates=3000).candidates[:, 1]
+    assert q.min() >= -30.0
+    assert q.max() <= 59.999
+    with pytest.raises(KinerrError, match="decimals"):
+        PlanOptions(decimals=-1)
+
+
+def test_too_few_candidates_left_says_how_many_and_which_constraint(puma_measurement):
+    cell = CellConstraints(floor=300.0, box=((-900, 900), (-900, 900), (-900, 1500)))
+    with pytest.raises(KinerrError) as error:
+        plan(puma_measurement, limits=pose_limits(puma_measurement.model.robot), cell=cell, count=20, candidates=400)
+    message = str(error.value)
+    assert "\n" not in message
+    kept = int(re.search(r"only (\d+) of 400 candidate poses meet the cell constraints", message).group(1))
+    assert kept < 20
+    assert "the floor constraint removed the most" in message
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"box": ((100, -100), (0, 1), (0, 1))}, "box: x from 100 to -100 mm: the minimum must be below the maximum"),
+        ({"box": ((0, 1), (0, 1))}, "box: expected"),
+        ({"floor": float("nan")}, "floor: expected a finite number"),
+        ({"ranges": {"q2": (60, -30)}}, "range q2: the lower value 60 is above the upper value -30"),
+        ({"ranges": {"x2": (0, 1)}}, "is not a joint name"),
+        ({"instrument": (1, 2, 3)}, "acceptance half-angle"),
+        ({"acceptance": 30}, "give the instrument's position"),
+        ({"instrument": (1, 2, 3), "acceptance": 0}, "above 0 and at most 180"),
+        ({"instrument": (1, 2, 3), "acceptance": 30, "link_radius": -1}, "above 0 mm"),
+        ({"link_radius": 10}, "give the instrument's position"),
+    ],
+)
+def test_bad_cell_constraints(kwargs, message):
+    with pytest.raises(KinerrError, match=re.escape(message)):
+        CellConstraints(**kwargs)
