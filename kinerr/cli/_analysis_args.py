@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import sys
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
-from kinerr.analysis import JointTrajectory, Profile, read_trajectory_csv, waypoint_trajectory, waypoints_from_text
 from kinerr.limits import MAX_MAGNITUDE, check_time
 from kinerr.numeric import Inputs, example_inputs, with_overrides
 from kinerr.robot import Robot
+
+if TYPE_CHECKING:
+    from kinerr.analysis import JointTrajectory
 
 from ._common import assignments, number, seed, vector, whole_number
 
@@ -100,6 +103,8 @@ def progress_bar(total: int, quiet: bool):
 
 
 def add_trajectory_arguments(parser, required: bool) -> None:
+    from kinerr.analysis.trajectory.waypoints import Profile  # only for the commands that take a trajectory
+
     group = parser.add_mutually_exclusive_group(required=required)
     group.add_argument("--csv", metavar="FILE", help="joint trajectory: columns t, q1..qn, optional qd1.., qdd1..")
     group.add_argument(
@@ -130,6 +135,8 @@ def add_trajectory_arguments(parser, required: bool) -> None:
 
 def trajectory_from_args(robot: Robot, args, default_waypoints=None) -> JointTrajectory:
     """The trajectory of ``--csv`` or ``--waypoints`` (or ``default_waypoints``)."""
+    from kinerr.analysis import Profile, read_trajectory_csv, waypoint_trajectory, waypoints_from_text
+
     if args.csv:
         return read_trajectory_csv(args.csv, robot.n)
     if args.waypoints is not None:

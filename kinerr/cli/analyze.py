@@ -11,7 +11,6 @@ from kinerr.symbolic import derive_model
 
 from ._analysis_args import add_configuration_arguments, inputs_from_args
 from ._common import add_quiet_argument, add_robot_argument, print_json, robot_from_args, wrote
-from ._compliance_args import robot_compliance_dq
 
 
 def register(sub) -> None:
@@ -34,7 +33,11 @@ def run(args) -> int:
         check_workspace_path(args.save)  # before any work
     robot = robot_from_args(args)
     inputs = inputs_from_args(robot, args)
-    compliance = robot_compliance_dq(robot, inputs.q, inputs.dq)  # the file's [compliance]: dq += c tau + s q
+    compliance = None
+    if robot.compliance:  # the file's [compliance]: dq += c tau + s q (the calibration stack, loaded only then)
+        from ._compliance_args import robot_compliance_dq
+
+        compliance = robot_compliance_dq(robot, inputs.q, inputs.dq)
     if compliance is not None:
         inputs = replace(inputs, dq=compliance[0])
     model = derive_model(robot, gravity=args.gravity)

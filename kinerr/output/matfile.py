@@ -40,7 +40,6 @@ from pathlib import Path
 
 import numpy as np
 import symengine as se
-import sympy
 
 from kinerr.errors import KinerrError
 from kinerr.robot import parse_printed_expression, to_sympy  # noqa: F401 (matlab_text's doctest)
@@ -69,6 +68,8 @@ def matlab_text(expr) -> str:
     """
     if isinstance(expr, se.Basic):
         return str(expr).replace("**", "^")
+    import sympy  # only for a SymPy expression (SymEngine's are printed by SymEngine, above)
+
     return sympy.sstr(to_sympy(expr), order="none").replace("**", "^")
 
 

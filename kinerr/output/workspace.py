@@ -29,18 +29,20 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import symengine as se
-import sympy
 
-from kinerr.display import require_printable
 from kinerr.errors import KinerrError, one_line
 from kinerr.limits import MAX_NAME_CHARS, MAX_TEXT_CHARS, MAX_WORKSPACE_BYTES, json_int, require_finite
 from kinerr.numeric import Analysis, Inputs
 from kinerr.robot import parse_printed_expression, read_bounded, to_sympy
 from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.units import STANDARD_GRAVITY
+
+if TYPE_CHECKING:  # SymPy is imported where a workspace's expressions are asked for
+    import sympy
 
 from .files import check_destination, write_atomically
 from .matfile import mat_bytes, read_mat
@@ -58,6 +60,8 @@ def frame0_strings(model: KinematicModel) -> dict:
     Refused (:class:`kinerr.errors.KinerrError`) when they would be more than
     :data:`kinerr.display.MAX_PRINTED_TREE_SIZE` nodes written out (a long
     chain's: printing them would not finish), before anything is printed."""
+    from kinerr.display import require_printable  # the display layer (SymPy) only to save
+
     require_printable(model.flat_outputs(), f"the closed expressions of {model.robot.name}")
     out = {}
     for name in QUANTITIES:
@@ -129,6 +133,8 @@ def save_workspace(path: str | Path, model: KinematicModel, analysis: Analysis |
         require_finite(data, "the workspace")
         write_atomically(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
     elif suffix == ".mat":
+        from kinerr.display import require_printable  # the display layer (SymPy) only to save
+
         require_printable(model.flat_outputs(), f"the closed expressions of {model.robot.name}")
         write_atomically(path, mat_bytes(model, analysis))
 
@@ -148,6 +154,8 @@ class SympyMatrices(Mapping):
         if not self._kept:
             raise KinerrError("the workspace was loaded without its expressions (keep_expressions=False)")
         if name not in self._sympy:
+            import sympy  # only here: reading and checking a workspace needs SymEngine only
+
             self._sympy[name] = sympy.Matrix(to_sympy(self._symengine[name]))
         return self._sympy[name]
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import symengine as se
-import sympy
 
 from kinerr.robot import Robot, to_sympy
 
@@ -97,6 +96,8 @@ class KinematicModel:
 
     def sympy(self, quantity: str) -> sympy.Matrix:
         """A base-frame quantity as a SymPy matrix, for display."""
+        import sympy  # only here: the CLI's numbers need SymEngine only
+
         return sympy.Matrix(self.frame0[quantity].tolist()).applyfunc(to_sympy)
 
 

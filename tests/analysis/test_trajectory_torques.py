@@ -198,7 +198,8 @@ def test_cli_dynamics_files_hold_analyze_dynamics(tmp_path, capsys, puma_compile
     out = tmp_path / "out"
     argv = ["trajectory", "puma-560", "--waypoints", WAYPOINTS, "--dt", "0.02", "-o", out, "--g", "5000"]
     status, printed, err = run(capsys, *argv, "--dynamics", "--format", "json")
-    assert (status, err) == (0, "")
+    assert status == 0
+    assert [line.split(" ")[0] for line in err.splitlines()] == ["wrote"] * 6  # on stderr: stdout is the JSON
     summary = json.loads(printed)
     assert summary["dynamics"]["g"] == pytest.approx(5.0)  # m/s^2 in what is printed
     assert sorted(p.name for p in out.iterdir()) == sorted(

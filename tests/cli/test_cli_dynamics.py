@@ -79,6 +79,8 @@ def test_save_mat_holds_the_same_fields_and_shows_the_same_table(capsys, tmp_pat
     argv = ("dynamics", "puma-560", "--terms", "--payload", "2.5,0,10,100", "--g", "9.81", "--q", "10,20,-30,40,50,60")
     status, table, _ = run(capsys, *argv, "--save", path)
     assert status == 0
+    assert table.splitlines()[-1] == f"wrote {path} (the torques)"
+    table = "\n".join(table.splitlines()[:-1]) + "\n"
     _, out, _ = run(capsys, *argv, "--format", "json")
     d = json.loads(out)
     mat = loadmat(path)

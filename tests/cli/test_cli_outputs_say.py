@@ -1,5 +1,5 @@
 """Outputs that say what they wrote and files a person can read (issue 22, in part): the writers'
-"wrote" lines, export-urdf's note on what URDF cannot hold, plan-poses' decimals, and a typo in a
+"wrote" lines, export-urdf's note on what URDF cannot hold, plan-poses' rounding, and a typo in a
 robot file's [tolerances] caught by every command."""
 
 from __future__ import annotations
@@ -37,12 +37,12 @@ def test_export_urdf_names_the_rotor_inertias_it_cannot_write(capsys, tmp_path):
     assert (status, err) == (0, "")
 
 
-def test_plan_poses_writes_six_decimals(capsys, tmp_path):
+def test_plan_poses_writes_poses_rounded_to_a_thousandth_of_a_degree(capsys, tmp_path):
     out = tmp_path / "poses.csv"
     assert run(capsys, "plan-poses", "puma-560", "--count", "10", "--candidates", "60", "-o", out)[0] == 0
     cells = [c for line in out.read_text().splitlines()[1:] for c in line.split(",")]
     assert len(cells) == 60
-    assert all(re.fullmatch(r"-?\d+(\.\d{1,6})?", c) for c in cells), cells[:6]
+    assert all(re.fullmatch(r"-?\d+(\.\d{1,3})?", c) for c in cells), cells[:6]
 
 
 def test_a_tolerance_for_an_error_the_model_has_not_is_refused_by_analyze(capsys, tmp_path):

@@ -40,7 +40,16 @@ def test_importing_kinerr_loads_nothing_heavy_until_a_name_is_used():
 
 @pytest.mark.parametrize(
     ("argv", "absent"),
-    [(["--version"], HEAVY + LAYERS), (["robots"], ("sympy", "scipy", "matplotlib", "plotly", *LAYERS))],
+    [
+        (["--version"], HEAVY + LAYERS),
+        (["robots"], ("sympy", "scipy", "matplotlib", "plotly", *LAYERS)),
+        # the main job: the model (SymEngine) and its numbers; no SymPy, SciPy, plots or other analyses
+        (
+            ["analyze"],
+            ("sympy", "scipy", "matplotlib", "plotly", "kinerr.display", "kinerr.output.report")
+            + tuple(f"kinerr.analysis.{name}" for name in ("calibration", "sensitivity", "tolerance", "torque_errors")),
+        ),
+    ],
 )
 def test_the_quick_commands_load_only_what_they_use(argv, absent):
     code = "import contextlib, io\nfrom kinerr.cli import main\nwith contextlib.redirect_stdout(io.StringIO()):\n"
@@ -60,3 +69,7 @@ def test_the_api_names_are_all_there():
 
     for name in kinerr.output.__all__:
         assert getattr(kinerr.output, name) is not None, name
+    import kinerr.analysis
+
+    for name in kinerr.analysis.__all__:
+        assert getattr(kinerr.analysis, name) is not None, name
