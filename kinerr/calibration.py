@@ -36,6 +36,8 @@ from .analysis.calibration import (
     CalibrationOptions,
     CalibrationRun,
     CalibrationWarning,
+    CellConstraints,
+    CellReport,
     Compensation,
     CompensationModel,
     CompensationOptions,
@@ -80,15 +82,20 @@ from .analysis.calibration import (
     split,
     start_identifiability,
 )
+from .analysis.calibration.cartesian import TargetCompensation, compensate_targets
+from .analysis.calibration.compensate import ROW_STATUSES
 
 __all__ = [
     "LOSSES",
     "PLAN_CRITERIA",
+    "ROW_STATUSES",
     "STATUSES",
     "Calibration",
     "CalibrationOptions",
     "CalibrationRun",
     "CalibrationWarning",
+    "CellConstraints",
+    "CellReport",
     "Compensation",
     "CompensationModel",
     "CompensationOptions",
@@ -104,8 +111,10 @@ __all__ = [
     "Plausibility",
     "PosePlan",
     "SimulatedData",
+    "TargetCompensation",
     "calibrate",
     "compensate",
+    "compensate_targets",
     "compensation_model",
     "compliant_compensation_model",
     "compliant_model",

@@ -47,9 +47,20 @@ def command_module(name: str):
 
 
 #: The options (argparse names) whose value is an input file: no output of the run may be one of them.
-INPUT_OPTIONS = ("robot", "csv", "at", "poses", "measurements", "validate", "calibration", "urdf", "file")
+INPUT_OPTIONS = ("robot", "csv", "at", "poses", "measurements", "validate", "calibration", "urdf", "file", "targets")
 #: Options whose value is a comma-separated vector that may start with '-'.
-VECTOR_OPTIONS = ("--q", "--qd", "--qdd", "--dq", "--waypoints", "--payload", "--floor", "--box", "--instrument")
+VECTOR_OPTIONS = (
+    "--q",
+    "--qd",
+    "--qdd",
+    "--dq",
+    "--waypoints",
+    "--payload",
+    "--floor",
+    "--box",
+    "--instrument",
+    "--seed-q",
+)
 
 
 class _Parser(argparse.ArgumentParser):

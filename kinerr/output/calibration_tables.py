@@ -261,18 +261,20 @@ def compensation_dict(result, robot: str, single: bool) -> dict:
 
 
 def compensation_table(result, title: str) -> str:
-    """Per row: the command, the position and orientation errors before and after, the iterations."""
+    """Per row: the command, the position and orientation errors before and after, the
+    iterations and the status (ok, residual, limit, unreachable)."""
     q_c = np.atleast_2d(result.q_command)
+    status = np.atleast_1d(getattr(result, "status", np.full(len(q_c), "")))
     goal = "the whole pose" if result.full_pose else "the position exactly, the orientation in least squares"
     lines = [
         f"{title}: compensated joint commands ({goal})",
         f"{'row':>5}  {'position error mm before':>24}{'after':>12}  {'orientation deg before':>22}{'after':>12}"
-        f"{'iter':>6}  q_command",
+        f"{'iter':>6}  {'status':<11}  q_command",
     ]
     for k in range(len(q_c)):
         lines.append(
             f"{k + 1:>5}  {result.position_error_mm_before[k]:>24.6g}{result.position_error_mm_after[k]:>12.3g}  "
             f"{result.orientation_error_deg_before[k]:>22.6g}{result.orientation_error_deg_after[k]:>12.3g}"
-            f"{int(result.iterations[k]):>6}  {_vector(q_c[k])}"
+            f"{int(result.iterations[k]):>6}  {status[k]!s:<11}  {_vector(q_c[k])}"
         )
     return "\n".join(lines)

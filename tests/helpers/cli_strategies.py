@@ -428,7 +428,8 @@ def violations(outcome: Outcome) -> list[str]:
             found.append(f"exit 2 with {err.count(chr(10))} lines on stderr instead of one: {_cut(err, 300)!r}")
         if outcome.changes:
             found.append(f"a failed run changed the folder: {outcome.changes[:5]}")
-    elif status == 0:
+    elif status == 0 or (status == 3 and outcome.case.command == "compensate"):
+        # (compensate exits 3 when some rows are not 'ok': its output is written as for exit 0)
         # a deliberate note (derive's fallback from the compact form) is fine, and so is the line that
         # says what a file holds (on stderr where stdout carries JSON or equations)
         others = [line for line in err.splitlines() if not line.startswith(("kinerr: note: ", "wrote "))]
@@ -448,7 +449,7 @@ def violations(outcome: Outcome) -> list[str]:
             else:  # a robot file: names are data, only the numbers count
                 found += _check_plain_text(re.sub(r'"[^"\n]*"', '""', text), f"the written file {name}")
     else:
-        found.append(f"exit status {status!r} (expected 0 or 2)")
+        found.append(f"exit status {status!r} (expected 0 or 2, or 3 from compensate)")
     return found
 
 
