@@ -69,7 +69,9 @@ def add_tolerance_arguments(parser, default_samples: int) -> None:
         "--samples", default=str(default_samples), help=f"Monte Carlo samples (default {default_samples})"
     )
     parser.add_argument("--seed", default="0", help="random seed (default 0)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress bar or progress lines, and no 'wrote PATH' line"
+    )
 
 
 def integer(text: str, label: str) -> int:

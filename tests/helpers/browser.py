@@ -5,7 +5,8 @@
 * :func:`watch_in_chromium`: open a page with a watcher of script errors and
   Plotly's figures, and read the watcher's record back from ``--dump-dom``;
 * :func:`run_browser`: one browser command, its output captured;
-* :func:`html_tags`: the start tags of an HTML text with their attributes.
+* :func:`html_tags`: the start tags of an HTML text with their attributes;
+* :data:`LAYOUT_CHECK`: a script that measures a report's layout (MathML included).
 """
 
 import json
@@ -106,3 +107,38 @@ def watch_in_chromium(page, tmp_path, name: str) -> tuple[dict, list[str]]:
 def run_browser(command: list[str]) -> subprocess.CompletedProcess:
     """Run a browser command with its output captured (two minutes at most)."""
     return subprocess.run(command, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+
+
+#: Appended to a report (before ``</body>``): opens every ``<details>`` and measures the
+#: layout inside the browser (MathML subscripts below their base's baseline and in a
+#: smaller size, fractions stacked, maths, images and table rows laid out), written as
+#: JSON into ``<pre id="kinerr-check">`` for ``--dump-dom``.
+LAYOUT_CHECK = """<pre id="kinerr-check"></pre><script>
+window.addEventListener("load", function () {
+  document.querySelectorAll("details").forEach(function (d) { d.open = true; });
+  var shifted = 0, smaller = 0, subs = document.querySelectorAll("msub");
+  subs.forEach(function (s) {
+    var base = s.children[0].getBoundingClientRect(), sub = s.children[1].getBoundingClientRect();
+    if (sub.bottom > base.bottom + 1 && sub.height > 0) shifted++;  // below the base's baseline
+    var size = function (e) { return parseFloat(getComputedStyle(e).fontSize); };
+    if (size(s.children[1]) < 0.9 * size(s.children[0])) smaller++;  // in a smaller script size
+  });
+  var fractions = document.querySelectorAll("mfrac"), stacked = 0;
+  fractions.forEach(function (f) {  // the numerator above the denominator, not beside it
+    var top = f.children[0].getBoundingClientRect(), bottom = f.children[1].getBoundingClientRect();
+    if (top.height > 0 && top.bottom <= bottom.top + 1) stacked++;
+  });
+  var images = Array.from(document.images);
+  var maths = Array.from(document.querySelectorAll("math"));
+  var rows = Array.from(document.querySelectorAll("table tr")).filter(function (r) {
+    return r.getBoundingClientRect().height > 0; });
+  document.getElementById("kinerr-check").textContent = JSON.stringify({
+    msub: subs.length, msub_shifted: shifted, msub_smaller: smaller,
+    mfrac: fractions.length, mfrac_stacked: stacked,
+    math: maths.length, math_laid_out: maths.filter(function (m) {
+      var b = m.getBoundingClientRect(); return b.width > 0 && b.height > 0; }).length,
+    images: images.length, images_decoded: images.filter(function (i) {
+      return i.complete && i.naturalWidth > 100 && i.getBoundingClientRect().width > 100; }).length,
+    table_rows: rows.length, height: document.documentElement.scrollHeight});
+});
+</script></body>"""

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers.analysis_fixtures import RPR_ROBOT, toml_text
-from helpers.browser import chromium, html_tags, run_browser, watch_in_chromium
+from helpers.browser import LAYOUT_CHECK, chromium, html_tags, run_browser, watch_in_chromium
 
 from kinerr.cli import main
 from kinerr.numeric import analyze, example_inputs
@@ -152,34 +152,15 @@ def test_report_to_a_folder_is_refused(tmp_path, capsys):
     assert "is a folder" in capsys.readouterr().err
 
 
-_CHECK = """<pre id="kinerr-check"></pre><script>
-window.addEventListener("load", function () {
-  document.querySelectorAll("details").forEach(function (d) { d.open = true; });
-  var shifted = 0, subs = document.querySelectorAll("msub");
-  subs.forEach(function (s) {
-    var base = s.children[0].getBoundingClientRect(), sub = s.children[1].getBoundingClientRect();
-    if (sub.bottom > base.bottom + 1 && sub.height > 0) shifted++;
-  });
-  var images = Array.from(document.images);
-  var maths = Array.from(document.querySelectorAll("math"));
-  var rows = Array.from(document.querySelectorAll("table tr")).filter(function (r) {
-    return r.getBoundingClientRect().height > 0; });
-  document.getElementById("kinerr-check").textContent = JSON.stringify({
-    msub: subs.length, msub_shifted: shifted,
-    math: maths.length, math_laid_out: maths.filter(function (m) {
-      var b = m.getBoundingClientRect(); return b.width > 0 && b.height > 0; }).length,
-    images: images.length, images_decoded: images.filter(function (i) {
-      return i.complete && i.naturalWidth > 100 && i.getBoundingClientRect().width > 100; }).length,
-    table_rows: rows.length, height: document.documentElement.scrollHeight});
-});
-</script></body>"""
-
-
-@pytest.mark.parametrize("equations", ["compact", "full"])
+@pytest.mark.parametrize("equations", ["recursive", "compact", "full"])
 def test_report_renders_in_headless_chromium(tmp_path, capsys, equations):
+    """Every MathML subscript (``<msub>``: σ6, d4, dd4, ...) laid out below its base's
+    baseline and smaller, as MathML Core lays it out: not on the baseline, where
+    ``σ6 = d4 + dd4`` would read as products."""
     browser = chromium()
     report = tmp_path / "report.html"
-    assert main(["report", "-o", str(report), "--samples", "20000", "--equations", equations]) == 0
+    form = [] if equations == "recursive" else ["--equations", equations]  # recursive: the default
+    assert main(["report", "-o", str(report), "--samples", "20000", *form]) == 0
     capsys.readouterr()
     flags = [
         "--headless",
@@ -190,7 +171,7 @@ def test_report_renders_in_headless_chromium(tmp_path, capsys, equations):
     ]
     # the layout, measured inside the browser by a checking copy of the page
     probe = tmp_path / "probe.html"
-    probe.write_text(report.read_text("utf-8").replace("</body>", _CHECK), "utf-8")
+    probe.write_text(report.read_text("utf-8").replace("</body>", LAYOUT_CHECK), "utf-8")
     dom = run_browser([browser, *flags, "--virtual-time-budget=20000", "--dump-dom", probe.as_uri()])
     assert 'id="kinerr-check">{' in dom.stdout, dom.stderr[-2000:]
     check = json.loads(dom.stdout.split('id="kinerr-check">', 1)[1].split("</pre>", 1)[0])
@@ -198,6 +179,8 @@ def test_report_renders_in_headless_chromium(tmp_path, capsys, equations):
     assert check["math_laid_out"] == check["math"], check
     assert check["msub"] > 50, check
     assert check["msub_shifted"] >= 0.95 * check["msub"], check  # MathML layout
+    assert check["msub_smaller"] >= 0.95 * check["msub"], check
+    assert check["mfrac_stacked"] == check["mfrac"], check
     assert check["images"] == 6, check
     assert check["images_decoded"] == 6, check
     assert check["table_rows"] > 80, check

@@ -430,7 +430,7 @@ def test_calibration_section_renders_in_headless_chromium(reports, saved, tmp_pa
     ]
     assert check["images"] == check["images_decoded"] == 3, check
     assert check["all_images_decoded"] == len(_section(without.read_text("utf-8")).all_images) + 3, check
-    assert check["nav"][-1] == "Calibration"
+    assert check["nav"][:3] == ["Summary", "Robot", "Calibration"]  # the calibration right after the summary
 
 
 # ------------------------------------------------------------------ kinerr report --calibration, bad input

@@ -72,7 +72,8 @@ def run_report(tmp_path, capsys, robot: str, *extra):
     argv = ["report", robot, "-o", str(out), "--equations", "full", "--samples", "200", "--dt", DT]
     status = main([*argv, *extra, "--format", "json"])
     printed, err = capsys.readouterr()
-    assert (status, err) == (0, "")
+    assert status == 0
+    assert re.fullmatch(rf"wrote {re.escape(str(out))} \(HTML report, [0-9.]+ [kM]B\)\n", err), err  # JSON on stdout
     return out.read_text("utf-8"), json.loads(printed)
 
 
@@ -158,7 +159,7 @@ def test_report_shows_the_recursive_forms_and_their_operation_counts(tmp_path, c
     robot = load_robot("puma-560")
     text, summary = run_report(tmp_path, capsys, "puma-560")
     assert '<a href="#recursive">Recursive form</a>' in text
-    assert text.index('id="equations"') < text.index('id="recursive"') < text.index('id="example"')
+    assert text.index('id="example"') < text.index('id="equations"') < text.index('id="recursive"')
     s = section(text, "recursive")
     header, *rows = s.tables[0]
     assert header[:4] == ["model", "assignments", "multiplications", "additions"]
@@ -176,8 +177,9 @@ def test_report_shows_the_recursive_forms_and_their_operation_counts(tmp_path, c
         assert form.operations.multiplications * 10 < form.closed_operations.multiplications
     assert [r["assignments"] for r in summary["recursive_form"]] == [len(f.assignments) for f in expected]
     assert summary["recursive_form"][1]["quantities"] == ["tau"]
-    assert "tau_2 = " in text
-    assert "w1z" in text
+    # the recursion as MathML: tau_2 = ..., w_2x = ... (its variables' subscripts)
+    assert "<msub><mi>&#964;</mi><mi>2</mi></msub><mo>=</mo>" in text
+    assert "<msub><mi>&#969;</mi><mi>2x</mi></msub><mo>=</mo>" in text
     fanuc, _ = run_report(tmp_path, capsys, "fanuc-lr-mate-200id")
     (only,) = section(fanuc, "recursive").tables[0][1:]
     assert only[0].startswith("end effector")

@@ -46,8 +46,15 @@ def test_importing_kinerr_loads_nothing_heavy_until_a_name_is_used():
         # the main job: the model (SymEngine) and its numbers; no SymPy, SciPy, plots or other analyses
         (
             ["analyze"],
-            ("sympy", "scipy", "matplotlib", "plotly", "kinerr.display", "kinerr.output.report")
-            + tuple(f"kinerr.analysis.{name}" for name in ("calibration", "sensitivity", "tolerance", "torque_errors")),
+            (
+                "sympy",
+                "scipy",
+                "matplotlib",
+                "plotly",
+                "kinerr.display",
+                "kinerr.output.report",
+                *(f"kinerr.analysis.{name}" for name in ("calibration", "sensitivity", "tolerance", "torque_errors")),
+            ),
         ),
     ],
 )

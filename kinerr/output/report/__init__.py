@@ -16,14 +16,22 @@ printer, rendered natively by browsers), the plots are PNG images embedded as
 3D view of the robot (plotly.js, inline once, with a static PNG of the same
 picture beside it); ``interactive=False`` writes a page without any script.
 
-The equations are the base-frame position, rotation, v, w, vd, wd of the
-tool, either in the compact sigma form of :mod:`kinerr.display.compact`
-(docs/concepts.md#the-compact-sigma-form), or in full.
+The page opens on a one-screen summary (:mod:`~kinerr.output.report.summary_section`),
+then the example's table or, with a calibration, the calibrated chain (a DH
+robot's DH table: nominal, identified error, calibrated value) and the
+calibration section. The equations are MathML Core (``<math>`` in the MathML
+namespace, ``<msub>``, ``<mfrac>``; laid out natively by current Chromium and
+Firefox), collapsed behind ``<details>``: by default the recursive form, link
+by link (:mod:`kinerr.display.recursive`, fast); on request the base-frame
+position, rotation, v, w, vd, wd of the tool in the compact sigma form of
+:mod:`kinerr.display.compact` (docs/concepts.md#the-compact-sigma-form; slow
+for 6-joint robots) or in full (:mod:`~kinerr.output.report.equations`).
+:mod:`~kinerr.output.report.pdf` prints the page to PDF with headless Chromium.
 
 Modules, lowest first: :mod:`~kinerr.output.report.content` (what a report
 holds), :mod:`~kinerr.output.report.compute` (computing it),
 :mod:`~kinerr.output.report.markup` (HTML helpers), one module per section
-(:mod:`~kinerr.output.report.robot_section`,
+(:mod:`~kinerr.output.report.summary_section`, :mod:`~kinerr.output.report.robot_section`,
 :mod:`~kinerr.output.report.equations`,
 :mod:`~kinerr.output.report.recursive_section`,
 :mod:`~kinerr.output.report.example_sections`,
@@ -31,7 +39,7 @@ holds), :mod:`~kinerr.output.report.compute` (computing it),
 :mod:`~kinerr.output.report.dynamics_section`,
 :mod:`~kinerr.output.report.calibration_section`, with the calibrated chain of
 :mod:`~kinerr.output.report.calibration_chain`) and
-:mod:`~kinerr.output.report.page` (the page).
+:mod:`~kinerr.output.report.page` (the page) and :mod:`~kinerr.output.report.pdf` (the PDF).
 """
 
 from .analysis_sections import RANKING_ROWS

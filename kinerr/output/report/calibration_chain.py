@@ -220,3 +220,21 @@ def frame_cells(robot: Robot, calibration: dict) -> list[Cell]:
             dq = values.errors.get(f"dq{i}", 0.0)
             cells.append(Cell(where, "joint zero", unit, 0.0, dq, (f"dq{i}",) if f"dq{i}" in values.errors else ()))
     return cells
+
+
+#: The DH columns in the order of a DH table, with their headers.
+DH_COLUMNS = (("theta", "θ (deg)"), ("d", "d (mm)"), ("a", "a (mm)"), ("alpha", "\u03b1 (deg)"), ("beta", "β (deg)"))
+
+
+def dh_table(robot: Robot, calibration: dict | None) -> tuple[list[str], list[list]]:
+    """``(columns, rows)``: the DH table of ``robot`` by row, each row ``[row, {column: Cell}]``,
+    the columns those that any row has (theta, d, a, alpha, beta); the cells nominal
+    and, with ``calibration``, calibrated (without: calibrated = nominal)."""
+    if calibration is None:  # every error of the model at 0: the nominal table, each cell with its errors
+        calibration = {"errors": {name: {"value": 0.0} for name, _ in robot.error_units}, "units": {}}
+    cells = dh_cells(robot, calibration)
+    rows: dict[str, dict] = {}
+    for cell in cells:
+        rows.setdefault(cell.where, {})[cell.cell] = cell
+    present = [c for c, _ in DH_COLUMNS if any(c in r for r in rows.values())]
+    return present, [[where, row] for where, row in rows.items()]

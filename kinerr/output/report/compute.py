@@ -35,10 +35,11 @@ def make_report(
     samples: int,
     seed: int,
     trajectory: JointTrajectory | None,
-    equation_form: str = "compact",
+    equation_form: str = "recursive",
     progress=None,
     calibration: dict | None = None,
     map_joints: tuple[int, int] | None = None,
+    stage=None,
 ) -> Report:
     """Compute every part of the report of ``model``, for :func:`report_html`.
 
@@ -62,8 +63,10 @@ def make_report(
     trajectory : JointTrajectory or None
         Joint values over time (s) for the trajectory section (and, for a
         robot with inertial data, the torques along it); None: no trajectory.
-    equation_form : {"compact", "full"}
-        The equations in the compact sigma form or in full.
+    equation_form : {"recursive", "compact", "full"}
+        The equations as the recursive form only (fast: milliseconds), or also
+        in the closed compact sigma form (seconds to minutes for a 6-joint
+        robot) or in full (:mod:`~kinerr.output.report.equations`).
     progress : callable or None
         Called by the Monte Carlo analysis as samples are done
         (:func:`kinerr.analysis.monte_carlo`).
@@ -75,6 +78,9 @@ def make_report(
         The two joints (numbered from 1) of the map of ``|delta position|``
         (robots of two joints or more); None: those of
         :func:`kinerr.analysis.error_map.mapped_joints`.
+    stage : callable or None
+        Called with the name of each part (``"sensitivity"``, ``"picture"``,
+        ...) as its computation starts, for progress lines.
 
     Returns
     -------
@@ -99,29 +105,40 @@ def make_report(
 
     if calibration is not None:
         _check_calibration_errors(model, calibration)
+    step = stage or (lambda _name: None)
+    step("sensitivity at the example")
     evaluator = evaluator_of(model)
     sensitivity_evaluator = SensitivityEvaluator(first_order_model(model), evaluator)
     analysis = analyze(model, inputs, evaluator)
     sensitivity = sensitivity_analysis(model, inputs, evaluator, sensitivity_evaluator)
     figures = {"sensitivity_v": _sensitivity_png(plots, model, sensitivity)}
+    step("picture of the robot")
     picture = _picture(model, inputs, figures)
+    step("map of |delta position|")
     workspace_map = _error_map(plots, model, inputs, map_joints, figures)
     tolerance = None
     if tolerances is not None and tolerances.any:
+        step(f"tolerance analysis ({samples:,} samples)")
         tolerance = monte_carlo(model, inputs, tolerances, samples, seed, evaluator, sensitivity_evaluator, progress)
         figures["tolerance"] = plots.tolerance_png(tolerance)
     trajectory_result = None
     if trajectory is not None:
+        step("trajectory")
         trajectory_result = evaluate_trajectory(model, trajectory, inputs, evaluator, sensitivity_evaluator)
         figures["delta_norms"] = plots.delta_norms_png(trajectory_result)
         figures["contributions"] = plots.contributions_png(trajectory_result)
+    step("recursive form" + (" and dynamics" if model.robot.has_inertial_data else ""))
     recursive, dynamics, torques = _dynamics_parts(plots, model, inputs, trajectory, figures)
     if calibration is not None:
+        step("calibration plots")
         _calibration_plots(plots, model, calibration, figures)
+    if equation_form != "recursive":
+        step(f"equations ({equation_form} form)")
+    equations = model_equations(model, equation_form)
     return Report(
         model=model,
         inputs=inputs,
-        equations=model_equations(model, equation_form),
+        equations=equations,
         equation_form=equation_form,
         analysis=analysis,
         sensitivity=sensitivity,

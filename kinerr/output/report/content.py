@@ -49,7 +49,10 @@ class Report:
 
 
 def model_equations(model: KinematicModel, form: str) -> tuple:
-    """The base-frame equations, ``form`` ``"compact"`` (sigma form) or ``"full"``."""
+    """The base-frame equations, ``form`` ``"compact"`` (sigma form) or ``"full"``;
+    ``"recursive"``: none (the report shows the recursive form, ``Report.recursive``)."""
+    if form == "recursive":
+        return ()
     out = []
     for name in QUANTITIES:
         labels = [f"{a + 1}{b + 1}" for a in range(3) for b in range(3)] if name == "rotation" else ["x", "y", "z"]

@@ -33,8 +33,10 @@ def example_section(report: Report) -> str:
     return "".join(
         [
             '<section id="example"><h2>Example configuration: nominal, real, delta</h2>',
-            f"<p>{escape(config)} (deg | mm, per s, per s²); errors: "
-            f"{escape(', '.join(f'{k} = {number(v)}' for k, v in inp.errors))}.</p>",
+            f"<p>{escape(config)} (deg | mm, per s, per s²); errors"
+            + (" (identified by the calibration: the real robot is the calibrated one)" if report.calibration else "")
+            + ": "
+            + f"{escape(', '.join(f'{k} = {number(v)}' for k, v in inp.errors))}.</p>",
             table(["quantity", "unit", "", "nominal", "real", "delta"], rows, 3),
             f"<p>Orientation error: angle of R<sub>nominal</sub><sup>T</sup> R<sub>real</sub> = "
             f"{a.delta['rotation_angle']:.6f} deg. delta = nominal − real.</p></section>",

@@ -8,7 +8,7 @@ import html
 
 STYLE = """
 body { font-family: "DejaVu Sans", Arial, sans-serif; margin: 2em auto; max-width: 72em; padding: 0 1em;
-       color: #222; line-height: 1.4; }
+       color: #222; line-height: 1.4; font-variant-ligatures: none; }
 h1 { font-size: 1.6em; } h2 { border-bottom: 1px solid #bbb; margin-top: 2em; } h3 { margin-bottom: 0.3em; }
 table { border-collapse: collapse; margin: 0.5em 0 1em; font-size: 0.92em; }
 th, td { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: right; }
@@ -17,6 +17,11 @@ th { background: #f0f0f0; } td.text, th.text { text-align: left; }
 .where { margin-left: 2em; color: #333; }
 img { max-width: 100%; border: 1px solid #ddd; } .note { color: #555; font-size: 0.92em; }
 details summary { cursor: pointer; font-weight: bold; margin: 0.5em 0; }
+.row { display: flex; flex-wrap: wrap; gap: 0 2em; align-items: flex-start; }
+table.dh-calibrated td:nth-child(3) { text-align: left; color: #555; }
+@page { size: A4; margin: 15mm; }
+@media print { body { margin: 0; max-width: none; } nav { display: none; } h2, h3 { break-after: avoid; }
+               table, img { break-inside: avoid; } }
 """
 
 

@@ -12,6 +12,7 @@ from .example_sections import example_section, picture_section
 from .markup import STYLE, escape
 from .recursive_section import recursive_section
 from .robot_section import robot_section
+from .summary_section import summary_section
 
 
 def report_html(report: Report, interactive: bool = True) -> str:
@@ -28,12 +29,14 @@ def report_html(report: Report, interactive: bool = True) -> str:
     Returns
     -------
     str
-        The page, UTF-8 text ending in a newline: the robot, the equations in
-        frame ``{0}`` (MathML; angles in rad and lengths in mm inside the
-        expressions), the recursive form, the example (mm, deg at the
-        interface; delta = nominal - real), the picture, the sensitivity,
-        tolerance, trajectory, dynamics (N m, N) and calibration sections
-        that ``report`` holds, each with its plots as ``data:`` PNG images.
+        The page, UTF-8 text ending in a newline: the summary, then the
+        example (mm, deg at the interface; delta = nominal - real) and the
+        robot, or with a calibration the robot (its calibrated chain) and the
+        calibration section before the example; then the picture, the
+        sensitivity, tolerance, trajectory and dynamics (N m, N) sections that
+        ``report`` holds, each with its plots as ``data:`` PNG images, and last
+        the equations in frame ``{0}`` (MathML, collapsed; angles in rad and
+        lengths in mm inside the expressions) and the recursive form.
 
     Raises
     ------
@@ -43,33 +46,27 @@ def report_html(report: Report, interactive: bool = True) -> str:
     """
     robot = report.model.robot
     title = f"kinerr report: {robot.title}"
-    sections = [
-        robot_section(report),
-        equations_section(report),
-        recursive_section(report),
-        example_section(report),
-        picture_section(report, interactive),
-        sensitivity_section(report),
-        tolerance_section(report),
-        trajectory_section(report),
-        dynamics_section(report),
-        calibration_section(report),
-    ]
-    contents = [
-        ("robot", "Robot"),
-        ("equations", "Equations"),
-        *([("recursive", "Recursive form")] if report.recursive else []),
-        ("example", "Example"),
-        *([("picture", "Picture")] if report.picture is not None else []),
-        ("sensitivity", "Sensitivity"),
-        ("tolerance", "Tolerance analysis"),
-    ]
-    if report.trajectory is not None:
-        contents.append(("trajectory", "Trajectory"))
-    if report.dynamics is not None:
-        contents.append(("dynamics", "Dynamics"))
-    if report.calibration is not None:
-        contents.append(("calibration", "Calibration"))
+    calibrated = report.calibration is not None
+    parts = {
+        "summary": ("Summary", summary_section(report)),
+        "robot": ("Robot", robot_section(report)),
+        "calibration": ("Calibration", calibration_section(report)),
+        "example": ("Example", example_section(report)),
+        "picture": ("Picture", picture_section(report, interactive)),
+        "sensitivity": ("Sensitivity", sensitivity_section(report)),
+        "tolerance": ("Tolerance analysis", tolerance_section(report)),
+        "trajectory": ("Trajectory", trajectory_section(report)),
+        "dynamics": ("Dynamics", dynamics_section(report)),
+        "equations": ("Equations", equations_section(report)),
+        "recursive": ("Recursive form", recursive_section(report)),
+    }
+    if report.equation_form == "recursive":  # the recursive section is the equations
+        parts["equations"] = ("Equations", parts.pop("recursive")[1])
+    # after the summary, the table an engineer reads first: the calibrated chain, else the example
+    first = ["summary", "robot", "calibration", "example"] if calibrated else ["summary", "example", "robot"]
+    order = first + [k for k in parts if k not in first]
+    sections = [parts[k][1] for k in order]
+    contents = [(k, parts[k][0]) for k in order if parts[k][1]]
     nav = " · ".join(f'<a href="#{k}">{escape(v)}</a>' for k, v in contents)
     script = ""
     if interactive and report.picture is not None:
