@@ -26,6 +26,18 @@ size of the graph times the number of errors, not with the size of the
 expressions written out as trees); they are functions of ``q, qd, qdd`` and
 the nominal parameters only. ``S_j e_j`` is the *contribution* of error ``j``.
 
+Large models (more than :data:`kinerr.numeric.program.PROGRAM_NODES` distinct
+subexpressions: chains of about 10 joints and more, no built-in robot) take the
+program route (:func:`uses_program`, :func:`derivative_program`): the model's
+common-subexpression program is differentiated statement by statement,
+by reverse (adjoint) differentiation, at ``e = 0`` in the same pass, and evaluated on NumPy columns
+(:mod:`kinerr.numeric.program`), so that neither the derivative graph nor a
+dictionary of its nodes is ever built (on such a graph SymEngine's hash
+collisions make each lookup a tree walk, :mod:`kinerr.symbolic.cse`: 50 joints
+did not finish in 200 s). The symbolic matrices of :class:`FirstOrderModel` are
+then made only if asked for. Both routes give the same numbers to about 1e-15
+relative.
+
 Units: ``S_j`` is in the delta's unit (mm, deg, mm/s, deg/s, mm/s^2,
 deg/s^2) per the error's interface unit (deg for a revolute joint error, mm
 otherwise); inside, the derivatives are taken in radians and mm.
@@ -33,6 +45,7 @@ otherwise); inside, the derivatives are taken in radians and mm.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +68,7 @@ from kinerr.numeric import (
     vee,
 )
 from kinerr.numeric.evaluate import MAX_LLVM_DAG_SIZE, Vectorized, numpy_function
+from kinerr.numeric.program import PROGRAM_NODES, Program
 from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.symbolic.cse import dag_size
 
@@ -147,19 +161,50 @@ class FirstOrderModel:
     model : KinematicModel
     errors : tuple of ErrorSymbol
         The errors, in the order of ``model.symbols.errors``.
-    jacobian : dict of str to symengine.Matrix
+    jacobian : mapping of str to symengine.Matrix
         For each name of :data:`kinerr.symbolic.model.QUANTITIES`, the matrix
         ``d f / d e`` at ``e = 0`` in internal units (rad, mm): one row per
         component (3, or 9 for ``rotation``, row by row), one column per error.
+        Computed on first use (:func:`derivatives_at_zero`): the numbers of
+        :class:`SensitivityEvaluator` for a large model do not need it (they
+        come from the model's program, :func:`derivative_program`).
     """
 
     model: KinematicModel
     errors: tuple
-    jacobian: dict
+    jacobian: Mapping
+
+
+class _LazyJacobian(Mapping):
+    """The ``jacobian`` of :class:`FirstOrderModel`, computed on first access."""
+
+    def __init__(self, model, errors):
+        self._model, self._errors, self._value = model, errors, None
+
+    def _get(self) -> dict:
+        if self._value is None:
+            components = {name: list(self._model.frame0[name]) for name in QUANTITIES}
+            flat = [f for c in components.values() for f in c]
+            rows = iter(derivatives_at_zero(flat, [e.symbol for e in self._errors]))
+            m = len(self._errors)
+            self._value = {
+                name: se.Matrix(len(c), m, [d for _ in c for d in next(rows)]) for name, c in components.items()
+            }
+        return self._value
+
+    def __getitem__(self, name):
+        return self._get()[name]
+
+    def __iter__(self):
+        return iter(QUANTITIES)
+
+    def __len__(self) -> int:
+        return len(QUANTITIES)
 
 
 def first_order_model(model: KinematicModel) -> FirstOrderModel:
-    """Differentiate every base-frame expression of ``model`` by every error, at zero errors.
+    """Differentiate every base-frame expression of ``model`` by every error, at zero errors
+    (the symbolic matrices on first use of ``jacobian``).
 
     >>> from kinerr.robot import load_robot
     >>> from kinerr.symbolic.model import derive_model
@@ -168,12 +213,34 @@ def first_order_model(model: KinematicModel) -> FirstOrderModel:
     ((3, 10), (9, 10))
     """
     errors = error_symbols(model)
-    components = {name: list(model.frame0[name]) for name in QUANTITIES}
-    rows = iter(derivatives_at_zero([f for c in components.values() for f in c], [e.symbol for e in errors]))
-    jacobian = {
-        name: se.Matrix(len(c), len(errors), [d for _ in c for d in next(rows)]) for name, c in components.items()
-    }
-    return FirstOrderModel(model=model, errors=errors, jacobian=jacobian)
+    return FirstOrderModel(model=model, errors=errors, jacobian=_LazyJacobian(model, errors))
+
+
+def derivative_program(args, expressions, variables, at_zero: bool = True) -> Program:
+    """The program of ``expressions`` (in the symbols ``args``) and of their derivatives by the
+    arguments of the positions ``variables``
+    (:meth:`kinerr.numeric.program.Program.differentiated`: reverse for fewer outputs than
+    variables, else forward, on the common-subexpression program: time and size linear in the
+    model's program times the outputs or the variables), its outputs the derivatives row by row
+    (``d expressions[k] / d args[variables[j]]`` at ``k * len(variables) + j``), at
+    ``args[variables] = 0`` if ``at_zero``.
+
+    >>> x, e = se.symbols("x e")
+    >>> f = derivative_program([x, e], [se.sin(x + e) * (x + e)], [1]).numpy_function()
+    >>> round(float(f([0.5, 0.0])[0]), 12) == round(float(se.cos(0.5) * 0.5 + se.sin(0.5)), 12)
+    True
+    """
+    program = Program.from_expressions(list(args), list(expressions))
+    derivatives, jacobian = program.differentiated(list(variables), at_zero=at_zero)
+    return derivatives.with_outputs([d for row in jacobian for d in row]).pruned()
+
+
+def uses_program(expressions) -> bool:
+    """Whether derivatives of ``expressions`` take the program route (:func:`derivative_program`):
+    more than :data:`kinerr.numeric.program.PROGRAM_NODES` distinct subexpressions (chains of
+    about 10 joints and more; no built-in robot), where differentiating the graph and compiling
+    its derivatives whole grows much faster than the model."""
+    return dag_size(expressions, cap=PROGRAM_NODES + 1) > PROGRAM_NODES
 
 
 def compile_derivatives(evaluator: Evaluator, outputs: list):
@@ -197,6 +264,11 @@ def compile_derivatives(evaluator: Evaluator, outputs: list):
     return small
 
 
+def range_of(columns: slice) -> range:
+    """The positions of a slice of argument columns."""
+    return range(columns.start, columns.stop)
+
+
 class SensitivityEvaluator:
     """Numbers from a :class:`FirstOrderModel`, for batches of configurations.
 
@@ -212,10 +284,17 @@ class SensitivityEvaluator:
         self.first_order = first_order
         self.evaluator = evaluator
         self.errors = first_order.errors
-        outputs = []
-        for name in QUANTITIES:
-            outputs.extend(first_order.jacobian[name])  # row by row
-        self._function = compile_derivatives(evaluator, outputs)
+        model = first_order.model
+        flat = [f for name in QUANTITIES for f in model.frame0[name]]
+        if uses_program(flat):  # a large model: derivatives of its program, NumPy columns
+            self._function = derivative_program(
+                evaluator.args, flat, range_of(evaluator.error_columns)
+            ).numpy_function()
+        else:
+            outputs = []
+            for name in QUANTITIES:
+                outputs.extend(first_order.jacobian[name])  # row by row
+            self._function = compile_derivatives(evaluator, outputs)
         self._to_internal = np.array([e.to_internal for e in self.errors])
 
     def sensitivities(self, arguments: np.ndarray) -> dict:
@@ -439,6 +518,7 @@ __all__ = [
     "SensitivityAnalysis",
     "SensitivityEvaluator",
     "compile_derivatives",
+    "derivative_program",
     "derivatives_at_zero",
     "error_values",
     "first_order_model",

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import symengine as se
@@ -52,7 +53,14 @@ from kinerr.numeric import (
 from kinerr.symbolic import DynamicModel
 from kinerr.units import MM_PER_M
 
-from .sensitivity import compile_derivatives, derivatives_at_zero, error_values
+from .sensitivity import (
+    compile_derivatives,
+    derivative_program,
+    derivatives_at_zero,
+    error_values,
+    range_of,
+    uses_program,
+)
 from .tolerance import CHUNK, NORMAL_BOUND_SIGMAS, Statistics, Tolerances, check_sampling, sample_errors
 
 #: Largest ``samples x joints`` of a torque Monte Carlo (every ``|delta tau_i|`` is kept for the
@@ -75,12 +83,19 @@ class TorqueFirstOrder:
     errors : tuple of ErrorSymbol
         The errors, in the order of ``model.symbols.errors``.
     jacobian : symengine.Matrix, shape (n, m)
-        ``d tau_i / d e_j`` at ``e = 0`` in internal units (N m or N per rad or mm).
+        ``d tau_i / d e_j`` at ``e = 0`` in internal units (N m or N per rad or mm), computed on
+        first use (:func:`kinerr.analysis.sensitivity.derivatives_at_zero`): the numbers of
+        :class:`TorqueSensitivityEvaluator` for a large model do not need it (they come from the
+        model's program, :func:`kinerr.analysis.sensitivity.derivative_program`).
     """
 
     model: DynamicModel
     errors: tuple
-    jacobian: se.Matrix
+
+    @cached_property
+    def jacobian(self) -> se.Matrix:
+        rows = derivatives_at_zero(list(self.model.tau_rigid), [e.symbol for e in self.errors])
+        return se.Matrix(len(rows), len(self.errors), [d for row in rows for d in row])
 
 
 def torque_first_order(model: DynamicModel) -> TorqueFirstOrder:
@@ -91,10 +106,7 @@ def torque_first_order(model: DynamicModel) -> TorqueFirstOrder:
     >>> torque_first_order(derive_dynamics(load_robot("puma-560"))).jacobian.shape
     (6, 24)
     """
-    errors = error_symbols(model)
-    rows = derivatives_at_zero(list(model.tau_rigid), [e.symbol for e in errors])
-    jacobian = se.Matrix(len(rows), len(errors), [d for row in rows for d in row])
-    return TorqueFirstOrder(model=model, errors=errors, jacobian=jacobian)
+    return TorqueFirstOrder(model=model, errors=error_symbols(model))
 
 
 class TorqueSensitivityEvaluator:
@@ -109,7 +121,12 @@ class TorqueSensitivityEvaluator:
         self.first_order = first_order
         self.evaluator = evaluator
         self.errors = first_order.errors
-        self._function = compile_derivatives(evaluator.evaluator, list(first_order.jacobian))  # row by row
+        inner = evaluator.evaluator
+        torques = list(first_order.model.tau_rigid)
+        if uses_program(torques):  # a large model: derivatives of its program, NumPy columns
+            self._function = derivative_program(inner.args, torques, range_of(inner.error_columns)).numpy_function()
+        else:
+            self._function = compile_derivatives(inner, list(first_order.jacobian))  # row by row
         self._to_internal = np.array([e.to_internal for e in self.errors])
 
     def sensitivities(self, arguments: np.ndarray) -> np.ndarray:

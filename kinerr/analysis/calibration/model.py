@@ -66,14 +66,21 @@ from kinerr.errors import KinerrError
 from kinerr.numeric import error_symbols
 from kinerr.numeric.evaluate import Vectorized
 from kinerr.numeric.llvm_cache import cached_lambdify, expression_key
+from kinerr.numeric.program import Program
 from kinerr.symbolic import KinematicModel
-from kinerr.symbolic.cse import substitute_together
+from kinerr.symbolic.cse import dag_size, substitute_together
 from kinerr.units import DEG
 
 #: LLVM's optimisation level for the tool pose and its derivatives (:class:`ToolPoseDerivatives`): an
 #: 8-joint chain's identification Jacobian (62 errors) compiles in 1.38 s at 1 against 2.80 s at 3 (the
 #: default), and 100 evaluations of 50 poses take 0.013 s against 0.012 s (docs/topics/speed.md).
 JACOBIAN_OPT_LEVEL = 1
+#: A tool pose (position and rotation) with more distinct subexpressions than this (nodes of its
+#: graph, :func:`kinerr.symbolic.cse.dag_size`) takes the program route of
+#: :class:`ToolPoseDerivatives`: the built-in robots have 104 to 362 (the Franka Panda), random DH
+#: chains 628 at 12 joints and 963 at 18, where SymEngine's route (``diff`` of the whole expressions,
+#: then ``cse`` and LLVM) took 49 to 69 s for 80 poses (hash collisions, :mod:`kinerr.symbolic.cse`).
+PROGRAM_FRAME_NODES = 450
 #: Names of the instrument-frame correction ``b`` and of the target ``t``.
 FRAME_UNKNOWNS = ("B_tx", "B_ty", "B_tz", "B_rx", "B_ry", "B_rz", "t_x", "t_y", "t_z")
 #: With pose data: also the rotation vector ``c`` (deg) of the target frame's correction.
@@ -247,6 +254,22 @@ def _errors(model):
     return model.errors if isinstance(model, MeasurementModel) else error_symbols(model)
 
 
+def tool_pose_program(model: KinematicModel, wrt: str) -> Program:
+    """The program (:class:`kinerr.numeric.program.Program`) of the outputs of
+    :class:`ToolPoseDerivatives` (``p`` (3), ``R`` (9), then their derivatives by the variables of
+    ``wrt``, row by row) in its arguments ``q, errors, parameters``: the tool pose's
+    common-subexpression program differentiated (reverse for more variables than its 12 outputs,
+    :meth:`kinerr.numeric.program.Program.differentiated`), nothing compiled."""
+    s = model.symbols
+    errors = error_symbols(model)
+    args = list(s.q) + [e.symbol for e in errors] + list(s.params)
+    n, m = len(s.q), len(errors)
+    columns = range(n, n + m) if wrt == "errors" else range(n)
+    frame = list(model.frame0["position"]) + list(model.frame0["rotation"])
+    program, jacobian = Program.from_expressions(args, frame).differentiated(list(columns))
+    return program.with_outputs(list(program.outputs) + [d for row in jacobian for d in row]).pruned()
+
+
 class ToolPoseDerivatives:
     """The tool pose of the real model and its exact derivatives, compiled once.
 
@@ -272,6 +295,18 @@ class ToolPoseDerivatives:
         ``"llvm"`` (default where available) or ``"lambda"``. By default, calls
         of :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` poses or more take the
         compiled column kernel (:class:`kinerr.numeric.evaluate.Vectorized`).
+
+    Attributes
+    ----------
+    route : str
+        ``"symengine"`` (the above) or ``"program"``: with ``backend`` None, a tool pose of more
+        than :data:`PROGRAM_FRAME_NODES` distinct subexpressions (a chain of about 10 joints or
+        more; no built-in robot) is differentiated on its common-subexpression program
+        and evaluated on NumPy columns (:mod:`kinerr.numeric.program`, :func:`tool_pose_program`):
+        built in time linear in the program's size (times its 12 outputs), where SymEngine's
+        ``diff`` of the whole expressions and its ``cse`` grow exponentially; nothing compiled,
+        nothing cached (the disk cache's keys are unchanged); the same numbers to about 1e-15
+        relative.
     """
 
     def __init__(self, model: KinematicModel, wrt: str, backend: str | None = None):
@@ -299,19 +334,26 @@ class ToolPoseDerivatives:
             return made[0]
 
         vectorized = backend is None
-        if backend is None:
-            backend = "llvm" if getattr(se, "have_llvm", False) else "lambda"
-        # compiled once, then kept in the disk cache (kinerr.numeric.llvm_cache)
-        key = expression_key(
-            frame,
-            "ToolPoseDerivatives 1: position (3), rotation (9) and their derivatives, row by row, "
-            f"with respect to the arguments {columns.start}..{columns.stop - 1}, arguments renamed",
-            "\0".join(map(str, self.args)),
-        )
-        # optimisation level 1: half the compile time of 3 and the same speed for these calls
-        self._function = cached_lambdify(dummies, outputs, key, backend=backend, opt_level=JACOBIAN_OPT_LEVEL)
-        if vectorized:  # calls of many poses: the compiled column kernel (its outputs made on first need)
-            self._function = Vectorized(dummies, outputs, self._function)
+        self.route = "symengine"
+        if backend is None and dag_size(frame, cap=PROGRAM_FRAME_NODES + 1) > PROGRAM_FRAME_NODES:
+            # a large model: derivatives of the tool pose's program, on NumPy columns
+            # (kinerr.numeric.program; linear in the program's size times its 12 outputs)
+            self.route = "program"
+            self._function = tool_pose_program(model, wrt).numpy_function()
+        else:
+            if backend is None:
+                backend = "llvm" if getattr(se, "have_llvm", False) else "lambda"
+            # compiled once, then kept in the disk cache (kinerr.numeric.llvm_cache)
+            key = expression_key(
+                frame,
+                "ToolPoseDerivatives 1: position (3), rotation (9) and their derivatives, row by row, "
+                f"with respect to the arguments {columns.start}..{columns.stop - 1}, arguments renamed",
+                "\0".join(map(str, self.args)),
+            )
+            # optimisation level 1: half the compile time of 3 and the same speed for these calls
+            self._function = cached_lambdify(dummies, outputs, key, backend=backend, opt_level=JACOBIAN_OPT_LEVEL)
+            if vectorized:  # calls of many poses: the compiled column kernel (its outputs made on first need)
+                self._function = Vectorized(dummies, outputs, self._function)
         robot = model.robot
         self._joint_scale = np.where(np.array(robot.joint_is_revolute(), dtype=bool), DEG, 1.0)
         self._error_scale = np.array([e.to_internal for e in self.errors])
