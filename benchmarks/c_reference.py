@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from kinerr.output import codegen
-
 
 def c_source(model) -> str:
     """kinerr's generated C for the model (``kinerr codegen --lang c``) and a
     loop over argument rows laid out as kinerr's Evaluator lays them out:
     q, qd, qdd, errors, params (, g); 24 outputs a row."""
+    from kinerr.output import codegen
+
     prog = codegen.program(model)
     n, m, p = model.robot.n, len(prog.inputs["errors"]), len(prog.inputs["params"])
     offsets = {"q": 0, "qd": n, "qdd": 2 * n, "errors": 3 * n, "params": 3 * n + m, "g": 3 * n + m + p}
@@ -39,7 +39,7 @@ def c_source(model) -> str:
         "}",
         "",
     ]
-    source = codegen.generate(model, "c", header_name="model.h")
+    source = codegen.generate(model, "c", header_name="model.h", angles="rad")  # the kernel's internal units
     return source + "\n" + "\n".join(loop), codegen.generate_c_header(prog)
 
 
@@ -81,6 +81,8 @@ def dynamics_c_source(prog) -> tuple[str, str]:
     over rows laid out as the generated function's arguments: q, qd, qdd,
     params, errors, g (interface units: deg, deg/s, deg/s^2, mm, m/s^2); 3n
     outputs a row (tau_nominal, tau_real, tau_delta). Returns (source, header)."""
+    from kinerr.output import codegen
+
     n, p, m = len(prog.inputs["q"]), len(prog.inputs["params"]), len(prog.inputs["errors"])
     width = 3 * n + p + m + 1
     offsets = {"q": 0, "qd": n, "qdd": 2 * n, "params": 3 * n, "errors": 3 * n + p}
@@ -127,3 +129,107 @@ class DynamicsCReference:
         assert rows.shape[1] == self.n_args
         assert out.shape == (rows.shape[0], self.n_outputs)
         self.library.batch(rows.shape[0], rows.ctypes.data, out.ctypes.data)
+
+
+# ---------------------------------------------------------------- SIMD, hand-written
+
+
+def simd_source(args, outputs, zero=()) -> str:
+    """A hand-written SIMD build of ``outputs`` (the batch's 24 expressions, in
+    internal units in, interface units out) over columns: ``real(n, x, xs, o,
+    os)`` and, where ``zero`` (indices of ``args``, the errors) is given,
+    ``nominal(n, x, xs, o, os)``: the same outputs with those arguments
+    substituted by 0 before the common subexpressions (the specialised nominal
+    program). One ``#pragma omp simd`` loop over all ``n`` rows, each
+    temporary a local double, argument ``k`` of row ``i`` at ``x[k * xs + i]``,
+    output ``j`` at ``o[j * os + i]``: no blocks, no strides, no unit
+    conversion, no select; the expressions printed by kinerr's own printer
+    (kinerr.numeric.cprint), so that the two builds run the same operations."""
+    import symengine as se
+
+    from kinerr.numeric.cprint import c_expression
+    from kinerr.symbolic.cse import common_subexpressions, substitute_together
+
+    index = {a: k for k, a in enumerate(args)}
+
+    def leaf(x):
+        return se.Symbol(f"a{index[x]}") if isinstance(x, se.Symbol) else x
+
+    def function(name: str, expressions) -> list[str]:
+        replacements, reduced = common_subexpressions(expressions, prefix="t", leaf=leaf)
+        used = sorted(
+            {int(str(s)[1:]) for _, e in replacements for s in e.free_symbols if str(s).startswith("a")}
+            | {int(str(s)[1:]) for e in reduced for s in e.free_symbols if str(s).startswith("a")}
+        )
+        lines = [
+            f"void {name}(long n, const double *restrict x, long xs, double *restrict o, long os) {{",
+            "#pragma omp simd",
+            "    for (long i = 0; i < n; ++i) {",
+        ]
+        lines += [f"        const double a{k} = x[{k} * xs + i];" for k in used]
+        lines += [f"        const double {s} = {c_expression(e)};" for s, e in replacements]
+        lines += [f"        o[{j} * os + i] = {c_expression(e)};" for j, e in enumerate(reduced)]
+        return [*lines, "    }", "}", ""], len(replacements)
+
+    head = [
+        "#include <math.h>",
+        "#pragma omp declare simd notinbranch",
+        "extern double sin(double);",
+        "#pragma omp declare simd notinbranch",
+        "extern double cos(double);",
+        "static inline double kinerr_sq(double v) { return v * v; }",
+        "static inline double kinerr_cube(double v) { return v * v * v; }",
+        "",
+    ]
+    real, n_real = function("real", outputs)
+    text = head + real
+    counts = {"real": n_real}
+    if zero:
+        specialised = substitute_together(outputs, {args[k]: se.Integer(0) for k in zero})
+        nominal, counts["nominal"] = function("nominal", specialised)
+        text += nominal
+    return "\n".join(text), counts
+
+
+#: The hand-written build's flags: those of kinerr's kernel at -O3
+#: (no -ffp-contract=off: the compiler may fuse multiply-adds).
+SIMD_FLAGS = ("-O3", "-march=native", "-fopenmp-simd", "-fno-builtin-sin", "-fno-builtin-cos", "-fno-math-errno")
+
+
+class SimdReference:
+    """:func:`simd_source` compiled (``SIMD_FLAGS``, libmvec); ``real(columns,
+    out)`` and ``nominal(columns, out)`` evaluate every row of a column-major
+    ``(N, n_args)`` argument array (internal units) into a column-major
+    ``(N, n_outputs)`` array, one thread. ``counts``: the temporaries of each program."""
+
+    def __init__(self, args, outputs, zero=(), compiler: str = "cc", flags: tuple = SIMD_FLAGS):
+        self.n_args, self.n_outputs = len(args), len(outputs)
+        self.folder = tempfile.TemporaryDirectory(prefix="kinerr-simd-ref-")
+        folder = Path(self.folder.name)
+        text, self.counts = simd_source(args, outputs, zero)
+        (folder / "simd.c").write_text(text)
+        library = folder / "simd.so"
+        subprocess.run(
+            [compiler, *flags, "-shared", "-fPIC", "-o", str(library), str(folder / "simd.c"), "-lmvec", "-lm"],
+            check=True,
+            capture_output=True,
+        )
+        self.library = ctypes.CDLL(str(library))
+        for name in ("real", "nominal") if zero else ("real",):
+            function = getattr(self.library, name)
+            function.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_long]
+            function.restype = None
+
+    def _call(self, name: str, columns: np.ndarray, out: np.ndarray) -> None:
+        assert columns.flags.f_contiguous
+        assert out.flags.f_contiguous
+        assert columns.shape[1] == self.n_args
+        assert out.shape == (columns.shape[0], self.n_outputs)
+        n = columns.shape[0]
+        getattr(self.library, name)(n, columns.ctypes.data, n, out.ctypes.data, n)
+
+    def real(self, columns: np.ndarray, out: np.ndarray) -> None:
+        self._call("real", columns, out)
+
+    def nominal(self, columns: np.ndarray, out: np.ndarray) -> None:
+        self._call("nominal", columns, out)

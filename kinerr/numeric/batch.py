@@ -6,10 +6,11 @@ requested output for the nominal geometry (errors 0), the real one, and delta
 = nominal - real, as arrays. It runs the model compiled once
 (:class:`kinerr.numeric.evaluate.Evaluator`: SymEngine's LLVM JIT with the common
 subexpressions of all outputs shared) over chunks of rows, so the work space
-stays bounded whatever N is, or, on large batches, the compiled column kernel
-(:mod:`kinerr.numeric.compiled`), which splits the rows between the machine's
-cores by threads (no processes, no shared memory); the LLVM route runs on one
-thread. Which route, when: the table of :class:`kinerr.numeric.Evaluator`.
+stays bounded whatever N is, or, from a few hundred rows where it is compiled,
+the compiled column kernel (:mod:`kinerr.numeric.compiled`), which splits the
+rows between the machine's cores by threads (no processes, no shared memory);
+the LLVM route runs on one thread. Which route, when: the table of
+:class:`kinerr.numeric.Evaluator` and :class:`kinerr.numeric.compiled.LazyKernel`.
 
 Units as in :mod:`kinerr.numeric.evaluate`: deg and mm in; mm, mm/s, mm/s^2, deg/s,
 deg/s^2 out; every vector in frame ``{0}``.
@@ -104,10 +105,17 @@ class BatchEvaluator:
     .. math:: \\theta = \\operatorname{atan2}\\left(\\tfrac12 \\lVert \\operatorname{vee}(M - M^T) \\rVert,
               \\tfrac12 (\\operatorname{tr} M - 1)\\right), \\quad M = R_{nom}^T R_{real}
 
-    (degrees) follow with NumPy. Large batches take its column kernel instead,
-    which computes all of it in one pass (:func:`kernel_extra_outputs`; when:
-    the table of routes of :class:`kinerr.numeric.Evaluator`). Nothing is
-    compiled before the first call.
+    (degrees) follow with NumPy. Batches from a few hundred rows take its
+    column kernel instead where it is compiled, which computes all of it in
+    one pass (:func:`kernel_extra_outputs`; when: the table of routes of
+    :class:`kinerr.numeric.Evaluator`), its nominal outputs by a program of
+    their own: the outputs with the errors substituted by 0 before the common
+    subexpressions (about half the real program's temporaries for the dh
+    error models: the PUMA's 91 against 186), equal to the real program at
+    zero errors to a few 1e-15 relative, and a row whose errors are all 0
+    takes them as its real outputs too, so that zero errors give exactly zero
+    delta on both routes (:func:`kinerr.numeric.kernel_source.c_source`).
+    Nothing is compiled before the first call.
 
     Parameters
     ----------
@@ -402,7 +410,72 @@ def _run_kernel(kernel, batch: _Batch, result: BatchResult, start: int, stop: in
     """Rows ``start:stop`` of ``batch`` through the column kernel, straight
     into the result's blocks (no argument matrix, no scratch space: the kernel
     reads the input columns, converts their units and writes every output
-    column where it belongs)."""
+    column where it belongs). The columns' addresses are computed from each
+    block's address (one look-up a block, not a checked NumPy column a column:
+    about 140 us a call that way, more than the kernel takes for a few
+    thousand rows)."""
+    pointers = _kernel_pointers(kernel, batch, result, start)
+    if pointers is None:  # an unusual layout or an output over an input: the checked way
+        _run_kernel_columns(kernel, batch, result, start, stop, threads)
+        return
+    kernel._run(stop - start, pointers[0], threads, keep=pointers[1])
+
+
+def _kernel_pointers(kernel, batch: _Batch, result: BatchResult, start: int):
+    """The kernel's pointer and stride arrays for rows from ``start`` (and the
+    arrays to keep alive), or None where the blocks are not float64 columns
+    of whole doubles or an output block may share memory with an input.
+    Plain Python integers, one NumPy array each at the end: a NumPy operation
+    a block cost more than the kernel on a few hundred rows."""
+    inputs = [block for block in batch.blocks if block.shape[1]]
+    outputs = list(result.blocks.values())
+    address = {}
+    for block in inputs + outputs:
+        if block.dtype != np.float64 or block.strides[0] % 8 or block.strides[1] % 8:
+            return None
+        address[id(block)] = block.ctypes.data
+        if address[id(block)] % 8:
+            return None
+    if not all(block.flags.writeable for block in outputs):
+        return None
+    if any(np.may_share_memory(a, b) for a in inputs for b in outputs):
+        return None
+    x_pointers, x_strides = [], []
+    for block in inputs:
+        shared = block.shape[0] == 1
+        base = address[id(block)] + (0 if shared else start * block.strides[0])
+        column = block.strides[1]
+        x_pointers += [base + c * column for c in range(block.shape[1])]
+        x_strides += [0 if shared else block.strides[0] // 8] * block.shape[1]
+    keep = [batch, result]
+    if len(x_pointers) < kernel.n_args:  # gravity
+        g = np.array([batch.g])
+        keep.append(g)
+        x_pointers.append(g.ctypes.data)
+        x_strides.append(0)
+    o_pointers = [0] * kernel.n_outputs
+    o_strides = [0] * kernel.n_outputs
+    full = result.quantities == QUANTITIES
+    spans = []  # (result, first kernel column, first block column, columns)
+    if full:  # all 24 columns as they come, those of quantities not shown (delta's rotation) too
+        spans += [(res, _KERNEL_BASE[res], 0, _RAW_WIDTH) for res in result.blocks]
+    for (res, name), (c0, c1) in result.columns.items():
+        if name == "rotation_angle":
+            spans.append((res, _KERNEL_ANGLE, c0, 1))
+        elif not full:
+            spans.append((res, _KERNEL_BASE[res] + _RAW_COLUMNS[name][0], c0, c1 - c0))
+    for res, first, c0, width in spans:
+        block = result.blocks[res]
+        base, (row, column) = address[id(block)] + start * block.strides[0], block.strides
+        o_pointers[first : first + width] = [base + (c0 + j) * column for j in range(width)]
+        o_strides[first : first + width] = [row // 8] * width
+    pointers = tuple(np.array(v, dtype=np.int64) for v in (x_pointers, x_strides, o_pointers, o_strides))
+    return pointers, keep
+
+
+def _run_kernel_columns(kernel, batch: _Batch, result: BatchResult, start: int, stop: int, threads: int) -> None:
+    """:func:`_run_kernel` column by column, through :meth:`ColumnKernel.columns`
+    (which checks every column and copies inputs that an output overlaps)."""
     n = stop - start
     inputs = []
     for block in batch.blocks:
@@ -590,7 +663,9 @@ def iter_batches(
         The rows of the batch in ``result``.
     result : BatchResult
         Their nominal, real and delta, frame ``{0}``, interface units
-        (computed by the LLVM or NumPy function, on one thread).
+        (every chunk by the route :func:`evaluate_batch` takes for all the
+        rows: the column kernel where it is compiled and the rows are many,
+        else the LLVM or NumPy function, on one thread).
 
     Raises
     ------
@@ -602,9 +677,17 @@ def iter_batches(
     batch = _validate(compiled.evaluator, q, qd, qdd, errors, parameters, g)
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
         raise KinerrError("chunk_size must be a whole number of at least 1")
+    # one route for the whole stream (the rule of evaluate_batch for all its rows), so that
+    # every chunk, the last short one too, has the numbers of one evaluate_batch call
+    column_kernel = compiled.lazy.for_rows(batch.n_rows)
+    threads = _compiled.resolve_threads()
     for start in range(0, batch.n_rows, chunk_size):
         stop = min(start + chunk_size, batch.n_rows)
         part = _Batch(tuple(b if b.shape[0] == 1 else b[start:stop] for b in batch.blocks), batch.g, stop - start)
-        result = _new_result(quantities, results, stop - start)
-        _Worker(compiled, part, result, min(chunk_size, DEFAULT_CHUNK)).run(0, stop - start)
+        if column_kernel is not None:
+            result = _new_result(quantities, results, stop - start, order="F")
+            _run_kernel(column_kernel, part, result, 0, stop - start, threads)
+        else:
+            result = _new_result(quantities, results, stop - start)
+            _Worker(compiled, part, result, min(chunk_size, DEFAULT_CHUNK)).run(0, stop - start)
         yield slice(start, stop), result

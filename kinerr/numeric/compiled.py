@@ -58,7 +58,7 @@ from .cprint import NotCompilable
 from .kernel_source import BLOCK_ROWS, KERNEL_NAME, c_source, nominal_output, real_output  # noqa: F401
 
 #: Below this many rows per thread, fewer threads are used.
-MIN_ROWS_PER_THREAD = 4 * BLOCK_ROWS
+MIN_ROWS_PER_THREAD = 2048
 #: The environment variable giving the thread count.
 THREADS_ENV = "KINERR_THREADS"
 
@@ -97,9 +97,24 @@ class ColumnKernel:
         self._library = ctypes.CDLL(str(self.path))
         function = getattr(self._library, KERNEL_NAME)
         function.argtypes = [ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
-        function.argtypes += [ctypes.c_void_p, ctypes.c_void_p]
+        function.argtypes += [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
         function.restype = ctypes.c_int
         self._function = function
+        work = getattr(self._library, f"{KERNEL_NAME}_work")
+        work.argtypes, work.restype = [], ctypes.c_long
+        #: doubles of the work space of one call (its block buffers)
+        self.work_size = int(work())
+        self._work = threading.local()  # each thread's work space, reused from call to call
+
+    def _work_space(self) -> np.ndarray:
+        """This thread's work space: allocated (and first touched) by the thread
+        on its first call, then reused (a buffer allocated per call, half a
+        megabyte with blocks of 1,024 rows, came back to the system and page
+        faulted again on every call)."""
+        work = getattr(self._work, "array", None)
+        if work is None:
+            work = self._work.array = np.zeros(self.work_size)
+        return work
 
     @staticmethod
     def _column(value, n: int, what: str, writable: bool) -> np.ndarray | None:
@@ -162,7 +177,7 @@ class ColumnKernel:
         addresses = [array.ctypes.data if array.size else None for array in pointers]
 
         def run(start: int, stop: int) -> None:
-            if self._function(start, stop, *addresses) != 0:
+            if self._function(start, stop, *addresses, self._work_space().ctypes.data) != 0:
                 raise MemoryError("kinerr: the compiled kernel could not allocate its buffers")
 
         workers = min(resolve_threads(threads), max(1, n // MIN_ROWS_PER_THREAD))
@@ -314,13 +329,20 @@ def compile_columns(
 
 
 #: Calls of at least this many rows take a kernel that is already compiled
-#: (found in the disk cache, about 10 to 50 ms to look up and load).
-KERNEL_MIN_ROWS = 50_000
-#: The kernel is compiled (if need be) once calls of at least
-#: :data:`KERNEL_MIN_ROWS` rows have asked for this many rows in all: about
-#: 0.3 to 2 s once per model, which the kernel's speed (2 to 5 times the LLVM
-#: function's, on every core) repays on this many rows (the LLVM route takes
-#: about 0.3 to 0.7 s for 1e6 rows of the built-in robots).
+#: (found in the disk cache once per :class:`LazyKernel`: 5 to 12 ms for the
+#: built-in robots' batch kernels, to write its source and load it; less than
+#: the LLVM compilation it spares). Measured (``benchmarks/vectorized.py
+#: --break-even``, docs/topics/speed.md#when-the-kernel-pays): one
+#: ``evaluate_batch`` call of 64 rows took 50 to 55 us by the kernel against
+#: 68 to 100 by the LLVM route, of 256 rows 59 to 70 against 103 to 182.
+KERNEL_MIN_ROWS = 256
+#: The kernel is compiled (if need be) once a :class:`LazyKernel` has been
+#: asked for this many rows in all (calls of any size, and the rows announced
+#: by :func:`expect_rows`): about the break-even of its compilation, measured
+#: at 1.0e6 (the Panda) to 1.6e6 (the FANUC) configurations with every result
+#: on 2 cores (compiled in 0.34 to 0.49 s, the kernel saving 0.22 to 0.48 us a
+#: configuration against the LLVM route); once compiled it is in the disk
+#: cache for every later process.
 KERNEL_COMPILE_ROWS = 1_000_000
 
 
@@ -328,9 +350,10 @@ class LazyKernel:
     """The kernel of :func:`compile_columns` ``(args, outputs, **options)``,
     looked up or compiled on first need: :meth:`for_rows` gives it for a call
     of ``rows`` rows where that pays, else None: calls of
-    :data:`KERNEL_MIN_ROWS` rows or more take it if it is compiled, and it is
-    compiled once such calls have asked for :data:`KERNEL_COMPILE_ROWS` rows
-    in all (one large call, or a caller's many chunks). This is the column
+    :data:`KERNEL_MIN_ROWS` rows or more take it if it is compiled (in the
+    disk cache, searched once), and it is compiled once calls have asked for
+    :data:`KERNEL_COMPILE_ROWS` rows in all (one large call, a caller's many
+    chunks, or rows announced by :meth:`expect`). This is the column
     kernel's place among the routes of evaluation: see the table of
     :class:`kinerr.numeric.Evaluator`."""
 
@@ -341,7 +364,9 @@ class LazyKernel:
         self._kernel = None
         self._looked_up = False  # the disk cache was searched
         self._compiled = False  # a compilation was attempted
-        self._rows = 0  # rows asked for by calls of KERNEL_MIN_ROWS or more
+        self._rows = 0  # rows asked for (calls and announcements)
+        #: calls that took the kernel (for tests and benchmarks)
+        self.kernel_calls = 0
 
     @property
     def outputs(self) -> list:
@@ -359,10 +384,55 @@ class LazyKernel:
         return self._kernel
 
     def for_rows(self, rows: int) -> ColumnKernel | None:
+        """The kernel for a call of ``rows`` rows, or None (the caller's own route)."""
+        self._rows += rows
         if rows < KERNEL_MIN_ROWS:
             return None
-        self._rows += rows
+        kernel = self.get(compile=self._rows >= KERNEL_COMPILE_ROWS)
+        if kernel is not None:
+            self.kernel_calls += 1
+        return kernel
+
+    def expect(self, rows: int) -> ColumnKernel | None:
+        """Announce ``rows`` rows to come (a command that knows its size): they
+        count towards :data:`KERNEL_COMPILE_ROWS` now, so that the kernel is
+        compiled at once (before the first call) where they reach it, else
+        looked up in the disk cache. Returns the kernel, or None."""
+        self._rows += int(rows)
+        if self._rows < KERNEL_MIN_ROWS:
+            return None
         return self.get(compile=self._rows >= KERNEL_COMPILE_ROWS)
+
+
+def lazy_kernels_of(target) -> list[LazyKernel]:
+    """The :class:`LazyKernel` of ``target``, as a list (empty where it has
+    none): a LazyKernel, or the first one found as ``target.lazy``
+    (:class:`kinerr.numeric.BatchEvaluator`), as the ``lazy`` of its compiled
+    function ``_function`` (an :class:`kinerr.numeric.Evaluator` of the
+    default route, a sensitivity evaluator), or in its ``evaluator`` (a
+    :class:`kinerr.numeric.DynamicsEvaluator`). Nothing is compiled."""
+    x = target
+    for _ in range(4):
+        if isinstance(x, LazyKernel):
+            return [x]
+        if isinstance(getattr(x, "lazy", None), LazyKernel):
+            return [x.lazy]
+        following = getattr(x, "_function", None)
+        x = following if following is not None and hasattr(following, "lazy") else getattr(x, "evaluator", None)
+        if x is None:
+            break
+    return []
+
+
+def expect_rows(target, rows: int) -> list[ColumnKernel | None]:
+    """Announce ``rows`` rows (configurations, samples, poses) that a command
+    is about to evaluate with ``target`` (see :func:`lazy_kernels_of`):
+    :meth:`LazyKernel.expect` of each of its kernels, so that a kernel is
+    compiled at once where the rows reach :data:`KERNEL_COMPILE_ROWS` (else
+    looked up in the disk cache, from :data:`KERNEL_MIN_ROWS` rows). Returns
+    the kernels (None where not had). For the CLI commands that know their
+    size before they start (a trajectory's samples, a grid, a Monte Carlo)."""
+    return [lazy.expect(rows) for lazy in lazy_kernels_of(target)]
 
 
 def _kernel_or_none(

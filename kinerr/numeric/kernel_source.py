@@ -4,16 +4,17 @@
 (:func:`kinerr.symbolic.cse.common_subexpressions`, each definition by
 :func:`kinerr.numeric.cprint.c_expression`) as the body of a loop over
 **columns** (structure of arrays): rows are taken :data:`BLOCK_ROWS` at a
-time, and in a loop ``for (i = 0; i < BLOCK_ROWS; ++i)`` marked ``#pragma omp
-simd`` every temporary is a local ``double`` computed from the input columns
-``x[k * xc + i]``, every output written to its group's ``o[j * oc + i]``. The
-compiler turns the loop into SIMD code; ``sin``, ``cos`` (and ``atan2`` from
-glibc 2.35) are declared ``#pragma omp declare simd`` so that it calls glibc's
-vector versions (libmvec, accurate to a few ulp). The kernel reads the
-caller's columns by pointer and stride (a stride of 0: one value for every
-row) and can, in the same pass, evaluate the outputs a second time with some
-arguments at 0 (the nominal model) and further expressions of both (deltas,
-norms).
+time, and in loops ``for (i = 0; i < VECTOR_ROWS; ++i)`` marked ``#pragma omp
+simd`` (over the block, :data:`VECTOR_ROWS` rows at a time) every temporary is
+a local ``double`` computed from the input columns ``x[k * xc + i]``, every
+output written to its group's ``o[j * oc + i]``. The compiler turns the loops
+into SIMD code; ``sin``, ``cos`` (and ``atan2`` from glibc 2.35) are declared
+``#pragma omp declare simd`` so that it calls glibc's vector versions
+(libmvec, accurate to a few ulp). The kernel reads the caller's columns by
+pointer and stride (a stride of 0: one value for every row) and can, in the
+same pass, evaluate the nominal model (the outputs with some arguments, the
+errors, substituted by 0 before the common subexpressions: a smaller program
+of its own) and further expressions of both (deltas, norms).
 
 The fixed part of the source (the block loop, the reading of pointers and
 strides, the entry point ``kinerr_columns``) is the template
@@ -45,14 +46,20 @@ import symengine as se
 
 from kinerr.errors import KinerrError
 from kinerr.robot import to_symengine
-from kinerr.symbolic.cse import common_subexpressions
+from kinerr.symbolic.cse import common_subexpressions, substitute_together
 
 from .cprint import c_expression, c_number
 
-#: Rows computed by one pass of the vector loop: a multiple of every SIMD
-#: width (2 with SSE2, 4 with AVX2, 8 with AVX-512), small enough that a
-#: block's columns stay in the first-level cache.
-BLOCK_ROWS = 64
+#: Rows computed by one pass of a vector loop: a multiple of every SIMD
+#: width (2 with SSE2, 4 with AVX2, 8 with AVX-512); a partial block is padded
+#: to a multiple of it.
+VECTOR_ROWS = 64
+#: Rows of one block (one call of the block function, each of its loops over
+#: all of them, :data:`VECTOR_ROWS` at a time): long runs of every column, which
+#: the processor's prefetchers follow (measured on the PUMA's batch kernel,
+#: 1e5 configurations, one core: 109 ns a configuration with blocks of 64 rows,
+#: 94 with 256, 84 to 99 with 1024).
+BLOCK_ROWS = 1024
 #: The kernel's entry point.
 KERNEL_NAME = "kinerr_columns"
 #: The fixed C text of the kernel, a file of this package: ``${name}``
@@ -135,6 +142,28 @@ def _program(outputs, prefix: str, leaf) -> tuple[list[str], list[str]]:
     return lines, [c_expression(e) for e in reduced]
 
 
+def _vector_loop(lines: list[str], n_groups: int) -> str:
+    """One loop over the block's ``count`` rows around ``lines``: ``omp simd``
+    loops of :data:`VECTOR_ROWS` rows, ``x`` and the groups' ``o<g>`` pointing
+    at their first row."""
+    pointers = [f"{_INDENT}const double *restrict x = x_block + c;"]
+    pointers += [f"{_INDENT}double *restrict o{g} = o{g}_block + c;" for g in range(n_groups)]
+    unused = "".join(f" (void)o{g};" for g in range(n_groups))
+    inner = [line.replace(_INDENT, _INDENT + "    ", 1) for line in lines]
+    return "\n".join(
+        [
+            f"    for (long c = 0; c < count; c += {VECTOR_ROWS}) {{",
+            *pointers,
+            f"{_INDENT}(void)x;{unused}",
+            "#pragma omp simd",
+            f"{_INDENT}for (long i = 0; i < {VECTOR_ROWS}; ++i) {{",
+            *inner,
+            f"{_INDENT}}}",
+            "    }",
+        ]
+    )
+
+
 def _assign(results: list[str], name: str, declare: bool) -> list[str]:
     """Output ``j`` assigned to ``<name>j`` (declared ``const double`` there if ``declare``)."""
     kind = "const double " if declare else ""
@@ -147,21 +176,20 @@ def _input(k: int) -> str:
     return f"x[{k} * xc + i]"
 
 
-def _loads(used, scales, affine: dict, zero: Sequence[int] = ()) -> list[str]:
-    """The arguments ``kinerr_a<k>`` the program reads, units converted
-    (``scales``), raw numbers made samples (``affine``), those of ``zero`` at 0."""
-    out = []
-    for k in sorted(used):
-        if k in zero:
-            out.append(f"{_INDENT}const double kinerr_a{k} = 0.0;")
-            continue
-        scale = "" if scales[k] == 1.0 else f" * {c_number(se.RealDouble(scales[k]))}"
-        value = _input(k)
-        if k in affine:
-            a, b = affine[k]
-            value = f"({_input(k)} * {_input(a)} + {_input(b)})"
-        out.append(f"{_INDENT}const double kinerr_a{k} = {value}{scale};")
-    return out
+def _loads(used, scales, affine: dict) -> list[str]:
+    """The arguments ``kinerr_a<k>`` the programs read, units converted
+    (``scales``), raw numbers made samples (``affine``)."""
+    return [f"{_INDENT}const double kinerr_a{k} = {_value(k, scales, affine)};" for k in sorted(used)]
+
+
+def _value(k: int, scales, affine: dict) -> str:
+    """Argument ``k`` of row ``i`` as the programs read it (a C expression)."""
+    scale = "" if scales[k] == 1.0 else f" * {c_number(se.RealDouble(scales[k]))}"
+    value = _input(k)
+    if k in affine:
+        a, b = affine[k]
+        value = f"({_input(k)} * {_input(a)} + {_input(b)})"
+    return f"{value}{scale}"
 
 
 def _groups(m: int, nominal: bool, n_extra: int) -> list[tuple[int, int]]:
@@ -186,9 +214,12 @@ def _declarations(vector_math: bool) -> list[str]:
 
 
 def _driver(body: list[str], groups: list[tuple[int, int]], n_args: int, vector_math: bool) -> str:
-    """The whole source: :data:`TEMPLATE` around the loop's ``body``, with the
-    lines of each output group."""
+    """The whole source: :data:`TEMPLATE` around the block's ``body`` (its
+    loops), with the lines of each output group."""
     b = BLOCK_ROWS
+    # the buffers' columns: 64 bytes more than a block, so that they do not
+    # fall on the same cache sets (columns 8 KB apart thrash the first-level cache)
+    stride = b + 8
     n_out = sum(size for _, size in groups)
     stores = [
         line
@@ -198,7 +229,7 @@ def _driver(body: list[str], groups: list[tuple[int, int]], n_args: int, vector_
             f"            for (long k = {first}; k < {first + size}; ++k) {{",
             "                if (o[k] == NULL) continue;",
             "                double *to = o[k] + s * os[k];",
-            f"                for (long i = 0; i < m; ++i) to[i * os[k]] = ob[k * {b} + i];",
+            f"                for (long i = 0; i < m; ++i) to[i * os[k]] = ob[k * {stride} + i];",
             "            }",
             "        }",
         )
@@ -207,11 +238,15 @@ def _driver(body: list[str], groups: list[tuple[int, int]], n_args: int, vector_
         "name": KERNEL_NAME,
         "rows": b,
         "n_args": n_args,
-        "input_buffer": max(n_args, 1) * b,
-        "output_buffer": max(n_out, 1) * b,
-        "block_outputs": ", ".join(f"double *restrict o{g}, long oc{g}" for g in range(len(groups))),
+        "n_args_1": max(n_args, 1),
+        "stride": stride,
+        "input_buffer": max(n_args, 1) * stride,
+        "output_buffer": max(n_out, 1) * stride,
+        "vector_rows": VECTOR_ROWS,
+        "block_outputs": ", ".join(f"double *restrict o{g}_block, long oc{g}" for g in range(len(groups))),
+        "extra_wanted": f"kinerr_wanted({groups[-1][1]}, o + {groups[-1][0]})" if groups else "0",
         "block_call": ",\n".join(
-            f"                     direct{g} ? o[{first}] + s : ob + {first * b}, direct{g} ? step{g} : {b}"
+            f"                     direct{g} ? o[{first}] + s : ob + {first * stride}, direct{g} ? step{g} : {stride}"
             for g, (first, _) in enumerate(groups)
         ),
     }
@@ -219,10 +254,10 @@ def _driver(body: list[str], groups: list[tuple[int, int]], n_args: int, vector_
         "declarations": _declarations(vector_math),
         "body": body,
         "group_steps": [
-            f"    const long step{g} = kinerr_step({size}, o + {first}, os + {first});"
+            f"    const long step{g} = kinerr_step({size}, (const double *const *)(o + {first}), os + {first});"
             for g, (first, size) in enumerate(groups)
         ],
-        "group_direct": [f"        const int direct{g} = step{g} != 0 && m == {b};" for g in range(len(groups))],
+        "group_direct": [f"        const int direct{g} = step{g} != 0 && m == count;" for g in range(len(groups))],
         "group_stores": stores,
     }
     return fill_template(values, blocks)
@@ -242,7 +277,11 @@ def c_source(
 
     The kernel's output columns are ``outputs`` (column ``j``); if ``zero``
     (indices of ``args``) is given, then the same outputs with those arguments
-    at 0 (the **nominal** program: columns ``m + j``, ``m = len(outputs)``);
+    substituted by 0 before the common subexpressions (the **nominal**
+    program, specialised: columns ``m + j``, ``m = len(outputs)``; a row whose
+    ``zero`` arguments are all 0, or -0.0, takes its nominal outputs as its
+    real ones, bit for bit: the two programs may differ there in the last
+    bits, and zero errors must give exactly zero delta);
     then the ``extra`` expressions, in the arguments and the symbols
     :func:`real_output` ``(j)`` and :func:`nominal_output` ``(j)`` (deltas,
     norms, angles computed in the same pass). Argument ``k`` enters the
@@ -253,11 +292,13 @@ def c_source(
     same operations and roundings).
 
     ``int kinerr_columns(long start, long stop, const double *const *x, const
-    long *xs, double *const *o, const long *os)`` evaluates rows
+    long *xs, double *const *o, const long *os, double *work)`` evaluates rows
     ``start..stop-1``: argument ``k`` of row ``i`` is ``x[k][i * xs[k]]``
     (``xs[k] == 0``: one value for every row), output ``k`` of row ``i`` goes
     to ``o[k][i * os[k]]``, or nowhere if ``o[k]`` is NULL (strides in
-    doubles). It returns 0, or -1 if it could not allocate its block buffers.
+    doubles); ``work`` is ``kinerr_columns_work()`` doubles of the caller's
+    for the block buffers (reused from call to call), or NULL (allocated for
+    the call). It returns 0, or -1 if it could not allocate its block buffers.
 
     Parameters
     ----------
@@ -295,13 +336,13 @@ def c_source(
     if len(scales) != len(args):
         raise KinerrError(f"{len(scales)} scales for {len(args)} arguments")
     index = {a: k for k, a in enumerate(args)}
-    zero = sorted({int(k) for k in zero})
+    zero = sorted({int(k) for k in zero}) if outputs else []
     affine = {int(k): (int(a), int(b)) for k, (a, b) in (affine or {}).items()}
-    used = set()
     m = len(outputs)
     program_symbols = {real_output(j) for j in range(m)}
     if zero:
         program_symbols |= {nominal_output(j) for j in range(m)}
+    used = set()  # the arguments read by the program being written
 
     def leaf(x, in_extra=False):
         if isinstance(x, se.Symbol):
@@ -313,31 +354,84 @@ def c_source(
             return se.Symbol(f"kinerr_a{index[x]}")
         return x
 
+    def loads() -> list[str]:
+        """The loads of the arguments ``used`` (and of the raw numbers of affine ones); ``used`` emptied."""
+        for k in list(used):
+            if k in affine:
+                used.update(affine[k])
+        lines = _loads(used, scales, affine)
+        used.clear()
+        return lines
+
+    groups = _groups(m, bool(zero), len(extra))
     temporaries, results = _program(outputs, "kinerr_t", leaf)
-    extra_lines = []
+    real_used = set(used)
+    if not zero:
+        # one loop: the program, the extra expressions of its outputs, every store
+        lines = [*temporaries, *_assign(results, "kinerr_r", True)]
+        if extra:
+            extra_temporaries, extra_results = _program(extra, "kinerr_v", lambda x: leaf(x, in_extra=True))
+            lines += [*extra_temporaries, *_assign(extra_results, "kinerr_e", True)]
+        columns = [f"kinerr_r{j}" for j in range(m)] + [f"kinerr_e{j}" for j in range(len(extra))]
+        lines = loads() + lines
+        for g, (first, size) in enumerate(groups):
+            lines += [f"{_INDENT}o{g}[{j} * oc{g} + i] = {columns[first + j]};" for j in range(size)]
+        return _driver([_vector_loop(lines, len(groups))], groups, len(args), vector_math)
+    # The nominal program: the outputs with the zero arguments substituted by 0
+    # before the common subexpressions (about half the temporaries of the real
+    # program for the dh models). It may differ from the real program at those
+    # arguments 0.0 in the last bits (SymEngine folds what the real program
+    # rounds, and orders the terms of the sums it rebuilds anew), so a row
+    # whose zero arguments are all 0 takes the nominal outputs as its real ones
+    # (a select per output, by bit masks): zero errors give exactly zero delta,
+    # and nominal == real bit for bit there. Separate vector loops over the
+    # block: the real program (into the real group's columns), the nominal
+    # program (into the nominal group's), the select (only in a block that has
+    # such rows) and the extra expressions (only where they are kept), the
+    # last two reading the outputs back from the cache. A select in the loop of
+    # the programs cost about 10 % (one mask and one blend per output, every
+    # row), and the extra expressions are computed for nothing where only
+    # nominal and real are asked for.
+    real_loop = loads() + temporaries
+    real_loop += [f"{_INDENT}o0[{j} * oc0 + i] = {e};" for j, e in enumerate(results)]
+    tested = sorted(real_used & set(zero))
+    specialised = substitute_together(outputs, {args[k]: se.Integer(0) for k in zero})
+    nominal_temporaries, nominal_results = _program(specialised, "kinerr_u", leaf)
+    nominal_loop = loads() + nominal_temporaries
+    nominal_loop += [f"{_INDENT}o1[{j} * oc1 + i] = {e};" for j, e in enumerate(nominal_results)]
+    body = [_vector_loop(real_loop, len(groups)), _vector_loop(nominal_loop, len(groups))]
+    if tested:
+        # Rows whose zero arguments are all 0 are rare (a batch at zero
+        # errors): found by a scalar pass whose test of a row stops at its
+        # first nonzero argument (one load and one comparison a row with
+        # errors; a test of all of them in every row cost about 13 % of the
+        # PUMA's kernel, 1e4 rows, one core), and only a block that has such
+        # rows runs the select.
+        all_zero = " & ".join(f"(kinerr_a{k} == 0.0)" for k in tested)
+        body += [
+            "    int kinerr_zero_rows = 0;",
+            "    for (long i = 0; i < count; ++i) {",
+            f"{_INDENT}const double *restrict x = x_block;",
+            *(f"{_INDENT}if (!({_value(k, scales, affine)} == 0.0)) continue;" for k in tested),
+            f"{_INDENT}kinerr_zero_rows = 1;",
+            f"{_INDENT}break;",
+            "    }",
+            "    if (kinerr_zero_rows) {",
+        ]
+        used.update(tested)
+        pick = loads()
+        pick.append(f"{_INDENT}const uint64_t kinerr_zero = -(uint64_t)({all_zero});")
+        pick += [
+            f"{_INDENT}o0[{j} * oc0 + i] = kinerr_pick(kinerr_zero, o1[{j} * oc1 + i], o0[{j} * oc0 + i]);"
+            for j in range(m)
+        ]
+        body += [_vector_loop(pick, len(groups)), "    }"]
     if extra:
         extra_temporaries, extra_results = _program(extra, "kinerr_v", lambda x: leaf(x, in_extra=True))
-        extra_lines = extra_temporaries + _assign(extra_results, "kinerr_e", declare=True)
-    for k in list(used):
-        if k in affine:
-            used.update(affine[k])
-    if zero:
-        # The nominal program is the same program with the zero arguments at
-        # 0.0, in a C scope of its own, not a simplified one: the compiler
-        # folds only what IEEE arithmetic allows, so that a real row with those
-        # arguments at 0 gives the nominal row bit for bit (delta exactly 0).
-        body = [f"{_INDENT}double kinerr_r{j}, kinerr_n{j};" for j in range(m)]
-        body += [f"{_INDENT}{{", *_loads(used, scales, affine), *temporaries, *_assign(results, "kinerr_r", False)]
-        body += [f"{_INDENT}}}", f"{_INDENT}{{", *_loads(used, scales, affine, zero), *temporaries]
-        body += [*_assign(results, "kinerr_n", False), f"{_INDENT}}}"]
-        body += _loads(used, scales, affine) if extra else []
-    else:
-        body = _loads(used, scales, affine) + temporaries + _assign(results, "kinerr_r", True)
-    columns = [f"kinerr_r{j}" for j in range(m)]
-    columns += [f"kinerr_n{j}" for j in range(m)] if zero else []
-    columns += [f"kinerr_e{j}" for j in range(len(extra))]
-    groups = _groups(m, bool(zero), len(extra))
-    body += extra_lines
-    for g, (first, size) in enumerate(groups):
-        body += [f"{_INDENT}o{g}[{j} * oc{g} + i] = {columns[first + j]};" for j in range(size)]
+        last = loads()
+        last += [f"{_INDENT}const double kinerr_r{j} = o0[{j} * oc0 + i];" for j in range(m)]
+        last += [f"{_INDENT}const double kinerr_n{j} = o1[{j} * oc1 + i];" for j in range(m)]
+        last += [*extra_temporaries, *_assign(extra_results, "kinerr_e", True)]
+        last += [f"{_INDENT}o2[{j} * oc2 + i] = kinerr_e{j};" for j in range(len(extra))]
+        body += ["    if (kinerr_extra) {", _vector_loop(last, len(groups)), "    }"]
     return _driver(body, groups, len(args), vector_math)

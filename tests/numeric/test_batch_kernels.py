@@ -166,31 +166,83 @@ def test_nan_rows_stay_in_their_rows_and_zero_errors_give_zero_delta():
 @needs_cc
 def test_the_default_takes_the_kernel_for_large_batches_only(monkeypatch):
     """Below KERNEL_MIN_ROWS the LLVM function; from it, the kernel if it is
-    compiled; compiled once such calls have asked for KERNEL_COMPILE_ROWS rows."""
+    compiled; compiled once the calls have asked for KERNEL_COMPILE_ROWS rows."""
     robot = robot_from_dict(random_robot_data(np.random.default_rng(77), 5), source="random-default")
     model = derive_model(robot)  # a model whose kernel no other test compiles
     batch = BatchEvaluator(Evaluator(model))
     q, qd, qdd, errors = random_batch(model, 300, seed=2)
-    small = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)
+    count = compiled.compilations()
+    small = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)  # looked up in the cache, not compiled
     assert batch._kernel is None, "a small batch compiled the kernel"
+    assert compiled.compilations() == count
     assert small.blocks["real"].flags.c_contiguous
     monkeypatch.setattr(compiled, "KERNEL_MIN_ROWS", 100)
     monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 1000)
-    count = compiled.compilations()
-    middle = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)
+    middle = evaluate_batch(model, q[:20], qd[:20], qdd[:20], errors[:20], evaluator=batch)  # 320 rows in all
+    assert batch.lazy._rows == 320, "a call below KERNEL_MIN_ROWS was not counted"
+    middle = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)  # 620
     assert compiled.compilations() == count, "a batch below KERNEL_COMPILE_ROWS compiled the kernel"
     assert middle.blocks["real"].flags.c_contiguous
-    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 700)
-    middle = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)  # 600 rows asked for in all
+    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 1200)
+    middle = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)  # 920
     assert compiled.compilations() == count
-    large = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)  # 900: the kernel pays, compiled
+    assert batch.lazy.kernel_calls == 0
+    large = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)  # 1220: the kernel pays, compiled
     assert compiled.compilations() == count + 1
     assert large.blocks["real"].flags.f_contiguous
+    assert batch.lazy.kernel_calls == 1
     agree(large, small, "default")
-    monkeypatch.setattr(compiled, "KERNEL_COMPILE_ROWS", 1000)
+    monkeypatch.undo()  # the thresholds of the package
     again = BatchEvaluator(Evaluator(model))  # the kernel is in the disk cache now: taken, not compiled
     assert evaluate_batch(model, q, qd, qdd, errors, evaluator=again).blocks["real"].flags.f_contiguous
     assert compiled.compilations() == count + 1
+    assert again.lazy.kernel_calls == 1
+
+
+@needs_cc
+@pytest.mark.parametrize("rows", [compiled.KERNEL_MIN_ROWS, 1000, 10_000])
+def test_small_batches_take_the_kernel_in_the_cache(rows):
+    """With the kernel in the disk cache, a fresh evaluator's batches from
+    KERNEL_MIN_ROWS (a few hundred) rows up take it (counted calls, nothing
+    compiled, column-major blocks), with the LLVM route's numbers; below, the
+    LLVM route."""
+    assert compiled.KERNEL_MIN_ROWS <= 300
+    model, batch = model_of("puma-560")
+    assert batch.kernel is not None  # compiled once (or found), as a user's earlier process left it
+    fresh = BatchEvaluator(Evaluator(model))
+    q, qd, qdd, errors = random_batch(model, rows, seed=rows)
+    count = compiled.compilations()
+    below = evaluate_batch(model, q[:10], qd[:10], qdd[:10], errors[:10], evaluator=fresh)
+    assert fresh.lazy.kernel_calls == 0
+    assert below.blocks["real"].flags.c_contiguous
+    got = evaluate_batch(model, q, qd, qdd, errors, evaluator=fresh)
+    assert fresh.lazy.kernel_calls == 1, f"a batch of {rows} rows did not take the cached kernel"
+    assert compiled.compilations() == count, "the kernel was compiled again"
+    assert all(block.flags.f_contiguous for block in got.blocks.values())
+    agree(got, evaluate_batch(model, q, qd, qdd, errors, evaluator=fresh, kernel=False), f"{rows} rows")
+    assert np.abs(got.delta["position"]).max() > 1e-6
+
+
+@needs_cc
+def test_announced_rows_compile_the_kernel_at_once():
+    """compiled.expect_rows (LazyKernel.expect): rows announced by a command
+    count at once: the kernel is compiled before the first call where they
+    reach KERNEL_COMPILE_ROWS, else only looked up."""
+    robot = robot_from_dict(random_robot_data(np.random.default_rng(78), 4), source="random-expect")
+    model = derive_model(robot)  # a model whose kernel no other test compiles
+    batch = BatchEvaluator(Evaluator(model))
+    count = compiled.compilations()
+    assert compiled.expect_rows(batch, 1000) == [None]  # looked up only
+    assert compiled.compilations() == count
+    assert batch.lazy._rows == 1000
+    assert compiled.expect_rows(batch, compiled.KERNEL_COMPILE_ROWS)[0] is not None
+    assert compiled.compilations() == count + 1
+    q, qd, qdd, errors = random_batch(model, 300, seed=3)
+    evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)
+    assert batch.lazy.kernel_calls == 1
+    assert compiled.lazy_kernels_of(Evaluator(model, backend="llvm")) == []
+    evaluator = Evaluator(model)
+    assert compiled.lazy_kernels_of(evaluator) == [evaluator._function.lazy]
 
 
 def test_no_compiler_falls_back_to_the_same_numbers(monkeypatch):
@@ -399,3 +451,44 @@ def test_upper_percentiles_are_numpys_exactly(kind):
         expected = np.percentile(x, [95.0, 99.0])
         got = tolerance_module.upper_percentiles(x.copy(), (95.0, 99.0), overwrite=True)
         assert np.array_equal(got, expected, equal_nan=True), (n, got, expected)
+
+
+@needs_cc
+def test_streamed_chunks_take_the_route_of_the_whole_batch():
+    """iter_batches decides the route once for all its rows: with the kernel in
+    the cache every chunk, the short last one too, has the numbers of one
+    evaluate_batch call bit for bit."""
+    from kinerr.numeric import iter_batches
+
+    model, batch = model_of("puma-560")
+    assert batch.kernel is not None
+    q, qd, qdd, errors = random_batch(model, 1000, seed=12)
+    whole = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)
+    assert whole.blocks["real"].flags.f_contiguous  # the kernel's
+    pieces = list(iter_batches(model, q, qd, qdd, errors, evaluator=batch, chunk_size=300))
+    assert [len(range(*s.indices(1000))) for s, _ in pieces] == [300, 300, 300, 100]
+    for result in ("nominal", "real", "delta"):
+        joined = np.concatenate([np.asarray(r.blocks[result]) for _, r in pieces])
+        assert np.array_equal(joined, whole.blocks[result]), result
+
+
+@needs_cc
+def test_the_evaluator_takes_its_cached_kernel_from_a_few_hundred_rows():
+    """Evaluator.raw (the default route: Vectorized) of a fresh evaluator takes
+    the plain kernel found in the disk cache for 300 rows, not for 100, with
+    the LLVM function's numbers; nothing is compiled."""
+    model, _ = model_of("fanuc-lr-mate-100ib")
+    first = Evaluator(model)
+    assert first._function.lazy.get(compile=True) is not None  # as an earlier process left it
+    evaluator, llvm = Evaluator(model), Evaluator(model, backend="llvm")
+    q, qd, qdd, errors = random_batch(model, 300, seed=21)
+    rows = evaluator.arguments(q, qd, qdd, errors, [v for _, v in model.robot.parameters])
+    count = compiled.compilations()
+    evaluator.raw(rows[:100])
+    assert evaluator._function.lazy.kernel_calls == 0
+    got = evaluator.raw(rows)
+    assert evaluator._function.lazy.kernel_calls == 1
+    assert compiled.compilations() == count
+    expected = llvm.raw(rows)
+    scale = np.maximum(np.abs(expected).max(axis=0), 1e-300)
+    assert np.max(np.abs(got - expected) / scale) < 1e-12

@@ -1,12 +1,19 @@
 """The column kernel's C source: its template is a file of the package, read
 with importlib.resources, and every placeholder of it is filled."""
 
+import re
+import shutil
+import subprocess
 from importlib import resources
 
+import pytest
 import symengine as se
 
-from kinerr.numeric import cprint, kernel_source, numpy_route
+from kinerr.numeric import BatchEvaluator, Evaluator, cprint, kernel_source, numpy_route
+from kinerr.numeric.ccache import FLAGS
 from kinerr.numeric.kernel_source import TEMPLATE, c_source, nominal_output, real_output
+from kinerr.robot import load_robot
+from kinerr.symbolic import derive_model
 
 
 def test_the_template_is_a_file_of_the_package():
@@ -47,3 +54,33 @@ def test_one_reading_of_numbers_for_the_c_and_the_numpy_routes():
     assert numpy_route._constant(third) == 1 / 3
     assert cprint.c_number(third) == repr(1 / 3)
     assert cprint.c_number(-se.pi) == f"({-3.141592653589793!r})"
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_every_loop_of_the_batch_kernel_is_vectorized(tmp_path):
+    """GCC says which loops it vectorized (-fopt-info-vec-optimized): every
+    omp simd loop of the PUMA's batch kernel (real, nominal, select, extras)
+    must be; a select written as ?: was not (the compiler moved the real
+    program into a branch), and the kernel ran scalar."""
+    version = subprocess.run(["cc", "--version"], capture_output=True, text=True).stdout
+    if "gcc" not in version.lower() and "free software foundation" not in version.lower():
+        pytest.skip("not GCC: no -fopt-info")
+    model = derive_model(load_robot("puma-560"))
+    batch = BatchEvaluator(Evaluator(model, backend="numpy"))
+    source = c_source(batch.args, batch.lazy.outputs, **batch.lazy.options)
+    path = tmp_path / "kernel.c"
+    path.write_text(source)
+    flags = [f for f in FLAGS if f not in ("-shared", "-fPIC")]
+    proc = subprocess.run(
+        ["cc", *flags, "-c", "-o", str(tmp_path / "kernel.o"), str(path), "-fopt-info-vec-optimized"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr[:2000]
+    lines = source.splitlines()
+    loops = [k + 2 for k, line in enumerate(lines) if line == "#pragma omp simd"]  # the for line, 1-based
+    assert len(loops) == 4
+    vectorized = {int(m) for m in re.findall(r"kernel\.c:(\d+):\d+: optimized: loop vectorized", proc.stderr)}
+    # GCC names the loop's line or the first of its body
+    missed = [line for line in loops if not {line, line + 1} & vectorized]
+    assert not missed, (loops, sorted(vectorized))
