@@ -5,10 +5,19 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
-from kinerr.analysis import contributions_csv_blocks, evaluate_trajectory, results_csv_blocks
+from kinerr.analysis import (
+    SensitivityEvaluator,
+    contributions_csv_blocks,
+    evaluate_trajectory,
+    first_order_model,
+    results_csv_blocks,
+)
 from kinerr.analysis.trajectory import torques_csv_blocks, trajectory_torques
 from kinerr.errors import KinerrError
 from kinerr.limits import require_finite
+from kinerr.numeric.compiled import expect_rows
+from kinerr.numeric.dynamics import dynamics_evaluator_of
+from kinerr.numeric.evaluate import evaluator_of
 from kinerr.output import check_destinations, trajectory_table, write_files_atomically
 from kinerr.output.files import check_path_length
 from kinerr.symbolic import derive_dynamics, derive_model
@@ -105,7 +114,13 @@ def run(args) -> int:
     paths = check_out_dir(args.out_dir, names)  # before any work
     trajectory = trajectory_from_args(robot, args)
     model = derive_model(robot, gravity=args.gravity)
-    result = evaluate_trajectory(model, trajectory, inputs)
+    # the size is known before the work: announced, so that a long trajectory compiles its kernels at
+    # once (kinerr.numeric.compiled.expect_rows) and a shorter one takes them from the disk cache
+    evaluator = evaluator_of(model)
+    sensitivity = SensitivityEvaluator(first_order_model(model), evaluator)
+    expect_rows(evaluator, 2 * len(trajectory))  # nominal and real
+    expect_rows(sensitivity, len(trajectory))
+    result = evaluate_trajectory(model, trajectory, inputs, evaluator, sensitivity)
     # Everything is computed (and checked) before anything is written: the files,
     # and what is printed once they are written.
     summary = result.summary(top)
@@ -119,7 +134,10 @@ def run(args) -> int:
     ]
     torques = None
     if args.dynamics:
-        torques = trajectory_torques(derive_dynamics(robot, model if model.gravity else None), trajectory, inputs)
+        dynamic_model = derive_dynamics(robot, model if model.gravity else None)
+        dynamics = dynamics_evaluator_of(dynamic_model)
+        expect_rows(dynamics, 2 * len(trajectory))
+        torques = trajectory_torques(dynamic_model, trajectory, inputs, dynamics)
         require_finite(
             {"tau_nominal": torques.nominal, "tau_real": torques.real, "delta_tau": torques.delta}, "the joint torques"
         )

@@ -229,11 +229,12 @@ class Evaluator:
          - per call, with ``backend`` None (:class:`Vectorized`,
            :func:`kinerr.numeric.evaluate_batch`;
            :class:`kinerr.numeric.compiled.LazyKernel`): a call of at least
-           :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` (50,000) rows takes
+           :data:`kinerr.numeric.compiled.KERNEL_MIN_ROWS` (256) rows takes
            it if it is compiled (in the disk cache), and it is compiled once
-           such calls have asked for
+           the calls have asked for
            :data:`kinerr.numeric.compiled.KERNEL_COMPILE_ROWS` (1e6) rows in
-           all (the Monte Carlo of :func:`kinerr.analysis.monte_carlo`:
+           all, or rows announced by
+           :func:`kinerr.numeric.compiled.expect_rows` (``kinerr trajectory``) (the Monte Carlo of :func:`kinerr.analysis.monte_carlo`:
            compiled from as many samples in one call); always with
            ``evaluate_batch(kernel=True)`` or :class:`CompiledEvaluator`.
            Not to be had, then the LLVM or NumPy
