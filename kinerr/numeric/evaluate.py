@@ -234,7 +234,8 @@ class Evaluator:
            the calls have asked for
            :data:`kinerr.numeric.compiled.KERNEL_COMPILE_ROWS` (1e6) rows in
            all, or rows announced by
-           :func:`kinerr.numeric.compiled.expect_rows` (``kinerr trajectory``) (the Monte Carlo of :func:`kinerr.analysis.monte_carlo`:
+           :func:`kinerr.numeric.compiled.expect_rows` (``kinerr
+           trajectory``; the Monte Carlo of :func:`kinerr.analysis.monte_carlo`:
            compiled from as many samples in one call); always with
            ``evaluate_batch(kernel=True)`` or :class:`CompiledEvaluator`.
            Not to be had, then the LLVM or NumPy
