@@ -177,8 +177,8 @@ class Program:
 
         Returns
         -------
-        (program, jacobian)
-            ``program``: these statements (at zero: those left) followed by those of the
+        tuple
+            ``(program, jacobian)``. ``program``: these statements (at zero: those left) followed by those of the
             derivatives (its outputs are this program's, at zero with ``at_zero``);
             ``jacobian[k][j]``: the derivative of output ``k`` by input ``variables[j]``, an atom
             (a statement's symbol, an input or a number) of ``program``.

@@ -1,7 +1,7 @@
 """The report's first screen: one paragraph and one small table of what the
 report is about (the robot, its error model, what was calibrated) and its
 headline numbers (a calibration's residuals before and after, the example's
-|delta position| and orientation error, the tolerance analysis' largest)."""
+``|delta position|`` and orientation error, the tolerance analysis' largest)."""
 
 from __future__ import annotations
 
