@@ -68,9 +68,27 @@ at once (``numpy.linalg.slogdet``). Each iteration makes the best exchange
 algorithm stops when no exchange does, or after ``max_iterations`` exchanges.
 The criterion never decreases. The start is a greedy sequential design or a
 random one (the same one that is reported as the random comparison, so that the
-planned design is never worse than it). ``M`` and ``M^-1`` are recomputed from
-the design after each exchange (r x r, cheap); the criterion is carried by the
-update formula.
+planned design is never worse than it). The criterion is carried by the update
+formula.
+
+Block updates (the cost per step)
+---------------------------------
+Neither the greedy build-up nor the exchange inverts ``M`` or recomputes the
+blocks at each step. ``M^-1``, every candidate's ``P_i = A_i M^-1 A_i^T`` and
+(in the exchange) the cross blocks ``C_ij = A_i M^-1 A_j^T`` of every candidate
+and design pose follow each addition or removal of a pose ``k`` by Woodbury's
+identity: with ``g = M^-1 A_k^T``, ``S = I +- A_k g = L L^T`` and ``W = g L^-T``,
+``M^-1 -= +- W W^T`` and ``P_i -= +- (A_i W)(A_i W)^T`` (the same for ``C_ij``),
+``O(r^2 b + candidates · r b)`` per pose (the exchange: ``+ candidates · N b^2``)
+instead of ``O(candidates · r^2)``. Every ``REFRESH_STEPS`` updates (and after a
+removal with ``S`` near singular) ``M^-1`` is recomputed by Cholesky and every
+block from it, which bounds the rounding drift. The greedy build-up starts from
+the exact blocks of ``M = delta I`` (``A_i A_i^T / delta``). An exchange is an
+addition followed by a removal (so that ``M`` stays positive definite in
+between); the cross blocks of the new design pose are then computed anew. The
+cross blocks are kept when they fit in ``CROSS_BLOCK_BYTES`` (``8 · M b^2 N``
+bytes for ``M`` candidates); else they are recomputed at each exchange, one chunk
+at a time (``O(candidates · r N b)``).
 """
 
 from __future__ import annotations
@@ -117,7 +135,9 @@ class PlanOptions:
         Rank tolerance of :func:`identifiability` on the pool.
     chunk : int
         Candidates scored at once (memory ``~ 72 chunk · count`` bytes; with
-        pose data ``~ 900 chunk · count`` bytes).
+        pose data ``~ 900 chunk · count`` bytes), besides the kept cross blocks
+        of the exchange (``72 M · count`` bytes, ``288 M · count`` with pose
+        data, for ``M`` candidates, when that is at most 256 MiB).
     decimals : int, optional
         Round every candidate pose to this many decimals of a deg (mm for a
         prismatic joint) before anything is computed, so that the chosen poses
@@ -302,13 +322,6 @@ class _Pool:
         B = self.A[design].reshape(-1, self.r)
         return B.T @ B
 
-    @staticmethod
-    def quadratic(rows: np.ndarray, c: int, Minv: np.ndarray):
-        """The six entries of ``A_i M^-1 A_i^T`` for the ``c`` candidates of a chunk, each (c,)."""
-        G = (rows @ Minv).reshape(3, c, -1)
-        R = rows.reshape(3, c, -1)
-        return tuple(np.einsum("ik,ik->i", G[a], R[b]) for a, b in _PAIRS)
-
     def blocks(self, rows: np.ndarray, c: int, Minv: np.ndarray) -> np.ndarray:
         """``A_i M^-1 A_i^T`` of the ``c`` candidates of a chunk, (c, b, b)."""
         b = self.b
@@ -317,58 +330,175 @@ class _Pool:
         return G @ R
 
 
-def _greedy(pool: _Pool, count: int) -> np.ndarray:
+#: Block updates between two exact recomputations of ``M^-1`` (Cholesky) and of every ``Q_c``.
+REFRESH_STEPS = 25
+
+#: Largest size (bytes) of the cross blocks ``A_i M^-1 A_j^T`` (every candidate ``i``, design pose ``j``)
+#: that the exchange keeps and updates; above it they are recomputed at each exchange, chunk by chunk.
+CROSS_BLOCK_BYTES = 2**28
+
+
+class _Blocks:
+    """``M^-1`` (r x r) and every candidate's ``Q_c = A_c M^-1 A_c^T`` (b x b), kept up to date
+    by Woodbury's identity when a pose is added to or removed from the design (``O(r^2 b +
+    candidates · r b)`` per pose instead of ``O(candidates · r^2)``), and recomputed exactly
+    (``M^-1`` by Cholesky) every :data:`REFRESH_STEPS` updates to bound the rounding drift.
+
+    With a ``design`` (the exchange), also the cross blocks ``C_ij = A_i M^-1 A_j^T`` of every
+    candidate ``i`` and design position ``j`` (:meth:`cross_blocks`), kept the same way when they
+    fit in :data:`CROSS_BLOCK_BYTES` (``O(candidates · N b^2)`` per update instead of
+    ``O(candidates · r N b)`` per exchange)."""
+
+    def __init__(
+        self,
+        pool: _Pool,
+        M: np.ndarray,
+        Minv: np.ndarray,
+        Q: list | None = None,
+        refresh=REFRESH_STEPS,
+        design: np.ndarray | None = None,
+    ):
+        self.pool = pool
+        self.M = M
+        self.Minv = Minv
+        self.Q = [pool.blocks(rows, c, Minv) for _, c, rows in pool.chunks] if Q is None else Q
+        self.refresh_steps = int(refresh)
+        self.since = 0
+        self.design = None if design is None else np.array(design)
+        self.C = None
+        if self.design is not None and 8 * pool.size * self.design.size * pool.b**2 <= CROSS_BLOCK_BYTES:
+            self.C = list(self._cross_chunks())
+
+    def _design_rows(self) -> np.ndarray:
+        """The design's rows as (b N, r), row ``e N + j`` = row ``e`` of design pose ``j``."""
+        return self.pool.A[self.design].transpose(1, 0, 2).reshape(-1, self.pool.r)
+
+    def _cross_chunks(self):
+        Y = self.Minv @ self._design_rows().T  # (r, b N)
+        for _, _, rows in self.pool.chunks:
+            yield rows @ Y
+
+    def cross_blocks(self):
+        """``C_ij`` of each chunk, (b c, b N): row ``a c + i`` (the chunk's layout), column ``e N + j``,
+        i.e. ``C.reshape(b, c, b, N)[a, i, e, j] = (C_ij)_ae`` (kept, or computed one chunk at a time)."""
+        return self.C if self.C is not None else self._cross_chunks()
+
+    def replace(self, j: int, i: int) -> None:
+        """Design position ``j`` now holds candidate ``i`` (after :meth:`update` added it and removed
+        the one it held): its cross blocks ``A_c M^-1 A_i^T`` computed anew."""
+        self.design[j] = i
+        if self.C is not None:
+            N = self.design.size
+            column = self.Minv @ self.pool.A[i].T  # (r, b)
+            for (_, _, rows), C in zip(self.pool.chunks, self.C):
+                C[:, j::N] = rows @ column
+
+    def refresh(self) -> bool:
+        """``M^-1`` and every ``Q_c`` recomputed from ``M``; False if ``M`` is not positive definite."""
+        Minv = _inverse(self.M)
+        if Minv is None:
+            return False
+        self.Minv = Minv
+        self.Q = [self.pool.blocks(rows, c, Minv) for _, c, rows in self.pool.chunks]
+        if self.C is not None:
+            self.C = list(self._cross_chunks())
+        self.since = 0
+        return True
+
+    def update(self, Ai: np.ndarray, sign: float) -> bool:
+        """``M += sign · A_i^T A_i`` (``sign`` +1: add pose ``i``; -1: remove it), ``M^-1`` and the
+        ``Q_c`` with it: ``g = M^-1 A_i^T``, ``S = I + sign · A_i g = L L^T``, ``W = g L^-T``,
+        ``M^-1 -= sign · W W^T``, ``Q_c -= sign · (A_c W)(A_c W)^T``. False: ``M`` not positive definite."""
+        self.M = self.M + sign * (Ai.T @ Ai)
+        self.since += 1
+        g = self.Minv @ Ai.T  # (r, b)
+        S = np.eye(self.pool.b) + sign * (Ai @ g)
+        try:
+            L = np.linalg.cholesky(0.5 * (S + S.T))
+        except np.linalg.LinAlgError:
+            return self.refresh()
+        # periodic; or a removal with S = I - A_i M^-1 A_i^T near singular (an addition has S >= I)
+        if self.since >= self.refresh_steps or (sign < 0 and np.diag(L).min() < 1e-3):
+            return self.refresh()
+        W = np.linalg.solve(L, g.T).T  # g L^-T
+        self.Minv = self.Minv - sign * (W @ W.T)
+        b = self.pool.b
+        if self.C is not None:
+            Ud = self._design_rows() @ W  # (b N, b): A_j W
+        for k, (_, c, rows) in enumerate(self.pool.chunks):
+            UW = rows @ W  # (b c, b)
+            U = UW.reshape(b, c, b).transpose(1, 0, 2)  # (c, b, b): A_c W
+            self.Q[k] = self.Q[k] - sign * (U @ U.transpose(0, 2, 1))
+            if self.C is not None:
+                self.C[k] -= sign * (UW @ Ud.T)
+        return True
+
+
+def _block_score(Q: np.ndarray, b: int) -> np.ndarray:
+    """``det(I + Q_c)`` (b = 3) or its log (b = 6, the same order) of a chunk's blocks (c, b, b)."""
+    if b == 3:
+        return _sym_det(tuple(Q[:, a, e] for a, e in _PAIRS))
+    return _spd_logdet(np.eye(b) + Q)
+
+
+def _greedy(pool: _Pool, count: int, refresh: int = REFRESH_STEPS) -> np.ndarray:
     """Sequential build-up: add the candidate with the largest ``det(I + A_i M^-1 A_i^T)``,
-    starting from ``M = delta I`` (a small ridge, so that the first poses are defined)."""
+    starting from ``M = delta I`` (a small ridge, so that the first poses are defined). The blocks
+    ``A_i M^-1 A_i^T`` start exact (``A_i A_i^T / delta``) and follow each addition by :class:`_Blocks`."""
     r = pool.r
     delta = 1e-6 * float(np.einsum("iak,iak->", pool.A, pool.A)) / pool.size
-    M = delta * np.eye(r)
+    b = pool.b
+    Q = []
+    for _, c, rows in pool.chunks:
+        R = rows.reshape(b, c, r).transpose(1, 0, 2)  # (c, b, r)
+        Q.append((R @ R.transpose(0, 2, 1)) / delta)
+    state = _Blocks(pool, delta * np.eye(r), np.eye(r) / delta, Q, refresh)
     chosen = np.zeros(pool.size, dtype=bool)
     design = []
-    eye = np.eye(pool.b)
-    for _ in range(count):
-        Minv = np.linalg.inv(M)
-        if pool.b == 3:
-            score = np.concatenate([_sym_det(pool.quadratic(rows, c, Minv)) for _, c, rows in pool.chunks])
-        else:  # the log of the determinant: the same order
-            score = np.concatenate([_spd_logdet(eye + pool.blocks(rows, c, Minv)) for _, c, rows in pool.chunks])
+    for step in range(count):
+        score = np.concatenate([_block_score(q, b) for q in state.Q])
         score[chosen] = -np.inf
         i = int(np.argmax(score))
         design.append(i)
         chosen[i] = True
-        M = M + pool.A[i].T @ pool.A[i]
+        if step + 1 < count:
+            state.update(pool.A[i], 1.0)
     return np.array(design)
 
 
-def _best_exchange(pool: _Pool, design: np.ndarray, in_design: np.ndarray, Minv: np.ndarray):
+def _best_exchange(pool: _Pool, in_design: np.ndarray, state: _Blocks):
     """The best exchange ``(log gain, candidate, design position)``, ``gain = det M' / det M``
-    (``-inf`` when no exchange is possible)."""
-    r, N, nb = pool.r, design.size, pool.b
-    Ad = pool.A[design]  # (N, b, r)
-    Gd = Ad @ Minv  # rows A_j M^-1
+    (``-inf`` when no exchange is possible), from the blocks ``P_i`` (``state.Q``), ``D_j`` (those of
+    the design poses) and ``C_ij`` (``state.cross_blocks()``) of the design ``state.design``."""
+    design = state.design
+    N, nb = design.size, pool.b
     eye = np.eye(nb)
-    ImD = eye - Gd @ Ad.transpose(0, 2, 1)  # I - D_j
+    ImD = eye - np.concatenate(state.Q)[design]  # I - D_j
     removal = np.linalg.det(ImD)  # det(I - D_j) > 0 unless removing j makes M singular
     ok = removal > 1e-12
-    # W_j = (I - D_j)^-1 = L_j L_j^T, so C_ij W_j C_ij^T = E_ij E_ij^T with E_ij = A_i (M^-1 A_j^T L_j)
+    # W_j = (I - D_j)^-1 = L_j L_j^T, so C_ij W_j C_ij^T = E_ij E_ij^T with E_ij = C_ij L_j
     W = np.linalg.inv(np.where(ok[:, None, None], ImD, eye))
     L = np.linalg.cholesky(0.5 * (W + W.transpose(0, 2, 1)))
-    Z = np.ascontiguousarray((Gd.transpose(0, 2, 1) @ L).transpose(1, 2, 0)).reshape(r, nb * N)  # col b·N + j
     if nb != 3:
         log_removal = np.log(np.where(ok, removal, 1.0))
     best = (-np.inf, -1, -1)
-    for start, c, rows in pool.chunks:
+    for (start, c, _), P_chunk, C in zip(pool.chunks, state.Q, state.cross_blocks()):
+        C = C.reshape(nb, c, nb, N)  # C[a, i, e, j] = (C_ij)_ae
         if nb == 3:  # the 3 x 3 determinants written out; gain = det M' / det M
-            P = pool.quadratic(rows, c, Minv)
-            E = (rows @ Z).reshape(3, c, 3, N)  # E[a, i, b, j] = (E_ij)_ab
+            P = tuple(P_chunk[:, a, e] for a, e in _PAIRS)
+            E = np.empty_like(C)  # E[a, i, f, j] = (E_ij)_af = sum_e (C_ij)_ae (L_j)_ef
+            for f in range(3):
+                np.multiply(C[:, :, 0, :], L[:, 0, f], out=E[:, :, f, :])
+                E[:, :, f, :] += C[:, :, 1, :] * L[:, 1, f]
+                E[:, :, f, :] += C[:, :, 2, :] * L[:, 2, f]
             q = []
             for (a, b), p in zip(_PAIRS, P):
                 q.append(E[a, :, 0] * E[b, :, 0] + E[a, :, 1] * E[b, :, 1] + E[a, :, 2] * E[b, :, 2] + p[:, None])
             gain = _sym_det(q) * removal
         else:  # stacks of b x b matrices; gain = log(det M' / det M)
-            E = (rows @ Z).reshape(nb, c, nb, N).transpose(1, 3, 0, 2)  # E[i, j] = E_ij (b x b)
+            E = np.matmul(C.transpose(1, 3, 0, 2), L)  # E[i, j] = E_ij (b x b)
             Q = E @ E.transpose(0, 1, 3, 2)
-            Q += (eye + pool.blocks(rows, c, Minv))[:, None]
+            Q += (eye + P_chunk)[:, None]
             gain = _spd_logdet(Q) + log_removal
         gain[in_design[start : start + c]] = -np.inf
         gain[:, ~ok] = -np.inf
@@ -461,26 +591,30 @@ def _start_design(pool_rows: _Pool, count: int, r: int, start: str, random_desig
 def _exchange(pool_rows: _Pool, design: np.ndarray, Minv: np.ndarray, options: PlanOptions):
     """Fedorov exchanges until none gains more than ``options.tolerance`` (or the cap): the design
     (changed in place), the ``log det M`` trace, the number of exchanges and whether it converged."""
-    logdet = _logdet(pool_rows.information(design))
+    M = pool_rows.information(design)
+    logdet = _logdet(M)
+    state = _Blocks(pool_rows, M, Minv, design=design)
     in_design = np.zeros(pool_rows.size, dtype=bool)
     in_design[design] = True
     trace = [logdet]
     converged = False
     iterations = 0
     while iterations < options.max_iterations:
-        log_gain, i, j = _best_exchange(pool_rows, design, in_design, Minv)
+        log_gain, i, j = _best_exchange(pool_rows, in_design, state)
         if not log_gain > options.tolerance:
             converged = True
             break
-        in_design[design[j]] = False
+        removed = design[j]
+        in_design[removed] = False
         in_design[i] = True
         design[j] = i
         logdet += log_gain
         trace.append(logdet)
         iterations += 1
-        Minv = _inverse(pool_rows.information(design))
-        if Minv is None:  # cannot happen with gain > 0; kept as a guard
-            break
+        # add first, then remove: M stays positive definite in between
+        if not (state.update(pool_rows.A[i], 1.0) and state.update(pool_rows.A[removed], -1.0)):
+            break  # cannot happen with gain > 0; kept as a guard
+        state.replace(j, i)
     return design, trace, iterations, converged
 
 
