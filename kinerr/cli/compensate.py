@@ -175,7 +175,7 @@ def _rows_csv(header: list[str], rows: list[list]) -> str:
     return out.getvalue()
 
 
-def _summary(status, pos, ori, steps, warned, max_step: float) -> dict:
+def _summary(status, pos, ori, steps, warned, max_step: float, robot) -> dict:
     counts = Counter(str(s) for s in status)
     worst = np.unravel_index(int(np.argmax(steps)), steps.shape) if steps.size else (0, 0)
     return {
@@ -187,6 +187,7 @@ def _summary(status, pos, ori, steps, warned, max_step: float) -> dict:
             "value": float(steps[worst]) if steps.size else 0.0,
             "row": int(worst[0]) + 1,
             "joint": f"q{int(worst[1]) + 1}",
+            "unit": "deg" if robot.joint_is_revolute()[int(worst[1])] else "mm",
         },
         "max_step": max_step,
         "rows_over_max_step": sum(1 for w in warned if w),
@@ -202,7 +203,7 @@ def _summary_table(title: str, what: str, summary: dict) -> str:
             f"  rows                {summary['rows']}",
             f"  status              {counts}",
             f"  worst residual      {summary['worst_residual_mm']:.3g} mm, {summary['worst_residual_deg']:.3g} deg",
-            f"  worst step          {step['value']:.6g} ({step['joint']}, row {step['row']})",
+            f"  worst step          {step['value']:.6g} {step['unit']} ({step['joint']}, row {step['row']})",
             f"  rows over max step  {summary['rows_over_max_step']} (--max-step {summary['max_step']:g})",
         ]
     )
@@ -299,7 +300,7 @@ def run(args) -> int:
         row["max_step"] = float(st.max()) if st.size else 0.0
         row["step_warning"] = w
     summary = _summary(
-        status, result.position_error_mm_after, result.orientation_error_deg_after, steps, warned, max_step
+        status, result.position_error_mm_after, result.orientation_error_deg_after, steps, warned, max_step, robot
     )
     data["status"] = str(status[0]) if single else [str(s) for s in status]
     data["summary"] = summary
@@ -341,7 +342,7 @@ def _run_targets(args, robot, units, out, max_step: float) -> int:
     warned = step_warnings(steps, max_step)
     has_rotation = rotation is not None
     pos, ori = result.position_error_mm, result.orientation_error_deg
-    summary = _summary(result.status, pos, ori, steps, warned, max_step)
+    summary = _summary(result.status, pos, ori, steps, warned, max_step, robot)
     q_file = units.joints_from_interface(result.q_command, robot)
     nominal_rotvec = Rotation.from_matrix(result.nominal_rotation).as_rotvec(degrees=True).reshape(-1, 3)
     nominal_p = result.nominal_position / units.length_factor
