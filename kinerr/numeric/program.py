@@ -190,36 +190,18 @@ class Program:
         """
         if not all(_is_leaf(o) for o in self.outputs):
             return self.atomic().derivatives(variables, at_zero)
-        known: dict = {self.inputs[v]: _ZERO for v in variables} if at_zero else {}
-        free_of: dict = {} if at_zero else self._free
-
-        def fixed(x, free):
-            hits = {s: known[s] for s in free if s in known}
-            return x.subs(hits) if hits else x
-
-        statements = [] if at_zero else list(self.statements)
+        written = _Written(self, variables, at_zero)
+        statements = written.statements
         grad: dict = {self.inputs[v]: {j: _ONE} for j, v in enumerate(variables)}
         for symbol, definition in self.statements:
             free = self._symbols(symbol, definition)
-            if at_zero:
-                value = fixed(definition, free)
-                if value is definition:
-                    statements.append((symbol, definition))
-                    free_of[symbol] = free
-                elif _is_leaf(value):
-                    known[symbol] = value
-                else:
-                    statements.append((symbol, value))
+            written.copy(symbol, definition, free)
             dependent = [s for s in free if s in grad]
             if not dependent:
                 continue
             terms: dict[int, list] = {}
             for s in sorted(dependent, key=str):
-                partial = se.diff(definition, s)
-                if isinstance(partial, (se.Derivative, se.Subs)):
-                    raise KinerrError(f"cannot differentiate {definition} in the model")
-                if at_zero:
-                    partial = fixed(partial, partial.free_symbols)
+                partial = written.partial(definition, s)
                 if partial == _ZERO:
                     continue
                 partial = self._named(statements, partial)
@@ -230,8 +212,7 @@ class Program:
         for output in self.outputs:
             g = grad.get(output, {})
             jacobian.append([g.get(j, _ZERO) for j in range(len(variables))])
-        outputs = [known.get(o, o) for o in self.outputs] if at_zero else self.outputs
-        return Program(self.inputs, statements, outputs, free_of), jacobian
+        return written.program(self), jacobian
 
     def gradients(self, variables: Sequence[int], at_zero: bool = False) -> tuple[Program, list[list]]:
         """:meth:`derivatives` by reverse differentiation: the same result (to rounding), with a
@@ -242,38 +223,20 @@ class Program:
         statements last to first."""
         if not all(_is_leaf(o) for o in self.outputs):
             return self.atomic().gradients(variables, at_zero)
-        known: dict = {self.inputs[v]: _ZERO for v in variables} if at_zero else {}
-        free_of: dict = {} if at_zero else self._free
-
-        def fixed(x, free):
-            hits = {s: known[s] for s in free if s in known}
-            return x.subs(hits) if hits else x
-
-        statements = [] if at_zero else list(self.statements)
+        written = _Written(self, variables, at_zero)
+        statements = written.statements
         depends = {self.inputs[v] for v in variables}
         partials: dict = {}  # statement -> [(symbol s, d def / d s)], for the s that depend on the variables
         for symbol, definition in self.statements:
             free = self._symbols(symbol, definition)
-            if at_zero:
-                value = fixed(definition, free)
-                if value is definition:
-                    statements.append((symbol, definition))
-                    free_of[symbol] = free
-                elif _is_leaf(value):
-                    known[symbol] = value
-                else:
-                    statements.append((symbol, value))
+            written.copy(symbol, definition, free)
             dependent = [s for s in free if s in depends]
             if not dependent:
                 continue
             depends.add(symbol)
             row = []
             for s in sorted(dependent, key=str):
-                partial = se.diff(definition, s)
-                if isinstance(partial, (se.Derivative, se.Subs)):
-                    raise KinerrError(f"cannot differentiate {definition} in the model")
-                if at_zero:
-                    partial = fixed(partial, partial.free_symbols)
+                partial = written.partial(definition, s)
                 if partial != _ZERO:
                     row.append((s, self._named(statements, partial)))
             partials[symbol] = row
@@ -295,8 +258,7 @@ class Program:
         for j, v in enumerate(variables):
             for k, t in contributions.get(self.inputs[v], {}).items():
                 jacobian[k][j] = self._named(statements, t[0] if len(t) == 1 else se.Add(*t))
-        outputs = [known.get(o, o) for o in self.outputs] if at_zero else self.outputs
-        return Program(self.inputs, statements, outputs, free_of), jacobian
+        return written.program(self), jacobian
 
     def atomic(self) -> Program:
         """The same program with every output that is not an atom made a statement of its own."""
@@ -529,3 +491,45 @@ def program_of(args: Sequence, expressions: Sequence) -> Program:
 
 
 __all__ = ["PROGRAM_NODES", "Program", "operation_count", "program_of"]
+
+
+class _Written:
+    """The statements of a derivative program as :meth:`Program.derivatives` and
+    :meth:`Program.gradients` write them (one pass over the program's statements): the program's
+    own, or with ``at_zero`` each with the ``variables`` fixed at 0 (a statement that becomes a
+    number or an atom is dropped and substituted where it is used), then those of the derivatives."""
+
+    def __init__(self, program: Program, variables: Sequence[int], at_zero: bool):
+        self.at_zero = at_zero
+        self.known: dict = {program.inputs[v]: _ZERO for v in variables} if at_zero else {}
+        self.free_of: dict = {} if at_zero else program._free
+        self.statements: list = [] if at_zero else list(program.statements)
+
+    def _fixed(self, x, free):
+        hits = {s: self.known[s] for s in free if s in self.known}
+        return x.subs(hits) if hits else x
+
+    def copy(self, symbol, definition, free) -> None:
+        """One statement of the program, at zero with ``at_zero`` (else already written)."""
+        if not self.at_zero:
+            return
+        value = self._fixed(definition, free)
+        if value is definition:
+            self.statements.append((symbol, definition))
+            self.free_of[symbol] = free
+        elif _is_leaf(value):
+            self.known[symbol] = value
+        else:
+            self.statements.append((symbol, value))
+
+    def partial(self, definition, s):
+        """``d definition / d s``, at zero with ``at_zero``."""
+        partial = se.diff(definition, s)
+        if isinstance(partial, (se.Derivative, se.Subs)):
+            raise KinerrError(f"cannot differentiate {definition} in the model")
+        return self._fixed(partial, partial.free_symbols) if self.at_zero else partial
+
+    def program(self, program: Program) -> Program:
+        """The written statements with ``program``'s outputs (at zero with ``at_zero``)."""
+        outputs = [self.known.get(o, o) for o in program.outputs] if self.at_zero else program.outputs
+        return Program(program.inputs, self.statements, outputs, self.free_of)
