@@ -471,28 +471,6 @@ class Program:
         return call
 
 
-def _as_number(v):
-    if isinstance(v, se.Basic):
-        return v
-    v = float(v)
-    return se.Integer(int(v)) if v.is_integer() else se.RealDouble(v)
-
-
-def _value(x) -> float:
-    try:
-        return real_number(x)
-    except ValueError:
-        raise KinerrError(f"cannot evaluate the model with NumPy: {x} is not a real number") from None
-
-
-def program_of(args: Sequence, expressions: Sequence) -> Program:
-    """:meth:`Program.from_expressions` of ``expressions`` (SymPy or SymEngine) in ``args``."""
-    return Program.from_expressions(list(args), [to_symengine(e) for e in expressions])
-
-
-__all__ = ["PROGRAM_NODES", "Program", "operation_count", "program_of"]
-
-
 class _Written:
     """The statements of a derivative program as :meth:`Program.derivatives` and
     :meth:`Program.gradients` write them (one pass over the program's statements): the program's
@@ -533,3 +511,25 @@ class _Written:
         """The written statements with ``program``'s outputs (at zero with ``at_zero``)."""
         outputs = [self.known.get(o, o) for o in program.outputs] if self.at_zero else program.outputs
         return Program(program.inputs, self.statements, outputs, self.free_of)
+
+
+def _as_number(v):
+    if isinstance(v, se.Basic):
+        return v
+    v = float(v)
+    return se.Integer(int(v)) if v.is_integer() else se.RealDouble(v)
+
+
+def _value(x) -> float:
+    try:
+        return real_number(x)
+    except ValueError:
+        raise KinerrError(f"cannot evaluate the model with NumPy: {x} is not a real number") from None
+
+
+def program_of(args: Sequence, expressions: Sequence) -> Program:
+    """:meth:`Program.from_expressions` of ``expressions`` (SymPy or SymEngine) in ``args``."""
+    return Program.from_expressions(list(args), [to_symengine(e) for e in expressions])
+
+
+__all__ = ["PROGRAM_NODES", "Program", "operation_count", "program_of"]
