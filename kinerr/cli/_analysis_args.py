@@ -36,11 +36,11 @@ def add_configuration_arguments(parser, joint_values: bool = True, gravity: bool
         parser.add_argument("--g", default=None, help="gravity in mm/s^2 (default 9806.65)")
 
 
-def inputs_from_args(robot: Robot, args) -> Inputs:
-    """The robot's example with the command line's changes."""
+def inputs_from_args(robot: Robot, args, base: Inputs | None = None) -> Inputs:
+    """``base`` (default: the robot's example) with the command line's changes."""
     inputs = with_overrides(
         robot,
-        example_inputs(robot),
+        example_inputs(robot) if base is None else base,
         q=vector(getattr(args, "q", None), "--q"),
         qd=vector(getattr(args, "qd", None), "--qd"),
         qdd=vector(getattr(args, "qdd", None), "--qdd"),

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from kinerr.analysis import model_tolerances
@@ -24,7 +23,7 @@ from ._analysis_args import (
     tolerance_overrides,
     trajectory_from_args,
 )
-from ._common import add_robot_argument, assignments, number, print_json, robot_from_args, vector, wrote
+from ._common import add_robot_argument, print_json, robot_from_args, vector, wrote
 
 #: The forms of the equations (kinerr.output.report.equations).
 EQUATION_FORMS = ("recursive", "compact", "full")
@@ -223,19 +222,7 @@ def _inputs(robot, args, calibration: dict | None):
     base = example_inputs(robot)
     dq = [identified.get(f"dq{i}", v) for i, v in enumerate(base.dq, start=1)]
     values = {name: identified[name] for name, _ in base.errors if name in identified}
-    base = with_overrides(robot, base, dq=dq, values=values)
-    changed = with_overrides(
-        robot,
-        base,
-        q=vector(getattr(args, "q", None), "--q"),
-        qd=vector(getattr(args, "qd", None), "--qd"),
-        qdd=vector(getattr(args, "qdd", None), "--qdd"),
-        dq=vector(args.dq, "--dq"),
-        values=assignments(args.param, "--param"),
-    )
-    if getattr(args, "g", None) is not None:
-        changed = replace(changed, g=number(args.g, "--g"))
-    return changed
+    return inputs_from_args(robot, args, base=with_overrides(robot, base, dq=dq, values=values))
 
 
 def _progress_bar(total: int, show: bool):
