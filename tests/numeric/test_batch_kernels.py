@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers.batch_models import model_of, random_batch
 from helpers.oracles import inputs_dict, numeric_recursion, random_robot_data
 
 from kinerr.analysis import model_tolerances, monte_carlo
@@ -33,26 +34,6 @@ _SIZES = {"position": 3, "rotation": 9, "v": 3, "omega": 3, "v_dot": 3, "omega_d
 def cache_dir(kernel_cache):
     """Every test here compiles into the session's private kernel folder (tests/conftest.py)."""
     return kernel_cache
-
-
-_MODELS: dict = {}
-
-
-def model_of(name: str):
-    if name not in _MODELS:
-        model = derive_model(load_robot(name))
-        _MODELS[name] = (model, BatchEvaluator(Evaluator(model)))
-    return _MODELS[name]
-
-
-def random_batch(model, n_rows: int, seed: int, shared_qd: bool = False):
-    rng = np.random.default_rng(seed)
-    n, m = model.robot.n, len(error_symbols(model))
-    q = rng.uniform(-170, 170, (n_rows, n))
-    qd = rng.uniform(-200, 200, n if shared_qd else (n_rows, n))
-    qdd = rng.uniform(-500, 500, (n_rows, n))
-    errors = rng.uniform(-0.3, 0.3, (n_rows, m))
-    return q, qd, qdd, errors
 
 
 def agree(got, reference, what: str) -> None:

@@ -12,12 +12,11 @@ import shutil
 
 import numpy as np
 import pytest
+from helpers.batch_models import model_of, random_batch
 
-from kinerr.numeric import BatchEvaluator, Evaluator, compiled, error_symbols, evaluate_batch
+from kinerr.numeric import compiled, evaluate_batch
 from kinerr.numeric.kernel_source import c_source
-from kinerr.robot import load_robot
 from kinerr.robot.library import builtin_robot_names
-from kinerr.symbolic import derive_model
 
 needs_cc = pytest.mark.skipif(
     shutil.which("cc") is None and not os.environ.get("CI"), reason="no C compiler (the fallback is tested elsewhere)"
@@ -29,23 +28,6 @@ _VECTORS = ((0, 3), (3, 12), (12, 15), (15, 18), (18, 21), (21, 24))
 def cache_dir(kernel_cache):
     """Every kernel here is compiled into the session's private folder (tests/conftest.py)."""
     return kernel_cache
-
-
-_MODELS: dict = {}
-
-
-def model_of(name: str):
-    if name not in _MODELS:
-        model = derive_model(load_robot(name))
-        _MODELS[name] = (model, BatchEvaluator(Evaluator(model)))
-    return _MODELS[name]
-
-
-def configurations(model, rows: int, seed: int):
-    rng = np.random.default_rng(seed)
-    n, m = model.robot.n, len(error_symbols(model))
-    q, qd, qdd = rng.uniform(-170, 170, (rows, n)), rng.uniform(-200, 200, (rows, n)), rng.uniform(-500, 500, (rows, n))
-    return q, qd, qdd, rng.uniform(-0.3, 0.3, (rows, m))
 
 
 def worst_relative(got: np.ndarray, reference: np.ndarray) -> float:
@@ -86,7 +68,7 @@ def test_specialised_nominal_equals_the_real_program_at_zero_errors(name):
     real program with every error 0.0 (the plain kernel of the same outputs,
     C, the same units): 1e-14 of each output vector."""
     model, batch = model_of(name)
-    q, qd, qdd, errors = configurations(model, 500, seed=len(name))
+    q, qd, qdd, errors = random_batch(model, 500, seed=len(name))
     got = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch, kernel=True, results=("nominal",))
     assert batch.kernel is not None
     plain = compiled.compile_columns(batch.args, batch.lazy.outputs)  # the real program only
@@ -108,7 +90,7 @@ def test_zero_errors_give_exactly_zero_delta(name, kernel):
     with errors in one batch: delta is 0.0 bit for bit, real == nominal."""
     model, batch = model_of(name)
     rows = 3 * 64 + 7
-    q, qd, qdd, errors = configurations(model, rows, seed=7 + len(name))
+    q, qd, qdd, errors = random_batch(model, rows, seed=7 + len(name))
     zero_rows = np.arange(rows) % 3 == 0
     errors[zero_rows] = 0.0
     errors[1::6] = -0.0  # rows 1, 7, ...: negative zeros are zero errors too
