@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
-from kinerr.errors import KinerrNote
+from kinerr.errors import KinerrError, KinerrNote
 from kinerr.numeric import example_inputs, with_overrides
 from kinerr.output import check_destination, urdf_from_robot, write_atomically
 from kinerr.output.urdf import urdf_extension_notes
@@ -34,6 +35,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     check_destination(args.output)  # before any work
+    if Path(args.output).suffix.lower() not in (".urdf", ".xml"):  # not a data file of the user's, overwritten
+        raise KinerrError(f"-o: {args.output!r}: give the path of a .urdf (or .xml) file")
     robot = robot_from_args(args)
     inputs = with_overrides(
         robot, example_inputs(robot), dq=vector(args.dq, "--dq"), values=assignments(args.param, "--param")

@@ -123,3 +123,11 @@ def test_the_wrote_line_goes_to_stderr_where_stdout_is_json(capsys, tmp_path):
     assert status == 0
     json.loads(out)  # stdout is the JSON alone
     assert err == f"wrote {tmp_path / 'w.json'} (workspace: the model and this analysis)\n"
+
+
+def test_export_urdf_writes_only_a_urdf_file(capsys, tmp_path):
+    data = tmp_path / "m.csv"
+    data.write_text("q1,q2\n1,2\n")
+    fails(capsys, "export-urdf", "puma-560", "-o", data, message="give the path of a .urdf (or .xml) file")
+    assert data.read_text() == "q1,q2\n1,2\n"  # the user's file is not overwritten
+    assert run(capsys, "export-urdf", "ur5", "-o", tmp_path / "u.xml")[0] == 0
