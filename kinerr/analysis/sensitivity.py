@@ -30,8 +30,9 @@ Large models (more than :data:`kinerr.numeric.program.PROGRAM_NODES` distinct
 subexpressions: chains of about 10 joints and more, no built-in robot) take the
 program route (:func:`uses_program`, :func:`derivative_program`): the model's
 common-subexpression program is differentiated statement by statement,
-by reverse (adjoint) differentiation, at ``e = 0`` in the same pass, and evaluated on NumPy columns
-(:mod:`kinerr.numeric.program`), so that neither the derivative graph nor a
+by reverse (adjoint) differentiation, at ``e = 0`` in the same pass (:mod:`kinerr.numeric.program`),
+and evaluated by :func:`kinerr.numeric.program_kernel.program_function` (its compiled kernel once it
+has paid, else NumPy columns), so that neither the derivative graph nor a
 dictionary of its nodes is ever built (on such a graph SymEngine's hash
 collisions make each lookup a tree walk, :mod:`kinerr.symbolic.cse`: 50 joints
 did not finish in 200 s). The symbolic matrices of :class:`FirstOrderModel` are
@@ -69,6 +70,7 @@ from kinerr.numeric import (
 )
 from kinerr.numeric.evaluate import MAX_LLVM_DAG_SIZE, Vectorized, numpy_function
 from kinerr.numeric.program import PROGRAM_NODES, Program
+from kinerr.numeric.program_kernel import program_function
 from kinerr.symbolic import QUANTITIES, KinematicModel
 from kinerr.symbolic.cse import dag_size
 
@@ -286,10 +288,10 @@ class SensitivityEvaluator:
         self.errors = first_order.errors
         model = first_order.model
         flat = [f for name in QUANTITIES for f in model.frame0[name]]
-        if uses_program(flat):  # a large model: derivatives of its program, NumPy columns
-            self._function = derivative_program(
-                evaluator.args, flat, range_of(evaluator.error_columns)
-            ).numpy_function()
+        if uses_program(flat):  # a large model: derivatives of its program (kernel or NumPy columns)
+            self._function = program_function(
+                derivative_program(evaluator.args, flat, range_of(evaluator.error_columns))
+            )
         else:
             outputs = []
             for name in QUANTITIES:

@@ -50,6 +50,7 @@ from kinerr.numeric import (
     dynamics_inputs_dict,
     error_symbols,
 )
+from kinerr.numeric.program_kernel import program_function
 from kinerr.symbolic import DynamicModel
 from kinerr.units import MM_PER_M
 
@@ -123,8 +124,8 @@ class TorqueSensitivityEvaluator:
         self.errors = first_order.errors
         inner = evaluator.evaluator
         torques = list(first_order.model.tau_rigid)
-        if uses_program(torques):  # a large model: derivatives of its program, NumPy columns
-            self._function = derivative_program(inner.args, torques, range_of(inner.error_columns)).numpy_function()
+        if uses_program(torques):  # a large model: derivatives of its program (kernel or NumPy columns)
+            self._function = program_function(derivative_program(inner.args, torques, range_of(inner.error_columns)))
         else:
             self._function = compile_derivatives(inner, list(first_order.jacobian))  # row by row
         self._to_internal = np.array([e.to_internal for e in self.errors])

@@ -171,6 +171,22 @@ def compile_library(source: str, compiler: str, flags: Sequence[str], libraries:
                 pass
 
 
+def _compiler() -> str:
+    """The C compiler (``cc`` on ``PATH``).
+
+    Raises
+    ------
+    NotCompilable
+        On Windows, or without ``cc`` on ``PATH``.
+    """
+    if sys.platform.startswith(("win", "cygwin")):
+        raise NotCompilable("no supported C compiler setup on Windows")
+    compiler = shutil.which("cc")
+    if compiler is None:
+        raise NotCompilable("no C compiler: cc is not on PATH")
+    return compiler
+
+
 def plan(args: Sequence, outputs: Sequence, flags: Sequence[str], options: dict) -> dict:
     """What is compiled: the source, the compiler, the libraries, the key and
     the library's path in the cache (``private``: a temporary folder used
@@ -182,16 +198,24 @@ def plan(args: Sequence, outputs: Sequence, flags: Sequence[str], options: dict)
         On Windows, without ``cc`` on ``PATH``, for a model larger than
         :data:`MAX_DAG_SIZE`, or an expression with no C form.
     """
-    if sys.platform.startswith(("win", "cygwin")):
-        raise NotCompilable("no supported C compiler setup on Windows")
-    compiler = shutil.which("cc")
-    if compiler is None:
-        raise NotCompilable("no C compiler: cc is not on PATH")
+    _compiler()
     size = dag_size([*outputs, *options.get("extra", ())], cap=MAX_DAG_SIZE + 1)
     if size > MAX_DAG_SIZE:
         raise NotCompilable(f"the model has more than {MAX_DAG_SIZE} distinct subexpressions")
     vector_math = vector_math_available()
-    source = c_source(args, outputs, vector_math=vector_math, **options)
+    return plan_source(c_source(args, outputs, vector_math=vector_math, **options), flags, vector_math)
+
+
+def plan_source(source: str, flags: Sequence[str], vector_math: bool) -> dict:
+    """:func:`plan` of a kernel's C ``source`` already written (with libmvec's
+    declarations if ``vector_math``).
+
+    Raises
+    ------
+    NotCompilable
+        On Windows, or without ``cc`` on ``PATH``.
+    """
+    compiler = _compiler()
     libraries = ["-lmvec", "-lm"] if vector_math else ["-lm"]
     key = hashlib.sha256()
     for part in (source, _compiler_identity(compiler), "\0".join(flags), "\0".join(libraries)):

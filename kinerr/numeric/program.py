@@ -41,6 +41,7 @@ sensitivities 4,106, 11,115, 25,451, 52,662 and of the calibration Jacobian
 
 from __future__ import annotations
 
+import collections
 import itertools
 from collections.abc import Sequence
 
@@ -80,8 +81,6 @@ _FUNCTIONS = {
     "Abs": "abs",
 }
 _ZERO, _ONE = se.Integer(0), se.Integer(1)
-#: The numbers of the statements this module makes (unique in the process: programs share statements).
-_NAMES = itertools.count()
 
 
 def _is_leaf(x) -> bool:
@@ -106,14 +105,36 @@ class Program:
     in the same symbols, usually a symbol or a number each).
 
     Made by :meth:`from_expressions`; :meth:`derivatives`, :meth:`at`, :meth:`with_outputs`
-    give new programs (the statements are shared, never copied as expressions)."""
+    give new programs (the statements are shared, never copied as expressions).
 
-    def __init__(self, inputs: Sequence, statements: list, outputs: Sequence, free: dict | None = None):
+    Names. The statements a program adds to another's (:meth:`derivatives`, :meth:`gradients`,
+    :meth:`atomic`) are named by the ``generation`` of the program they make and their place in it
+    (``_kinerr_st<generation><tag><k>``), not by a counter of the process: the same program made
+    twice, in one process or two, has the same names, so the same order of the terms in SymEngine's
+    sums (which follows the symbols' hashes), the same numbers bit for bit and the same C source
+    (:mod:`kinerr.numeric.program_kernel`, whose disk cache is keyed by the source). Names of
+    different generations, or of the base program (``_kinerr_st<k>``), never meet."""
+
+    def __init__(self, inputs: Sequence, statements: list, outputs: Sequence, free=None, generation: int = 0):
         self.inputs = list(inputs)
         self.statements = statements
         self.outputs = list(outputs)
-        #: the free symbols of each statement's definition (by its symbol), shared by the programs made from this one
+        #: the free symbols of each statement's definition (by its symbol), shared by the programs made from
+        #: this one (a program that adds statements writes into a map of its own in front of its base's:
+        #: two programs made from one base may give the same name to different statements)
         self._free = {} if free is None else free
+        #: 0 for a program of expressions, one more for each step that added statements
+        self.generation = generation
+
+    def _names(self, tag: str):
+        """A function giving the names of the statements added to this program (see the class)."""
+        counter = itertools.count()
+        prefix = f"{STATEMENT_PREFIX}{self.generation + 1}{tag}"
+        return lambda: se.Symbol(f"{prefix}{next(counter)}")
+
+    def _added_free(self):
+        """The map of free symbols of a program that adds statements to this one."""
+        return collections.ChainMap({}, self._free)
 
     def _symbols(self, symbol, definition) -> set:
         """The free symbols of a statement's definition, computed once."""
@@ -146,14 +167,12 @@ class Program:
         statements, outputs = common_subexpressions(list(expressions), prefix=STATEMENT_PREFIX, leaf=leaf)
         return cls(inputs, statements, outputs)
 
-    def _symbol(self, statements: list) -> se.Symbol:
-        return se.Symbol(f"{STATEMENT_PREFIX}n{next(_NAMES)}")
-
-    def _named(self, statements: list, value):
-        """``value`` itself if it is an atom, else a new statement's symbol."""
+    @staticmethod
+    def _named(statements: list, value, name):
+        """``value`` itself if it is an atom, else a new statement's symbol (``name()``)."""
         if _is_leaf(value):
             return value
-        symbol = self._symbol(statements)
+        symbol = name()
         statements.append((symbol, value))
         return symbol
 
@@ -166,7 +185,7 @@ class Program:
 
     def with_outputs(self, outputs: Sequence) -> Program:
         """The same statements with other outputs (expressions in the program's symbols)."""
-        return Program(self.inputs, self.statements, outputs, self._free)
+        return Program(self.inputs, self.statements, outputs, self._free, self.generation)
 
     def derivatives(self, variables: Sequence[int], at_zero: bool = False) -> tuple[Program, list[list]]:
         """Forward differentiation by the inputs of the positions ``variables``.
@@ -191,7 +210,7 @@ class Program:
         if not all(_is_leaf(o) for o in self.outputs):
             return self.atomic().derivatives(variables, at_zero)
         written = _Written(self, variables, at_zero)
-        statements = written.statements
+        statements, name = written.statements, self._names("d")
         grad: dict = {self.inputs[v]: {j: _ONE} for j, v in enumerate(variables)}
         for symbol, definition in self.statements:
             free = self._symbols(symbol, definition)
@@ -204,10 +223,12 @@ class Program:
                 partial = written.partial(definition, s)
                 if partial == _ZERO:
                     continue
-                partial = self._named(statements, partial)
+                partial = self._named(statements, partial, name)
                 for j, d in grad[s].items():
                     terms.setdefault(j, []).append(d if partial == _ONE else (partial if d == _ONE else partial * d))
-            grad[symbol] = {j: self._named(statements, t[0] if len(t) == 1 else se.Add(*t)) for j, t in terms.items()}
+            grad[symbol] = {
+                j: self._named(statements, t[0] if len(t) == 1 else se.Add(*t), name) for j, t in terms.items()
+            }
         jacobian = []
         for output in self.outputs:
             g = grad.get(output, {})
@@ -224,7 +245,7 @@ class Program:
         if not all(_is_leaf(o) for o in self.outputs):
             return self.atomic().gradients(variables, at_zero)
         written = _Written(self, variables, at_zero)
-        statements = written.statements
+        statements, name = written.statements, self._names("r")
         depends = {self.inputs[v] for v in variables}
         partials: dict = {}  # statement -> [(symbol s, d def / d s)], for the s that depend on the variables
         for symbol, definition in self.statements:
@@ -238,7 +259,7 @@ class Program:
             for s in sorted(dependent, key=str):
                 partial = written.partial(definition, s)
                 if partial != _ZERO:
-                    row.append((s, self._named(statements, partial)))
+                    row.append((s, self._named(statements, partial, name)))
             partials[symbol] = row
         # adjoints: contributions[s][k] collects adj_k(u) * d def_u / d s from the users u of s
         contributions: dict = {}
@@ -249,7 +270,7 @@ class Program:
             terms = contributions.pop(symbol, None)
             if terms is None:
                 continue
-            adjoint = {k: self._named(statements, t[0] if len(t) == 1 else se.Add(*t)) for k, t in terms.items()}
+            adjoint = {k: self._named(statements, t[0] if len(t) == 1 else se.Add(*t), name) for k, t in terms.items()}
             for s, partial in partials[symbol]:
                 into = contributions.setdefault(s, {})
                 for k, a in adjoint.items():
@@ -257,14 +278,14 @@ class Program:
         jacobian = [[_ZERO] * len(variables) for _ in self.outputs]
         for j, v in enumerate(variables):
             for k, t in contributions.get(self.inputs[v], {}).items():
-                jacobian[k][j] = self._named(statements, t[0] if len(t) == 1 else se.Add(*t))
+                jacobian[k][j] = self._named(statements, t[0] if len(t) == 1 else se.Add(*t), name)
         return written.program(self), jacobian
 
     def atomic(self) -> Program:
         """The same program with every output that is not an atom made a statement of its own."""
-        statements = list(self.statements)
-        outputs = [self._named(statements, o) for o in self.outputs]
-        return Program(self.inputs, statements, outputs, self._free)
+        statements, name = list(self.statements), self._names("a")
+        outputs = [self._named(statements, o, name) for o in self.outputs]
+        return Program(self.inputs, statements, outputs, self._added_free(), self.generation + 1)
 
     def at(self, values: dict) -> Program:
         """The program with the inputs of the positions in ``values`` fixed to those numbers
@@ -289,7 +310,7 @@ class Program:
         for output in self.outputs:
             hits = {s: known[s] for s in output.free_symbols if s in known}
             outputs.append(output.subs(hits) if hits else output)
-        return Program(self.inputs, statements, outputs, free_of).pruned()
+        return Program(self.inputs, statements, outputs, free_of, self.generation).pruned()
 
     def pruned(self) -> Program:
         """Only the statements the outputs read (walked backwards once)."""
@@ -302,7 +323,7 @@ class Program:
                 kept.append((symbol, definition))
                 needed |= self._symbols(symbol, definition)
         kept.reverse()
-        return Program(self.inputs, kept, self.outputs, self._free)
+        return Program(self.inputs, kept, self.outputs, self._free, self.generation)
 
     def operations(self) -> int:
         """Number of operations of the program (of its definitions and outputs written out, each
@@ -480,7 +501,7 @@ class _Written:
     def __init__(self, program: Program, variables: Sequence[int], at_zero: bool):
         self.at_zero = at_zero
         self.known: dict = {program.inputs[v]: _ZERO for v in variables} if at_zero else {}
-        self.free_of: dict = {} if at_zero else program._free
+        self.free_of = {} if at_zero else program._added_free()
         self.statements: list = [] if at_zero else list(program.statements)
 
     def _fixed(self, x, free):
@@ -510,7 +531,7 @@ class _Written:
     def program(self, program: Program) -> Program:
         """The written statements with ``program``'s outputs (at zero with ``at_zero``)."""
         outputs = [self.known.get(o, o) for o in program.outputs] if self.at_zero else program.outputs
-        return Program(program.inputs, self.statements, outputs, self.free_of)
+        return Program(program.inputs, self.statements, outputs, self.free_of, program.generation + 1)
 
 
 def _as_number(v):

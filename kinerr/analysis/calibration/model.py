@@ -67,6 +67,7 @@ from kinerr.numeric import error_symbols
 from kinerr.numeric.evaluate import Vectorized
 from kinerr.numeric.llvm_cache import cached_lambdify, expression_key
 from kinerr.numeric.program import Program
+from kinerr.numeric.program_kernel import program_function
 from kinerr.symbolic import KinematicModel
 from kinerr.symbolic.cse import dag_size, substitute_together
 from kinerr.units import DEG
@@ -302,11 +303,12 @@ class ToolPoseDerivatives:
         ``"symengine"`` (the above) or ``"program"``: with ``backend`` None, a tool pose of more
         than :data:`PROGRAM_FRAME_NODES` distinct subexpressions (a chain of about 10 joints or
         more; no built-in robot) is differentiated on its common-subexpression program
-        and evaluated on NumPy columns (:mod:`kinerr.numeric.program`, :func:`tool_pose_program`):
-        built in time linear in the program's size (times its 12 outputs), where SymEngine's
-        ``diff`` of the whole expressions and its ``cse`` grow exponentially; nothing compiled,
-        nothing cached (the disk cache's keys are unchanged); the same numbers to about 1e-15
-        relative.
+        (:mod:`kinerr.numeric.program`, :func:`tool_pose_program`): built in time linear in the
+        program's size (times its 12 outputs), where SymEngine's ``diff`` of the whole expressions
+        and its ``cse`` grow exponentially; evaluated by
+        :func:`kinerr.numeric.program_kernel.program_function` (its C kernel, in the disk cache once
+        the time spent on NumPy columns has paid for its compilation, else NumPy columns); the same
+        numbers to about 1e-15 relative.
     """
 
     def __init__(self, model: KinematicModel, wrt: str, backend: str | None = None):
@@ -339,7 +341,7 @@ class ToolPoseDerivatives:
             # a large model: derivatives of the tool pose's program, on NumPy columns
             # (kinerr.numeric.program; linear in the program's size times its 12 outputs)
             self.route = "program"
-            self._function = tool_pose_program(model, wrt).numpy_function()
+            self._function = program_function(tool_pose_program(model, wrt))
         else:
             if backend is None:
                 backend = "llvm" if getattr(se, "have_llvm", False) else "lambda"
