@@ -34,6 +34,8 @@ from .deltas import LABELS
 from .inputs import Inputs
 from .lambdify import lambdify
 from .numpy_route import numpy_function
+from .program import program_of
+from .program_kernel import program_function
 
 _SHAPES = {"position": (3,), "rotation": (3, 3), "v": (3,), "omega": (3,), "v_dot": (3,), "omega_dot": (3,)}
 _ANGULAR = ("omega", "omega_dot")
@@ -220,7 +222,11 @@ class Evaluator:
            (:mod:`kinerr.symbolic.cse`) and LLVM's compilation grows faster
            than the model (the chain of ``benchmarks/long_chains.py``: 0.4 s
            at 20 joints, 1.7 s at 60, 6.2 s at 149); this route is linear in
-           its size, about 3-4x slower per row than LLVM
+           its size, about 3-4x slower per row than LLVM. With ``backend``
+           None the model's program then goes to
+           :func:`kinerr.numeric.program_kernel.program_function`: compiled
+           into the disk cache (a quick ``-O0`` build, then an optimised one)
+           once the time spent on NumPy has paid for it, NumPy until then
        * - lambda (``"lambda"``): SymEngine's interpreter
          - only when asked (``backend="lambda"``)
          - checks: nothing compiled, the slowest
@@ -263,6 +269,7 @@ class Evaluator:
         self.n_outputs = len(outputs)
         # calls of many rows take the column kernel (:class:`Vectorized`): the default route only
         self.vectorized = backend is None
+        large = False
         if backend is None:
             large = dag_size(outputs, cap=MAX_LLVM_DAG_SIZE + 1) > MAX_LLVM_DAG_SIZE
             have_llvm = getattr(se, "have_llvm", False)
@@ -272,7 +279,9 @@ class Evaluator:
         if backend not in ("llvm", "numpy", "lambda"):
             raise KinerrError(f"unknown evaluation backend {backend!r} (use llvm, numpy or lambda)")
         self.backend = backend
-        if backend == "numpy":
+        if large:  # the model's program: its C kernel once that has paid (kinerr.numeric.program_kernel)
+            self._function = program_function(program_of(self.args, outputs))
+        elif backend == "numpy":
             self._function = numpy_function(self.args, outputs)
         else:
             self._function = lambdify(self.args, outputs, backend)  # renamed: no clash with the cse names

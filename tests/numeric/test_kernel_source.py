@@ -51,7 +51,8 @@ def test_the_generated_source_has_no_template_placeholder_left():
 def test_one_reading_of_numbers_for_the_c_and_the_numpy_routes():
     third = se.Rational(1, 3)
     assert cprint.real_number(third) == 1 / 3
-    assert numpy_route._constant(third) == 1 / 3
+    x = se.Symbol("x")
+    assert numpy_route.numpy_function([x], [x + third])([0.0])[0] == 1 / 3
     assert cprint.c_number(third) == repr(1 / 3)
     assert cprint.c_number(-se.pi) == f"({-3.141592653589793!r})"
 

@@ -215,3 +215,25 @@ def test_calibrate_cli_is_the_same_on_both_routes(tmp_path, kernel_cache):
     assert [e["status"] for e in a["errors"].values()] == [e["status"] for e in b["errors"].values()]
     for name, ea in a["errors"].items():
         assert ea["value"] == pytest.approx(b["errors"][name]["value"], rel=1e-7, abs=1e-9), name
+
+
+def test_a_large_models_kinematics_on_the_program_kernel(tmp_path, kernel_cache, monkeypatch):
+    """A model over the LLVM bound (a 60-joint chain): the Evaluator's default route is its program,
+    compiled with ``now``; the numbers are those of the plain NumPy route."""
+    from kinerr.numeric import Evaluator
+    from kinerr.numeric.evaluate import MAX_LLVM_DAG_SIZE
+    from kinerr.symbolic.cse import dag_size
+
+    path = tmp_path / "rand-60.toml"
+    path.write_text(chain_toml(60))
+    model = derive_model(load_robot(str(path), error_model="dh"))
+    assert dag_size(model.flat_outputs(), cap=MAX_LLVM_DAG_SIZE + 1) > MAX_LLVM_DAG_SIZE
+    monkeypatch.setenv(pk.POLICY_ENV, "now")
+    default = Evaluator(model)
+    plain = Evaluator(model, backend="numpy")
+    assert default.backend == plain.backend == "numpy"
+    assert default._function.small.route == "optimised"
+    rows = np.random.default_rng(5).uniform(-1.0, 1.0, (64, len(default.args)))
+    a, b = default._function(rows), plain._function(rows)
+    scale = np.abs(b).max(axis=1, keepdims=True)
+    assert np.all(np.abs(a - b) <= 1e-13 * scale)
