@@ -6,7 +6,6 @@ from __future__ import annotations
 import csv
 import io
 import warnings
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,7 @@ from scipy.spatial.transform import Rotation
 from kinerr.analysis import joint_trajectory_csv
 from kinerr.analysis.calibration import compensate
 from kinerr.analysis.calibration.cartesian import compensate_targets
-from kinerr.analysis.calibration.compensate import ROW_STATUSES, row_steps, step_warnings
+from kinerr.analysis.calibration.compensate import compensation_summary, row_steps, step_warnings
 from kinerr.analysis.calibration.compliance import compliance_joints_of, compliant_compensation_model
 from kinerr.analysis.csvdata import read_numeric_table
 from kinerr.analysis.trajectory import csv_io
@@ -175,25 +174,6 @@ def _rows_csv(header: list[str], rows: list[list]) -> str:
     return out.getvalue()
 
 
-def _summary(status, pos, ori, steps, warned, max_step: float, robot) -> dict:
-    counts = Counter(str(s) for s in status)
-    worst = np.unravel_index(int(np.argmax(steps)), steps.shape) if steps.size else (0, 0)
-    return {
-        "rows": len(status),
-        "status": {name: counts.get(name, 0) for name in ROW_STATUSES},
-        "worst_residual_mm": float(np.max(pos)) if len(pos) else 0.0,
-        "worst_residual_deg": float(np.max(ori)) if len(ori) else 0.0,
-        "worst_step": {
-            "value": float(steps[worst]) if steps.size else 0.0,
-            "row": int(worst[0]) + 1,
-            "joint": f"q{int(worst[1]) + 1}",
-            "unit": "deg" if robot.joint_is_revolute()[int(worst[1])] else "mm",
-        },
-        "max_step": max_step,
-        "rows_over_max_step": sum(1 for w in warned if w),
-    }
-
-
 def _summary_table(title: str, what: str, summary: dict) -> str:
     counts = ", ".join(f"{name} {count}" for name, count in summary["status"].items())
     step = summary["worst_step"]
@@ -299,8 +279,14 @@ def run(args) -> int:
         row["status"] = str(s)
         row["max_step"] = float(st.max()) if st.size else 0.0
         row["step_warning"] = w
-    summary = _summary(
-        status, result.position_error_mm_after, result.orientation_error_deg_after, steps, warned, max_step, robot
+    summary = compensation_summary(
+        status,
+        result.position_error_mm_after,
+        result.orientation_error_deg_after,
+        steps,
+        warned,
+        max_step,
+        robot.joint_is_revolute(),
     )
     data["status"] = str(status[0]) if single else [str(s) for s in status]
     data["summary"] = summary
@@ -342,7 +328,7 @@ def _run_targets(args, robot, units, out, max_step: float) -> int:
     warned = step_warnings(steps, max_step)
     has_rotation = rotation is not None
     pos, ori = result.position_error_mm, result.orientation_error_deg
-    summary = _summary(result.status, pos, ori, steps, warned, max_step, robot)
+    summary = compensation_summary(result.status, pos, ori, steps, warned, max_step, robot.joint_is_revolute())
     q_file = units.joints_from_interface(result.q_command, robot)
     nominal_rotvec = Rotation.from_matrix(result.nominal_rotation).as_rotvec(degrees=True).reshape(-1, 3)
     nominal_p = result.nominal_position / units.length_factor

@@ -70,6 +70,7 @@ rows (1-based) that did not converge and their remaining errors.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -490,6 +491,30 @@ def step_warnings(steps, max_step: float) -> list[str]:
     return [" ".join(f"q{j + 1}" for j in np.flatnonzero(row)) for row in over]
 
 
+def compensation_summary(status, position_mm, orientation_deg, steps, warned, max_step: float, revolute) -> dict:
+    """The summary of a compensated path: rows, the count of each status (:data:`ROW_STATUSES`), the
+    worst position (mm) and orientation (deg) residuals, the largest step between consecutive rows
+    (its value in deg or mm as ``revolute`` says of its joint, 1-based row and joint), ``max_step``
+    and the rows over it (``warned``: :func:`step_warnings`). ``steps``: :func:`row_steps`, (N, n)."""
+    counts = Counter(str(s) for s in status)
+    steps = np.asarray(steps, dtype=float)
+    worst = np.unravel_index(int(np.argmax(steps)), steps.shape) if steps.size else (0, 0)
+    return {
+        "rows": len(status),
+        "status": {name: counts.get(name, 0) for name in ROW_STATUSES},
+        "worst_residual_mm": float(np.max(position_mm)) if len(position_mm) else 0.0,
+        "worst_residual_deg": float(np.max(orientation_deg)) if len(orientation_deg) else 0.0,
+        "worst_step": {
+            "value": float(steps[worst]) if steps.size else 0.0,
+            "row": int(worst[0]) + 1,
+            "joint": f"q{int(worst[1]) + 1}",
+            "unit": "deg" if revolute[int(worst[1])] else "mm",
+        },
+        "max_step": max_step,
+        "rows_over_max_step": sum(1 for w in warned if w),
+    }
+
+
 def compensate(
     model,
     q,
@@ -597,6 +622,7 @@ __all__ = [
     "CompensationOptions",
     "compensate",
     "compensation_model",
+    "compensation_summary",
     "default_errors",
     "error_values",
     "row_steps",

@@ -399,3 +399,30 @@ def test_cartesian_bad_arguments(puma_compensation):
         compensate_targets(cm, np.zeros((2, 3)), np.eye(3)[None].repeat(3, axis=0))
     with pytest.raises(KinerrError, match="seed: expected 6"):
         compensate_targets(cm, np.zeros((1, 3)) + 300.0, seed=[1, 2])
+
+
+def test_compensation_summary_of_hand_made_rows():
+    from kinerr.analysis.calibration.compensate import compensation_summary, row_steps, step_warnings
+
+    q = np.array([[0.0, 0.0], [1.0, 5.0], [13.0, 4.0], [13.5, 4.5]])  # q1 revolute, q2 prismatic
+    steps = row_steps(q)
+    warned = step_warnings(steps, 10.0)
+    summary = compensation_summary(
+        ["ok", "residual", "ok", "limit"],
+        [0.1, 0.4, 0.2, 0.0],
+        [0.01, 0.0, 0.03, 0.0],
+        steps,
+        warned,
+        10.0,
+        [True, False],
+    )
+    assert summary["rows"] == 4
+    assert summary["status"] == {"ok": 2, "residual": 1, "limit": 1, "unreachable": 0}
+    assert summary["worst_residual_mm"] == 0.4
+    assert summary["worst_residual_deg"] == 0.03
+    assert summary["worst_step"] == {"value": 12.0, "row": 3, "joint": "q1", "unit": "deg"}
+    assert summary["rows_over_max_step"] == 1
+    steps_prismatic = row_steps(q[:, ::-1])
+    assert compensation_summary(["ok"] * 4, [0] * 4, [0] * 4, steps_prismatic, [""] * 4, 10.0, [True, False])[
+        "worst_step"
+    ] == {"value": 12.0, "row": 3, "joint": "q2", "unit": "mm"}
