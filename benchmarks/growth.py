@@ -8,6 +8,12 @@ per-run timeout, the median of ``--repeat`` runs::
     python benchmarks/growth.py                        # n = 6 12 18 25 50 100 200, every command
     python benchmarks/growth.py --sizes 6,12 --commands sensitivity,calibrate --repeat 1
     python benchmarks/growth.py --json growth.json     # also the raw times
+    python benchmarks/growth.py --warm                 # the steady state of a user's machine
+
+``--warm``: the disk cache is kept for each chain, and before its timed runs each command runs once,
+untimed, with ``KINERR_PROGRAM_KERNEL=now`` (every compiled route compiled at once, the large models'
+programs included, :mod:`kinerr.numeric.program_kernel`); the timed runs then load what they need
+from the cache, as on a machine where the commands have run before.
 
 A run over the timeout is reported as ``> T``; a failed one as ``failed`` (its
 last line of stderr below the table). ``calibrate`` fits the measurements
@@ -94,10 +100,14 @@ def command_line(command: str, robot: Path, n: int, work: Path, plan_count: int 
     return table[command]
 
 
-def run_once(kinerr: list[str], arguments: list[str], timeout: float) -> tuple[float | None, str]:
-    """Wall time of one fresh process with an empty cache folder (None: timed out or failed), and why."""
-    cache = tempfile.mkdtemp(prefix="kinerr-growth-cache-")
-    env = dict(os.environ, KINERR_CACHE_DIR=cache)
+def run_once(
+    kinerr: list[str], arguments: list[str], timeout: float, cache: str | None = None, extra_env: dict | None = None
+) -> tuple[float | None, str]:
+    """Wall time of one fresh process with an empty cache folder, or the folder ``cache`` kept
+    (None: timed out or failed), and why."""
+    kept = cache is not None
+    cache = cache or tempfile.mkdtemp(prefix="kinerr-growth-cache-")
+    env = dict(os.environ, KINERR_CACHE_DIR=cache, **(extra_env or {}))
     start = time.perf_counter()
     try:
         done = subprocess.run(
@@ -106,7 +116,8 @@ def run_once(kinerr: list[str], arguments: list[str], timeout: float) -> tuple[f
     except subprocess.TimeoutExpired:
         return None, "timeout"
     finally:
-        shutil.rmtree(cache, ignore_errors=True)
+        if not kept:
+            shutil.rmtree(cache, ignore_errors=True)
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
         last = (done.stderr.strip().splitlines() or ["(no stderr)"])[-1]
@@ -138,6 +149,11 @@ def main(argv=None) -> int:
         help="poses of plan-poses (default 20, the issue's; 'auto': enough for the chain's errors, "
         "max(20, (4n + 12) // 3 + 1), since 20 poses identify at most 60 parameters and plan-poses refuses fewer rows)",
     )
+    parser.add_argument(
+        "--warm",
+        action="store_true",
+        help="keep each chain's disk cache and run each command once, untimed, with KINERR_PROGRAM_KERNEL=now first",
+    )
     args = parser.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",") if s]
     commands = [c for c in args.commands.split(",") if c]
@@ -152,15 +168,19 @@ def main(argv=None) -> int:
     for n in sizes:
         robot = work / f"r{n}.toml"
         robot.write_text(dh_toml(n))
+        cache = str(work / f"cache{n}") if args.warm else None
         if "calibrate" in commands and "simulate-measurements" not in commands:
             made, why = run_once(kinerr, command_line("simulate-measurements", robot, n, work), 10 * args.timeout)
             if made is None:
                 notes.append(f"n={n}: simulate-measurements for calibrate {why}")
         for command in commands:
             times, why = [], ""
+            count = max(20, (4 * n + 12) // 3 + 1) if args.plan_count == "auto" else int(args.plan_count)
+            line = command_line(command, robot, n, work, count)
+            if args.warm:
+                run_once(kinerr, line, 10 * args.timeout, cache, {"KINERR_PROGRAM_KERNEL": "now"})
             for _ in range(args.repeat):
-                count = max(20, (4 * n + 12) // 3 + 1) if args.plan_count == "auto" else int(args.plan_count)
-                t, why = run_once(kinerr, command_line(command, robot, n, work, count), args.timeout)
+                t, why = run_once(kinerr, line, args.timeout, cache)
                 if t is None:
                     break
                 times.append(t)
