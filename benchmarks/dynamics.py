@@ -20,7 +20,9 @@ b. operations: multiplications and additions (``sympy.count_ops``, visual: MUL
 c. evaluation of the nominal and the real torques of N configurations (q, qd,
    qdd per configuration; errors, parameters, gravity fixed): kinerr's compiled
    evaluator (:class:`kinerr.numeric.DynamicsEvaluator`, one batched call on
-   the 2N argument rows, then the drive terms in NumPy: per configuration);
+   the 2N argument rows, then the drive terms in NumPy: per configuration),
+   and ``batch_torques`` on the same configurations (its torque kernel, compiled
+   before timing: nominal, real and delta, drive terms included, one pass);
    the generated C compiled ``-O2`` and looped over the configurations in C
    (the C reference, benchmarks/c_reference.py); and Pinocchio's ``rnea``
    called from Python, twice per configuration (the nominal and the real
@@ -54,7 +56,7 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 import c_reference
 from run import machine, summary, timed
 
-from kinerr.numeric import DynamicsEvaluator, Inputs, analyze_dynamics, error_symbols
+from kinerr.numeric import DynamicsEvaluator, Inputs, analyze_dynamics, batch_torques, error_symbols
 from kinerr.output.codegen import dynamics_program, operation_count
 from kinerr.robot import JointType, load_robot, to_sympy
 from kinerr.symbolic import derive_dynamics, derive_model
@@ -365,12 +367,27 @@ def bench_evaluation(name: str, quick: bool) -> dict:
         forced_nominal, forced_real = kinerr_torques(llvm, rows, qd_rows, qdd_rows)
         difference = max(float(np.abs(forced_nominal - k_nominal).max()), float(np.abs(forced_real - k_real).max()))
         assert difference <= 1e-10 * float(np.abs(k_real).max()), difference
+    # batch_torques: the user's call (its torque kernel compiled now: drive terms, nominal pass
+    # and delta in one pass, written into the result), on the same configurations
+    lazy = getattr(evaluator, "lazy", None)
+    if lazy is not None:
+        lazy.get()
+
+    def batch():
+        return batch_torques(evaluator, q, qd, qdd, error_values, params, g=G * 1000.0)
+
+    result = batch()
+    difference = max(float(np.abs(result.nominal - k_nominal).max()), float(np.abs(result.real - k_real).max()))
+    assert difference <= 1e-10 * float(np.abs(k_real).max()), difference
+    del result
     contenders = {
         "kinerr": lambda: kinerr_torques(evaluator, rows, qd_rows, qdd_rows),
+        "kinerr_batch_torques": batch,
         "c_reference": lambda: cref(c_rows, c_out),
         "pinocchio": lambda: pinocchio_loop(pin_models, q[:n_pin] * scale, qd_si[:n_pin], qdd_si[:n_pin], dq, fv, fc),
     }
-    counts = {"kinerr": repeats, "c_reference": repeats, "pinocchio": max(1, repeats // 2)}
+    counts = {"kinerr": repeats, "kinerr_batch_torques": repeats, "c_reference": repeats}
+    counts["pinocchio"] = max(1, repeats // 2)
     if llvm is not None:
         contenders["kinerr_llvm_forced"] = lambda: kinerr_torques(llvm, rows, qd_rows, qdd_rows)
         counts["kinerr_llvm_forced"] = repeats
@@ -380,6 +397,7 @@ def bench_evaluation(name: str, quick: bool) -> dict:
     per, per_pin = 1e9 / n_eval, 1e9 / n_pin
     ns = {
         "kinerr": statistics.median(kinerr_s) * per,
+        "kinerr_batch_torques": statistics.median(times["kinerr_batch_torques"]) * per,
         "c_reference": statistics.median(c_s) * per,
         "pinocchio": statistics.median(pin_s) * per_pin,
     }
@@ -497,6 +515,12 @@ def print_report(report: dict) -> None:
             f"   C reference -O2 {e['c_reference']:8.1f} ({_range(s['c_reference'])})"
             f"   Pinocchio rnea x2 loop {e['pinocchio']:8.1f} ({_range(s['pinocchio'])})"
         )
+        if "kinerr_batch_torques" in e:
+            print(
+                f"  {'':13s} batch_torques (torque kernel, drive terms and delta included, threads as "
+                f"KINERR_THREADS): {e['kinerr_batch_torques']:.1f} "
+                f"({e['kinerr_batch_torques'] / e['c_reference']:.2f} x the C reference)"
+            )
         if "kinerr_llvm_forced" in e:
             print(
                 f"  {'':13s} kinerr with backend='llvm' forced: {e['kinerr_llvm_forced']:.1f} "

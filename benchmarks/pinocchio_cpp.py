@@ -42,10 +42,14 @@ Per robot (built-in puma-560 and franka-panda by default):
    errors=...)`` on the same rows (interface units, deg), its evaluator
    (``dynamics_evaluator_of``) built once and warm (the column kernel announced
    and compiled before timing), ``KINERR_THREADS=1``: nominal, real and delta.
-   Also the kernel alone (two ``DynamicsEvaluator.evaluate`` calls per chunk of
-   65,536 argument rows, no argument filling, drive terms or delta; the same
-   ready rows each time, so warm in the caches: a lower bound of the kernel's
-   share inside ``batch_torques``): where the time goes.
+   ``batch_torques`` takes its torque kernel (``DynamicsEvaluator.lazy``: real,
+   nominal and delta torques, drive terms included, in one pass, written
+   straight into the result). Also ``batch_torques(..., out=)`` into the arrays
+   of an earlier call, written before (as the C++ program's output vector, zeroed
+   before its timed pass): the same work without the first touch of fresh memory
+   for the result (three (N, n) arrays; on this virtual machine the first touch
+   of memory returned to the host costs up to about 0.6 us a row for the Panda,
+   more than the kernel): where the time goes.
 5. Before timing, the first ``--check`` rows of both are compared: the largest
    ``|tau_pinocchio - tau_kinerr|`` over a row, against that row's largest
    ``|tau|``, must be <= ``--tolerance`` (1e-8), else the benchmark stops.
@@ -88,7 +92,6 @@ TARGET_RATIO = 3.0
 QD_MAX_DEG = 180.0  # deg/s (mm/s for a prismatic joint)
 QDD_MAX_DEG = 500.0  # deg/s^2
 ERROR_MAX = 0.2  # mm or deg
-KERNEL_CHUNK = 65536
 #: The compile definitions of the wheel's CMake targets (lib/cmake/pinocchio/pinocchioTargets.cmake)
 #: and the urdfdom headers' version (cmeel-urdfdom-headers 3.0.0); see the module docstring for the
 #: two Eigen ones.
@@ -357,20 +360,17 @@ def bench_robot(name: str, args, tools: dict, programs: dict, work: Path) -> dic
     real_vs_nominal = relative_difference(result.real[:check], result.nominal[:check])
     del result
 
-    # the kernel alone: two evaluations a row, chunk by chunk, on ready argument rows
-    compiled = evaluator.evaluator
-    chunk = min(KERNEL_CHUNK, args.rows)
-    real_args = np.ascontiguousarray(
-        compiled.arguments(
-            q[:chunk], qd[:chunk], qdd[:chunk], errors, np.array([v for _, v in robot.parameters]), STANDARD_GRAVITY
-        )
-    )
-    nominal_args = real_args.copy()
-    nominal_args[:, compiled.error_columns] = 0.0
-    evaluator.evaluate(real_args)
+    # batch_torques into the arrays of an earlier call (out=), as the C++ program writes into its output
+    # vector, zeroed before its timed pass: the same work without fresh memory for the result
+    out = batch_torques(evaluator, q, qd, qdd, errors=errors, g=STANDARD_GRAVITY)
+
+    def into_out() -> float:
+        start = time.perf_counter()
+        batch_torques(evaluator, q, qd, qdd, errors=errors, g=STANDARD_GRAVITY, out=out)
+        return time.perf_counter() - start
 
     # -- timing, round after round
-    times = {variant: [] for variant in programs} | {"kinerr": [], "kinerr_kernel_only": []}
+    times = {variant: [] for variant in programs} | {"kinerr": [], "kinerr_out": []}
     loads = [load_text()]
     for _ in range(args.repeats):
         for variant, program in programs.items():
@@ -379,12 +379,7 @@ def bench_robot(name: str, args, tools: dict, programs: dict, work: Path) -> dic
         start = time.perf_counter()
         batch_torques(evaluator, q, qd, qdd, errors=errors, g=STANDARD_GRAVITY)
         times["kinerr"].append(time.perf_counter() - start)
-        passes = max(1, args.rows // chunk)
-        start = time.perf_counter()
-        for _ in range(passes):
-            evaluator.evaluate(real_args)
-            evaluator.evaluate(nominal_args)
-        times["kinerr_kernel_only"].append((time.perf_counter() - start) * args.rows / (passes * chunk))
+        times["kinerr_out"].append(into_out())
         loads.append(load_text())
     kernel_calls = sum(lazy.kernel_calls for lazy in lazies) - calls_before
     if lazies:
@@ -401,7 +396,7 @@ def bench_robot(name: str, args, tools: dict, programs: dict, work: Path) -> dic
         "errors": len(errors),
         "rows": args.rows,
         "repeats": args.repeats,
-        "backend": compiled.backend,
+        "backend": evaluator.evaluator.backend,
         "kernel": kernel_note,
         "kinerr_warm_call_s": warm_s,
         "check_rows": check,
@@ -411,7 +406,7 @@ def bench_robot(name: str, args, tools: dict, programs: dict, work: Path) -> dic
         "ns_per_row_min_max": spread,
         "pinocchio_reference": best,
         "ratio_pinocchio_over_kinerr": per_row[best] / per_row["kinerr"],
-        "ratio_pinocchio_over_kinerr_kernel_only": per_row[best] / per_row["kinerr_kernel_only"],
+        "ratio_pinocchio_over_kinerr_out": per_row[best] / per_row["kinerr_out"],
         # the fastest round of each (less sensitive to the other work of a shared machine)
         "ratio_of_minima": min(spread[v][0] for v in programs) / spread["kinerr"][0],
         "load": loads,
@@ -460,15 +455,15 @@ def print_report(report: dict) -> None:
     print("ns per row = one configuration's nominal + real torques; medians of the rounds")
     print()
     variants = list(m["flags"])
-    columns = [f"pin {v}" for v in variants] + ["kinerr", "ratio", "kernel only", "ratio"]
+    columns = [f"pin {v}" for v in variants] + ["kinerr", "ratio", "kinerr out=", "ratio"]
     print(f"{'robot':13s} {'rows':>9s} " + " ".join(f"{c:>15s}" for c in columns) + "  load 1min before/after")
     for row in report["robots"]:
         ns = row["ns_per_row"]
         cells = [f"{ns[v]:15.1f}" for v in variants] + [
             f"{ns['kinerr']:15.1f}",
             f"{row['ratio_pinocchio_over_kinerr']:14.2f}x",
-            f"{ns['kinerr_kernel_only']:15.1f}",
-            f"{row['ratio_pinocchio_over_kinerr_kernel_only']:14.2f}x",
+            f"{ns['kinerr_out']:15.1f}",
+            f"{row['ratio_pinocchio_over_kinerr_out']:14.2f}x",
         ]
         loads = row["load"]
         print(
@@ -480,7 +475,10 @@ def print_report(report: dict) -> None:
     for row in report["robots"]:
         spread = row["ns_per_row_min_max"]
         print(f"  {row['robot']:13s} " + ", ".join(f"{k} {lo:.0f}..{hi:.0f}" for k, (lo, hi) in spread.items()))
-    print("ratio: the fastest Pinocchio build's ns per row / kinerr's (batch_torques; the kernel alone)")
+    print(
+        "ratio: the fastest Pinocchio build's ns per row / kinerr's (batch_torques, new result arrays;"
+        " batch_torques(out=) into those of an earlier call)"
+    )
     print(
         "ratio of the fastest rounds (Pinocchio's best build / batch_torques): "
         + ", ".join(f"{row['robot']} {row['ratio_of_minima']:.2f}x" for row in report["robots"])

@@ -38,6 +38,14 @@ C_FUNCTIONS = {
 }
 
 
+#: Functions written as C expressions of their argument (``{a}``), where C has no function of
+#: that meaning. ``sign``: ``np.sign``'s 1.0, -1.0, and 0.0 at 0 and -0.0, NaN at NaN (``a - a``,
+#: 0.0 for every finite ``a``; NaN at +-inf too, where ``np.sign`` gives +-1); integer comparisons,
+#: not ``?:``, so that GCC 12 still vectorizes a loop that also calls libmvec's ``sin`` (it
+#: cannot if-convert a loop with control flow and vector calls).
+C_FORMS = {"sign": "((double)(({a} > 0.0) - ({a} < 0.0)) + ({a} - {a}))"}
+
+
 class NotCompilable(Exception):
     """The model or the platform cannot take the compiled route (a reason in words)."""
 
@@ -123,6 +131,9 @@ def c_expression(x) -> str:
         return "(" + "*".join(c_expression(a) for a in args) + ")"
     if isinstance(x, se.Pow):
         return _c_power(*args)
+    form = C_FORMS.get(type(x).__name__)
+    if form is not None and len(args) == 1:
+        return form.format(a=c_expression(args[0]))
     function = C_FUNCTIONS.get(type(x).__name__)
     if function is None:
         raise NotCompilable(f"no C function for {type(x).__name__}")

@@ -7,7 +7,8 @@ fc`` (:meth:`kinerr.symbolic.DynamicModel.flat_outputs`), evaluated with the
 errors as given (**real**) and at zero (**nominal**); ``delta = nominal -
 real``. The drive terms ``Ia qdd + fv qd + fc sign(qd)`` are put together
 here, in SI (the ``sign`` is not compiled: the evaluator's NumPy route has no
-``sign``).
+``sign``), except in the torque kernel of :func:`batch_torques`
+(:func:`torque_kernel_outputs`, C's ``sign`` of :data:`kinerr.numeric.cprint.C_FORMS`).
 
 Units: inputs as everywhere in kinerr (deg, deg/s, deg/s^2; mm, mm/s, mm/s^2
 for prismatic joints; ``Inputs.g`` in mm/s^2); torques in N m (revolute) and
@@ -19,8 +20,11 @@ rotor inertias included), ``coriolis`` (Coriolis and centrifugal), ``gravity``
 (with the tool wrench of the model, if any) and ``friction`` (``fv qd + fc sign(qd)``).
 
 Many configurations at once: :func:`batch_torques` (``tau`` nominal, real and
-delta as ``(N, n)`` arrays, chunk by chunk, the same numbers as
-:func:`analyze_dynamics` row by row).
+delta as ``(N, n)`` arrays, the same numbers as :func:`analyze_dynamics` row
+by row): large calls by the torque kernel (the column kernel of
+:mod:`kinerr.numeric.compiled` with the drive terms in its program, the
+nominal program specialised and the delta in the same pass, written straight
+into the result), others chunk by chunk through the Evaluator.
 """
 
 from __future__ import annotations
@@ -32,9 +36,11 @@ import numpy as np
 from kinerr import _html
 from kinerr.errors import KinerrError
 from kinerr.symbolic import DynamicModel
+from kinerr.symbolic.dynamics import drive_torque
 from kinerr.units import DEG, MM_PER_M, STANDARD_GRAVITY
 
-from .batch import _validate
+from . import compiled as _compiled
+from .batch import _Batch, _validate
 from .evaluate import Evaluator, shared
 from .inputs import Inputs
 
@@ -77,6 +83,10 @@ class DynamicsEvaluator:
         (rad/s^2, mm/s^2).
     n : int
         The number of joints.
+    lazy : kinerr.numeric.compiled.LazyKernel or None
+        The torque kernel of :func:`batch_torques` (:func:`torque_kernel_outputs`:
+        ``tau`` real, nominal and delta in one pass, drive terms included), looked
+        up or compiled on first need; None off the default route (``backend`` given).
 
     Raises
     ------
@@ -92,6 +102,17 @@ class DynamicsEvaluator:
         self.si_scale = np.where(revolute, DEG, 1.0 / MM_PER_M)
         # an SI unit rate (1 rad/s^2, 1 m/s^2) in the model's internal units (rad/s^2, mm/s^2)
         self.internal_unit = np.where(revolute, 1.0, MM_PER_M)
+        self.lazy = None
+        if self.evaluator.vectorized:
+            inner = self.evaluator
+            n = model.robot.n
+            self.lazy = _compiled.LazyKernel(
+                inner.args,
+                lambda: torque_kernel_outputs(model),
+                scales=np.concatenate([*inner.block_scales, [1.0] * int(model.gravity)]),
+                zero=range(inner.error_columns.start, inner.error_columns.stop),
+                extra=[_compiled.nominal_output(j) - _compiled.real_output(j) for j in range(n)],
+            )
 
     @property
     def n(self) -> int:
@@ -123,6 +144,20 @@ class DynamicsEvaluator:
         if not g:
             out[-1] = 0.0
         return out
+
+
+def torque_kernel_outputs(model: DynamicModel) -> list:
+    """``tau_i = tau_rigid_i + Ia_i qdd_i + fv_i qd_i + fc_i sign(qd_i)`` (n expressions, N m or
+    N; :func:`kinerr.symbolic.dynamics.drive_torque`): the outputs of the torque kernel of
+    :func:`batch_torques`, in the Evaluator's arguments (internal units: rad/s, mm/s; the drive
+    terms in SI as in :func:`torque_terms`). SymEngine adds the drive terms into the
+    Newton-Euler sum (terms in the same ``qdd_i`` are collected): the same torques as the NumPy
+    sum of :func:`batch_torques`' chunked route to about 1e-14 of each row's largest."""
+    s = model.symbols
+    return [
+        tau + drive_torque(joint.drive, joint.type, s.qd[i], s.qdd[i])
+        for i, (tau, joint) in enumerate(zip(model.tau_rigid, model.robot.joints))
+    ]
 
 
 def _drive(Ia, fv, fc, qd_si, qdd_si) -> tuple[np.ndarray, np.ndarray]:
@@ -434,6 +469,74 @@ class TorqueBatch:
 #: fresh pages of the system: the PUMA, 1e6 rows, one core, 357 ns a row with 65,536-row chunks
 #: (page faults on every chunk), 200 ns with 4,096.
 TORQUE_CHUNK = 4096
+#: Calls of :func:`batch_torques` of at least this many rows take the torque kernel
+#: (:attr:`DynamicsEvaluator.lazy`) where it is had (the rule of :class:`kinerr.numeric.compiled.LazyKernel`,
+#: two evaluations a row counted); smaller ones the chunked route (the Evaluator's, its own column
+#: kernel from 256 rows). One block of the kernel (1,024 rows). The torque kernel is faster on fewer rows
+#: too (the PUMA, one core: 70 against 112 us for 256 rows, 83 against 165 for 512, 112 against 258 for
+#: 1,024), but calls of a few hundred rows are left to the Evaluator's route, whose own kernel they
+#: exercise (tests/numeric/test_batch_kernels.py, test_compiled_kernel.py).
+TORQUE_KERNEL_MIN_ROWS = 1024
+
+
+def _float_rows(block: np.ndarray) -> np.ndarray:
+    """``block`` as float64 rows the kernel reads by pointer and stride (whole doubles)."""
+    if block.dtype != np.float64 or any(s % 8 for s in block.strides) or block.ctypes.data % 8:
+        return np.ascontiguousarray(block, dtype=np.float64)
+    return block
+
+
+def _checked_out(out, rows: int, n: int, blocks) -> tuple:
+    """``(real, nominal, delta)`` of ``out`` (:func:`batch_torques`), or KinerrError."""
+    if not isinstance(out, TorqueBatch):
+        raise KinerrError(f"out must be a TorqueBatch, not {type(out).__name__}")
+    arrays = (out.real, out.nominal, out.delta)
+    for array in arrays:
+        if (
+            not isinstance(array, np.ndarray)
+            or array.dtype != np.float64
+            or array.shape != (rows, n)
+            or not array.flags.writeable
+            or any(s % 8 for s in array.strides)
+            or array.ctypes.data % 8
+        ):
+            raise KinerrError(f"out: its arrays must be writable float64 arrays of shape ({rows}, {n})")
+    for k, array in enumerate(arrays):
+        if any(np.may_share_memory(array, other) for other in (*arrays[k + 1 :], *blocks)):
+            raise KinerrError("out: its arrays must not share memory with each other or with an input")
+    return arrays
+
+
+def _kernel_torques(kernel, batch: _Batch, threads: int | None = None, out: tuple | None = None) -> TorqueBatch:
+    """:func:`batch_torques` by the torque kernel: one pass over the rows, reading the
+    input blocks where they are (units converted in the kernel) and writing ``tau``
+    real, nominal and ``delta = nominal - real`` straight into the result's arrays
+    (the kernel's columns ``j``, ``n + j`` and ``2n + j``, :func:`torque_kernel_outputs`);
+    rows whose errors are all 0 take the nominal torques as their real ones, bit for bit.
+    ``out``: ``(real, nominal, delta)``, checked float64 ``(N, n)`` arrays to write into,
+    else new ones."""
+    rows, n = batch.n_rows, kernel.n_outputs // 3
+    if out is None:
+        out = (np.empty((rows, n)), np.empty((rows, n)), np.empty((rows, n)))
+    real, nominal, delta = out
+    blocks = [_float_rows(block) for block in batch.blocks if block.shape[1]]
+    x_pointers, x_strides = [], []
+    for block in blocks:
+        shared = block.shape[0] == 1
+        base, (step, column) = block.ctypes.data, block.strides
+        x_pointers += [base + c * column for c in range(block.shape[1])]
+        x_strides += [0 if shared else step // 8] * block.shape[1]
+    g = np.array([batch.g])
+    if len(x_pointers) < kernel.n_args:  # gravity
+        x_pointers.append(g.ctypes.data)
+        x_strides.append(0)
+    o_pointers, o_strides = [], []
+    for target in (real, nominal, delta):
+        o_pointers += [target.ctypes.data + j * target.strides[1] for j in range(n)]
+        o_strides += [target.strides[0] // 8] * n
+    pointers = tuple(np.array(v, dtype=np.int64) for v in (x_pointers, x_strides, o_pointers, o_strides))
+    kernel._run(rows, pointers, threads, keep=(blocks, g, real, nominal, delta))
+    return TorqueBatch(nominal=nominal, real=real, delta=delta)
 
 
 def batch_torques(
@@ -446,6 +549,7 @@ def batch_torques(
     *,
     g: float = STANDARD_GRAVITY,
     chunk_size: int = TORQUE_CHUNK,
+    out: TorqueBatch | None = None,
 ) -> TorqueBatch:
     """``tau`` nominal, real and delta for a batch of configurations, one vectorised call.
 
@@ -470,13 +574,34 @@ def batch_torques(
     g : float
         Gravity along ``-z`` of ``{0}``, mm/s^2 (as :attr:`Inputs.g`).
     chunk_size : int
-        Rows evaluated at once (the work space is ``chunk_size`` rows); large
-        chunks take the compiled column kernel, on every core (when: the table
-        of routes of :class:`kinerr.numeric.Evaluator`).
+        Rows evaluated at once by the chunked route (the work space is
+        ``chunk_size`` rows); large chunks take the Evaluator's column kernel
+        (when: the table of routes of :class:`kinerr.numeric.Evaluator`).
+    out : TorqueBatch, optional
+        Arrays to write the torques into (each float64, shape (N, n), none sharing
+        memory with another or with an input), e.g. the result of an earlier call
+        of as many rows: returned, filled. A caller that evaluates batch after
+        batch spares fresh memory for every result (its first touch, page by
+        page, can cost more than the kernel: benchmarks/pinocchio_cpp.py).
 
     Returns
     -------
     TorqueBatch
+        New arrays, or ``out``.
+
+    Routes. Calls of :data:`TORQUE_KERNEL_MIN_ROWS` rows or more on the default
+    route take the torque kernel (:attr:`DynamicsEvaluator.lazy`, compiled once
+    calls have asked for :data:`kinerr.numeric.compiled.KERNEL_COMPILE_ROWS`
+    evaluations, two a row, or found in the disk cache), on every core
+    (``KINERR_THREADS``): one pass, ``tau`` real, nominal (its own specialised
+    program) and delta written into the result, the inputs read where they are.
+    Its numbers agree with the chunked route's to about 1e-14 of each row's
+    largest torque (another program of the same expressions, the drive terms
+    summed in another order); a row whose errors are all 0 gets ``real ==
+    nominal`` bit for bit and a delta of exactly 0 on both routes (on the
+    kernel's, errors of -0.0 too). Other calls, and every call where the kernel
+    cannot be had: chunk by chunk, the Evaluator's outputs and the drive terms
+    in NumPy.
 
     Non-finite input is not rejected: it gives NaN in its own row only
     (:attr:`TorqueBatch.invalid`). Cost: two evaluations of the compiled model
@@ -494,7 +619,13 @@ def batch_torques(
     compiled = evaluator.evaluator
     batch = _validate(compiled, q, qd, qdd, errors, parameters, g)
     rows, n = batch.n_rows, evaluator.n
-    nominal, real = np.empty((rows, n)), np.empty((rows, n))
+    arrays = None if out is None else _checked_out(out, rows, n, batch.blocks)
+    if evaluator.lazy is not None and rows >= TORQUE_KERNEL_MIN_ROWS:
+        kernel = evaluator.lazy.for_rows(2 * rows)  # nominal and real: two evaluations a row
+        if kernel is not None:
+            result = _kernel_torques(kernel, batch, out=arrays)
+            return result if out is None else out
+    real, nominal, delta = arrays or (np.empty((rows, n)), np.empty((rows, n)), None)
     work = np.empty((min(chunk_size, max(rows, 1)), len(compiled.args)))
     qd_block, qdd_block = batch.blocks[1], batch.blocks[2]
     for a in range(0, rows, chunk_size):
@@ -510,4 +641,7 @@ def batch_torques(
             rigid, Ia, fv, fc = evaluator.evaluate(args)
             rotor, friction = _drive(Ia, fv, fc, qd_si, qdd_si)
             target[a:b] = rigid + rotor + friction
-    return TorqueBatch(nominal=nominal, real=real, delta=nominal - real)
+    if delta is None:
+        return TorqueBatch(nominal=nominal, real=real, delta=nominal - real)
+    np.subtract(nominal, real, out=delta)
+    return out
