@@ -46,6 +46,7 @@ from kinerr.numeric import (
     DynamicsEvaluator,
     Inputs,
     analyze_dynamics,
+    batch_torques,
     dynamics_evaluator_of,
     dynamics_inputs_dict,
     error_symbols,
@@ -311,13 +312,13 @@ def torque_deltas(evaluator: DynamicsEvaluator, inputs: Inputs, errors: np.ndarr
     """Exact ``delta tau = tau_nominal - tau_real`` (N, n), N m or N, at the
     configuration of ``inputs`` for each row of ``errors`` (N, m), interface units.
 
-    The drive terms, error-free, cancel: the difference is that of the
-    Newton-Euler torques, nominal (every error 0) minus real."""
-    inner = evaluator.evaluator
+    :func:`kinerr.numeric.batch_torques` of the configuration shared by every row (large
+    batches: the torque kernel, nominal, real and delta in one pass). The drive terms,
+    error-free, cancel (to rounding): the difference is that of the Newton-Euler torques,
+    nominal (every error 0) minus real."""
     parameters = [v for _, v in inputs.parameters]
-    nominal = evaluator.evaluate(evaluator.rows(inputs, with_errors=False))[0]
-    rows = inner.arguments(inputs.q, inputs.qd, inputs.qdd, np.atleast_2d(errors), parameters, inputs.g)
-    return nominal - evaluator.evaluate(rows)[0]
+    rows = np.atleast_2d(errors)
+    return batch_torques(evaluator, inputs.q, inputs.qd, inputs.qdd, rows, parameters, g=inputs.g).delta
 
 
 @dataclass(frozen=True)
