@@ -16,7 +16,8 @@ and a real row, random errors: 2N rows, all 24 outputs):
 * cols_1: the column kernel on one thread, the rows laid out by columns (the
   layout it is fastest on: the SIMD limit with only the ctypes call around it);
 * rows_1: the same kernel given row-major rows (what the Evaluator's callers
-  pass today; the kernel transposes each block of 64 rows);
+  pass; the kernel copies each block of rows into its buffer, as it does
+  columns);
 * cols_all: the column kernel on every core (``os.cpu_count()`` threads).
 
 ``--nominal`` (issue 23, items 4 and 5): nominal + real on one core against a
@@ -24,7 +25,9 @@ hand-written SIMD build of the same expressions with a specialised nominal
 program (``c_reference.SimdReference``: one ``omp simd`` loop over all rows,
 columns in internal units, ``-O3``): ``hand`` (real + specialised nominal),
 ``hand_same`` (the real program twice, the nominal one with the errors at
-0.0, as kinerr's kernel did before), ``cols`` (the batch kernel itself, one
+0.0, as kinerr's kernel did before), ``hand_al`` (``hand`` on arrays that start
+on 64-byte boundaries, as the result blocks of ``evaluate_batch`` do; NumPy's
+start 16 bytes past one), ``cols`` (the batch kernel itself, one
 ctypes call, one thread, on one column-major matrix of the arguments in
 interface units: the layout it is fastest on), ``kinerr`` (``evaluate_batch(...,
 results=("nominal", "real"), workers=1, out=...)`` from interface units, the
@@ -201,6 +204,7 @@ def _configurations(model, evaluator, n: int, seed: int = 0):
 def bench_nominal(name: str, sizes: list[int], repeats: int, cores: int) -> list[dict]:
     """The ``--nominal`` figures of one robot (module docstring)."""
     from kinerr.numeric import BatchEvaluator, evaluate_batch
+    from kinerr.numeric.batch import _aligned_columns
     from kinerr.numeric.kernel_source import c_source
 
     robot = load_robot(name)
@@ -272,15 +276,25 @@ def bench_nominal(name: str, sizes: list[int], repeats: int, cores: int) -> list
             )
             < 1e-15
         )
+        # the hand-written build on columns that start on 64-byte boundaries, as evaluate_batch's
+        # new result blocks do (NumPy's arrays start 16 bytes past one, which slows vector stores)
+        aligned = [_aligned_columns(*real_cols.shape), _aligned_columns(n, 24), _aligned_columns(n, 24)]
+        aligned[0][...] = real_cols
+        hand.real(aligned[0], aligned[1])
+        assert np.array_equal(aligned[1], out_real)
         r = repeats if n <= 100_000 else max(3, repeats // 2)
         timings = {
             "kernel_cols": _median_cpu(lambda: kernel._run(n, pointers, 1, keep=(iface, both)), r),
             "hand": _median_cpu(lambda: (hand.real(real_cols, out_real), hand.nominal(real_cols, out_nominal)), r),
+            "hand_aligned": _median_cpu(
+                lambda: (hand.real(aligned[0], aligned[1]), hand.nominal(aligned[0], aligned[2])), r
+            ),
             "hand_same": _median_cpu(lambda: (hand.real(real_cols, out_real), hand.real(zero_cols, out_nominal)), r),
             "kinerr": _median_cpu(
                 lambda: evaluate_batch(model, q, qd, qdd, errors, **selection, workers=1, out=mine), r
             ),
         }
+        aligned.clear()  # freed before the fresh results: arrays kept here change what the allocator gives them
         everything = [evaluate_batch(model, q, qd, qdd, errors, evaluator=batch)]
         timings["kinerr_all"] = _median_cpu(
             lambda: evaluate_batch(model, q, qd, qdd, errors, evaluator=batch, out=everything[0]), r
@@ -307,7 +321,8 @@ def nominal_table(results: list[dict], cores: int) -> str:
         "ns per configuration, nominal + real, one thread (cpu of the calling thread; kinerr_all: every core, "
         "wall, with delta and angle, out= reused; fresh: a new result each call)",
         f"{'robot':<20} {'N':>8} | {'hand':>7} {'hand_same':>9} {'cols':>7} {'cols/hand':>9} {'kinerr':>7} "
-        f"{'kinerr/hand':>11} {'hand_same/hand':>14} | {'kinerr_all':>10} {'fresh':>7} "
+        f"{'kinerr/hand':>11} {'hand_same/hand':>14} {'hand_al':>7} {'kinerr/hand_al':>14} | "
+        f"{'kinerr_all':>10} {'fresh':>7} "
         f"{'per row vs largest N':>20} | temporaries",
     ]
     largest = {}
@@ -321,7 +336,8 @@ def nominal_table(results: list[dict], cores: int) -> str:
         lines.append(
             f"{row['robot']:<20} {row['n_configs']:>8.0e} | {cpu['hand']:7.1f} {cpu['hand_same']:9.1f} "
             f"{cpu['kernel_cols']:7.1f} {cpu['kernel_cols'] / cpu['hand']:9.2f} {cpu['kinerr']:7.1f} "
-            f"{cpu['kinerr'] / cpu['hand']:11.2f} {cpu['hand_same'] / cpu['hand']:14.2f} | "
+            f"{cpu['kinerr'] / cpu['hand']:11.2f} {cpu['hand_same'] / cpu['hand']:14.2f} "
+            f"{cpu['hand_aligned']:7.1f} {cpu['kinerr'] / cpu['hand_aligned']:14.2f} | "
             f"{wall['kinerr_all']:10.1f} {wall['kinerr_all_fresh']:7.1f} {vs:20.2f} | "
             f"real {t['kernel real']}, nominal {t['kernel nominal']} "
             f"(load {row['load']})"

@@ -518,7 +518,10 @@ def _rotation_angles(R_nom: np.ndarray, R_real: np.ndarray, out: np.ndarray) -> 
 
 def _new_result(quantities, results, n_rows: int, order: str = "C") -> BatchResult:
     layout = _layout(quantities, results)
-    blocks = {r: np.empty((n_rows, layout["widths"][r]), order=order) for r in results}
+    if order == "F":
+        blocks = {r: _compiled.aligned_columns(n_rows, layout["widths"][r]) for r in results}
+    else:
+        blocks = {r: np.empty((n_rows, layout["widths"][r])) for r in results}
     return BatchResult(quantities=quantities, results=results, blocks=blocks, columns=layout["columns"])
 
 
@@ -587,7 +590,8 @@ def evaluate_batch(
         Nominal, real and delta of the end effector in frame ``{0}``, mm,
         mm/s, mm/s^2, deg/s, deg/s^2 (the angle in deg). Its blocks are
         column-major (Fortran order) when the kernel computed them: each
-        output column is contiguous.
+        output column is contiguous, and a new block starts on a 64-byte
+        boundary.
 
     Raises
     ------

@@ -61,6 +61,12 @@ from .kernel_source import BLOCK_ROWS, KERNEL_NAME, c_source, nominal_output, re
 MIN_ROWS_PER_THREAD = 2048
 #: The environment variable giving the thread count.
 THREADS_ENV = "KINERR_THREADS"
+#: Bytes past a 64-byte boundary where each thread's work space (the kernel's
+#: block buffers) starts. Measured (the FANUC's batch kernel, 1e6 configurations,
+#: nominal and real, one core, every offset 0 to 56 in steps of 8): 25 % slower at
+#: 0 than at any other with output columns 16 bytes past a boundary (NumPy's), 6 to
+#: 9 % with output columns on one.
+WORK_OFFSET = 32
 
 _state = {"warned": False}
 _lock = threading.Lock()
@@ -86,8 +92,10 @@ class ColumnKernel:
     Called like the Evaluator's compiled function: ``arguments`` of shape
     ``(len(args),)`` gives ``(n_outputs,)``, ``(N, len(args))`` gives ``(N,
     n_outputs)`` (column-major unless ``out`` is given; any float64 layout of
-    ``arguments`` and ``out`` is accepted, columns laid out contiguously, as
-    ``array.T`` of a C-ordered ``(len(args), N)`` array, being the fastest).
+    ``arguments`` and ``out`` is accepted: the kernel copies each block of
+    argument rows into its buffer, row-major or column-major alike, and
+    output columns laid out contiguously (``out`` in Fortran order), starting
+    on 64-byte boundaries, are written the fastest).
     """
 
     def __init__(self, library_path: Path, n_args: int, n_outputs: int, source_hash: str):
@@ -110,10 +118,13 @@ class ColumnKernel:
         """This thread's work space: allocated (and first touched) by the thread
         on its first call, then reused (a buffer allocated per call, half a
         megabyte with blocks of 1,024 rows, came back to the system and page
-        faulted again on every call)."""
+        faulted again on every call). It starts half a cache line past a
+        64-byte boundary (:data:`WORK_OFFSET`)."""
         work = getattr(self._work, "array", None)
         if work is None:
-            work = self._work.array = np.zeros(self.work_size)
+            space = np.zeros(self.work_size + 8)
+            first = (WORK_OFFSET - space.ctypes.data) % 64 // 8
+            work = self._work.array = space[first : first + self.work_size]
         return work
 
     @staticmethod
@@ -204,7 +215,7 @@ class ColumnKernel:
             raise KinerrError(f"the compiled kernel takes rows of {self.n_args} arguments, not shape {x.shape}")
         n = x.shape[0]
         if out is None:
-            out = np.empty((n, self.n_outputs), order="F")
+            out = aligned_columns(n, self.n_outputs)
         elif (
             not isinstance(out, np.ndarray)
             or out.dtype != np.float64
@@ -226,6 +237,19 @@ class ColumnKernel:
             )
             self._run(n, pointers, threads, keep=(x, out))
         return out[0] if one else out
+
+
+def aligned_columns(n_rows: int, width: int) -> np.ndarray:
+    """An uninitialised (n_rows, width) Fortran-ordered float64 array that
+    starts on a 64-byte boundary (every column does where n_rows is a multiple
+    of 8), for the kernel's stores: NumPy aligns to 16 bytes, and the kernel's
+    vector stores into columns off a cache-line boundary cost it about a fifth
+    more (measured, the FANUC's batch kernel, 1e6 configurations, nominal and
+    real, one core). Its pages are first touched by whoever writes them first
+    (the kernel's threads, each its own rows)."""
+    space = np.empty(n_rows * width + 8)
+    first = (-space.ctypes.data) % 64 // 8
+    return space[first : first + n_rows * width].reshape(width, n_rows).T
 
 
 def _extents(pointers: np.ndarray, strides: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

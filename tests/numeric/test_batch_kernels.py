@@ -17,7 +17,16 @@ from helpers.oracles import inputs_dict, numeric_recursion, random_robot_data
 
 from kinerr.analysis import model_tolerances, monte_carlo
 from kinerr.analysis import tolerance as tolerance_module
-from kinerr.numeric import BatchEvaluator, Evaluator, ccache, compiled, error_symbols, evaluate_batch, example_inputs
+from kinerr.numeric import (
+    BatchEvaluator,
+    BatchResult,
+    Evaluator,
+    ccache,
+    compiled,
+    error_symbols,
+    evaluate_batch,
+    example_inputs,
+)
 from kinerr.numeric.compiled import BLOCK_ROWS
 from kinerr.robot import load_robot, robot_from_dict
 from kinerr.robot.library import builtin_robot_names
@@ -122,6 +131,67 @@ def test_rows_do_not_depend_on_count_position_layout_or_threads():
     )
     assert np.array_equal(part.delta["omega"], reference.delta["omega"])
     assert np.array_equal(part.delta["rotation_angle"], reference.delta["rotation_angle"])
+
+
+def _layouts(array: np.ndarray) -> dict:
+    """The same (N, k) values in other memory layouts."""
+    n, k = array.shape
+    wide = np.zeros((2 * n, k + 5))
+    wide[::2, 3 : 3 + k] = array
+    odd = np.ndarray((n, k), dtype=float, buffer=np.zeros(8 * n * k + 8, dtype=np.uint8), offset=4)
+    odd[...] = array
+    assert not odd.flags.aligned
+    return {
+        "C": np.ascontiguousarray(array),
+        "Fortran": np.asfortranarray(array),
+        "negative row stride": array[::-1].copy()[::-1],
+        "negative column stride": array[:, ::-1].copy()[:, ::-1],
+        "rows of a wider, taller array": wide[::2, 3 : 3 + k],
+        "every other row of a Fortran array": np.asfortranarray(np.repeat(array, 2, axis=0))[::2],
+        "not 8-byte aligned": odd,
+    }
+
+
+@needs_cc
+@pytest.mark.parametrize("name", ["fanuc-lr-mate-100ib", "puma-560"])
+def test_input_and_output_layouts_give_the_same_bits(name):
+    """evaluate_batch on the kernel reads q, qd, qdd and errors in place, by
+    pointer and stride (the kernel copies each block into its buffer, a run of
+    a row-major array's neighbouring columns at once, and asks for the next
+    block ahead): C or Fortran order, negative strides, strided slices, an
+    unaligned array (the checked column route), on one thread or two, into
+    Fortran-ordered, C-ordered or strided result blocks. Every way gives the
+    bits of C-ordered input into a new result, and those are the LLVM route's
+    numbers to RTOL."""
+    model, batch = model_of(name)
+    n = 5 * BLOCK_ROWS + 37  # several blocks per thread and a short last one
+    q, qd, qdd, errors = random_batch(model, n, seed=31)
+    reference = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch, kernel=True, workers=1)
+    # new blocks: Fortran order, each on a 64-byte boundary (batch._aligned_columns)
+    assert all(block.flags.f_contiguous and block.ctypes.data % 64 == 0 for block in reference.blocks.values())
+    agree(reference, evaluate_batch(model, q, qd, qdd, errors, evaluator=batch, kernel=False), name)
+    arrays = {"q": q, "qd": qd, "qdd": qdd, "errors": errors}
+    for argument, array in arrays.items():
+        for what, layout in _layouts(array).items():
+            assert np.array_equal(layout, array)
+            given = dict(arrays, **{argument: layout})
+            for workers in (1, 2):
+                got = evaluate_batch(model, **given, evaluator=batch, kernel=True, workers=workers)
+                for result in reference.blocks:
+                    assert np.array_equal(got.blocks[result], reference.blocks[result]), (argument, what, workers)
+    # every input in one of the layouts at once, into result blocks of other layouts
+    mixed = {a: list(_layouts(v).values())[1 + i] for i, (a, v) in enumerate(arrays.items())}
+    c_ordered = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch, kernel=False)
+    assert c_ordered.blocks["real"].flags.c_contiguous
+    wide = {r: np.full((n, 2 * b.shape[1] + 1), np.nan)[:, 1::2] for r, b in reference.blocks.items()}
+    strided = BatchResult(reference.quantities, reference.results, wide, reference.columns)
+    for out in (c_ordered, strided):
+        for workers in (1, 2):
+            for block in out.blocks.values():
+                block[...] = np.nan
+            assert evaluate_batch(model, **mixed, evaluator=batch, kernel=True, workers=workers, out=out) is out
+            for result in reference.blocks:
+                assert np.array_equal(out.blocks[result], reference.blocks[result]), (result, workers)
 
 
 @needs_cc

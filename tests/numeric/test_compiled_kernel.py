@@ -187,6 +187,54 @@ def test_rows_do_not_depend_on_layout_position_or_threads(monkeypatch):
 
 
 @needs_cc
+def test_columns_in_any_order_and_stride_give_the_same_bits():
+    """kernel.columns copies its inputs into its block buffer by runs of
+    neighbouring columns (kernel.c.in, kinerr_gather): one column-major column,
+    a run of a row-major array, a lone column of one (its neighbours given in
+    another order), a negative stride, a column shared by every row. Each way
+    gives the bits of the column-major call, on one thread and on several (each
+    thread asking ahead for its own next block only), and these are the LLVM
+    Evaluator's numbers."""
+    model = model_of("fanuc-lr-mate-100ib")
+    fast = CompiledEvaluator(model)
+    kernel = fast.kernel
+    n = 3 * BLOCK_ROWS + 29
+    rows = random_rows(fast, n, seed=21)
+    reference = kernel(np.asfortranarray(rows), threads=1)
+    assert reference.flags.f_contiguous
+    assert reference.ctypes.data % 64 == 0  # compiled.aligned_columns
+    worst = worst_relative(reference, Evaluator(model).raw(rows), groups(model))
+    assert worst < RTOL, f"relative difference {worst:.3g}"
+
+    def run(inputs, threads):
+        out = np.full((n, kernel.n_outputs), np.nan, order="F")
+        kernel.columns(n, inputs, [out[:, j] for j in range(kernel.n_outputs)], threads=threads)
+        return out
+
+    k = rows.shape[1]
+    backwards = rows[::-1].copy()[::-1]  # row stride negative
+    flipped = rows[:, ::-1].copy()  # neighbours in the opposite order: no run
+    order = np.random.default_rng(3).permutation(k)
+    scrambled = rows[:, order].copy()  # each column a lone strided column
+    where = np.argsort(order)
+    shared = rows.copy()
+    shared[:, 2] = rows[0, 2]
+    layouts = {
+        "row-major runs": [rows[:, j] for j in range(k)],
+        "negative row stride": [backwards[:, j] for j in range(k)],
+        "neighbours reversed": [flipped[:, k - 1 - j] for j in range(k)],
+        "scrambled columns": [scrambled[:, where[j]] for j in range(k)],
+        "every other column of a wider array": [np.repeat(rows, 2, axis=1)[:, 2 * j] for j in range(k)],
+    }
+    for threads in (1, 2, 3):
+        for what, inputs in layouts.items():
+            assert np.array_equal(run(inputs, threads), reference), (what, threads)
+    one_value = [rows[:, j] for j in range(k)]
+    one_value[2] = float(rows[0, 2])  # a number: stride 0
+    assert np.array_equal(run(one_value, 2), kernel(np.asfortranarray(shared), threads=1))
+
+
+@needs_cc
 def test_a_nan_stays_in_its_row():
     model = model_of("fanuc-lr-mate-100ib")
     fast = CompiledEvaluator(model)
