@@ -431,10 +431,12 @@ class LazyKernel:
 def lazy_kernels_of(target) -> list[LazyKernel]:
     """The :class:`LazyKernel` of ``target``, as a list (empty where it has
     none): a LazyKernel, or the first one found as ``target.lazy``
-    (:class:`kinerr.numeric.BatchEvaluator`), as the ``lazy`` of its compiled
+    (:class:`kinerr.numeric.BatchEvaluator`; the torque kernel of a
+    :class:`kinerr.numeric.DynamicsEvaluator`, which
+    :func:`kinerr.numeric.batch_torques` uses), as the ``lazy`` of its compiled
     function ``_function`` (an :class:`kinerr.numeric.Evaluator` of the
     default route, a sensitivity evaluator), or in its ``evaluator`` (a
-    :class:`kinerr.numeric.DynamicsEvaluator`). Nothing is compiled."""
+    DynamicsEvaluator off the default route). Nothing is compiled."""
     x = target
     for _ in range(4):
         if isinstance(x, LazyKernel):
