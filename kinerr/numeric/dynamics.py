@@ -597,8 +597,8 @@ def batch_torques(
     program) and delta written into the result, the inputs read where they are.
     Its numbers agree with the chunked route's to about 1e-14 of each row's
     largest torque (another program of the same expressions, the drive terms
-    summed in another order); a row whose errors are all 0 gets ``real ==
-    nominal`` bit for bit and a delta of exactly 0 on both routes (on the
+    summed in another order); a row whose errors are all 0 gets
+    ``real == nominal`` bit for bit and a delta of exactly 0 on both routes (on the
     kernel's, errors of -0.0 too). Other calls, and every call where the kernel
     cannot be had: chunk by chunk, the Evaluator's outputs and the drive terms
     in NumPy.

@@ -190,7 +190,7 @@ class ProgramFunction:
     (:attr:`route` ``"optimised"`` or ``"quick"``) or on NumPy columns (``"numpy"``). Made by
     :func:`program_function`."""
 
-    def __init__(self, program: Program, policy: str | None = None):
+    def __init__(self, program, policy: str | None = None):  # program: kinerr.numeric.program.Program
         self.program = program
         self.policy = _policy(policy)
         self.operations = program.operations()
@@ -285,7 +285,7 @@ class ProgramFunction:
         return result
 
 
-def program_function(program: Program, policy: str | None = None) -> ProgramFunction:
+def program_function(program, policy: str | None = None) -> ProgramFunction:
     """``program`` as a function of argument rows (:class:`ProgramFunction`): its best compiled build
     in the disk cache, or the best build whose estimated compilation the time spent on the program
     has paid for (in all processes that kept it in the cache), compiled now, or with ``policy``
