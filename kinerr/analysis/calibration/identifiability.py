@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.blas
 
 from kinerr import _html
 from kinerr.errors import KinerrError
@@ -120,24 +121,52 @@ class Identifiability:
 TIE = 1e-8
 
 
+def one_blas_thread():
+    """The BLAS libraries of this process (NumPy's and SciPy's OpenBLAS, each with a pool of its
+    own) on one thread inside the block, their thread counts restored after it
+    (:func:`threadpoolctl.threadpool_limits`).
+
+    The pivoting below and the pose planner's block updates are long sequences of matrix-vector
+    and thin matrix products, bound by memory, not by arithmetic: threads do not speed them up, and
+    on a loaded machine (more busy processes than cores) their waiting made them several times
+    slower (issue 23: the pivoting of a 200-joint chain's pool took 17 s with two threads, 0.17 s
+    on one). Use as ``with one_blas_thread(): ...``."""
+    from threadpoolctl import threadpool_limits  # only where the analysis runs (start-up)
+
+    return threadpool_limits(limits=1, user_api="blas")  # set now, restored when the block ends
+
+
+#: Pivots between two compactions of the working copy in :func:`_pivot` (the chosen columns dropped).
+_COMPACT = 32
+
+
 def _pivot(A: np.ndarray, tolerance: float, reference: float) -> list[int]:
     """Columns of ``A`` kept by a pivoted QR (modified Gram-Schmidt, each step taking the column
     of largest remaining norm, the first in order among ties): the pivots with ``|R_kk| >
-    tolerance · reference``, in the order chosen."""
-    A = np.array(A, dtype=float)
-    remaining = list(range(A.shape[1]))
+    tolerance · reference``, in the order chosen.
+
+    The columns are worked on as the rows of a contiguous copy, projected in place (one ``gemv``
+    and one rank-one ``ger`` per projection, no copies per step), the chosen ones dropped every
+    :data:`_COMPACT` pivots."""
+    A = np.asarray(A, dtype=float)
+    T = np.array(A.T, order="C")  # (columns, rows): row k is the remaining part of column index[k]
+    index = np.arange(T.shape[0])  # increasing: the first tied row is the first tied column
+    alive = np.ones(T.shape[0], dtype=bool)
     chosen = []
-    while remaining and len(chosen) < A.shape[0]:
-        norms = np.linalg.norm(A[:, remaining], axis=0)
+    while alive.any() and len(chosen) < A.shape[0]:
+        norms = np.sqrt(np.einsum("ij,ij->i", T, T))
+        norms[~alive] = -1.0
         best = float(norms.max())
         if best <= tolerance * reference:
             break
-        j = remaining[int(np.flatnonzero(norms >= best * (1.0 - TIE))[0])]
-        q = A[:, j] / np.linalg.norm(A[:, j])
-        chosen.append(j)
-        remaining.remove(j)
+        k = int(np.flatnonzero(norms >= best * (1.0 - TIE))[0])
+        q = T[k] / np.linalg.norm(T[k])
+        chosen.append(int(index[k]))
+        alive[k] = False
         for _ in range(2):  # twice, for orthogonality to rounding level
-            A[:, remaining] -= np.outer(q, q @ A[:, remaining])
+            scipy.linalg.blas.dger(-1.0, q, T @ q, a=T.T, overwrite_a=True)  # T -= (T q) q^T, in place
+        if len(chosen) % _COMPACT == 0:
+            T, index, alive = np.ascontiguousarray(T[alive]), index[alive], alive[alive]
     return chosen
 
 
@@ -169,6 +198,11 @@ def analyse_jacobian(
     KinerrError
         A ``known`` name that is not one of ``names``.
     """
+    with one_blas_thread():  # QR, pivoting and SVD: see one_blas_thread
+        return _analysis(J, names, units, m, tolerance, zero_tolerance, coefficient_tolerance, known)
+
+
+def _analysis(J, names, units, m, tolerance, zero_tolerance, coefficient_tolerance, known) -> Identifiability:
     norms = np.linalg.norm(J, axis=0)
     zero = norms <= zero_tolerance * max(norms.max(), 1e-300)
     scale = np.where(zero, 1.0, norms)

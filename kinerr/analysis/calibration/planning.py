@@ -81,11 +81,21 @@ identity: with ``g = M^-1 A_k^T``, ``S = I +- A_k g = L L^T`` and ``W = g L^-T``
 ``M^-1 -= +- W W^T`` and ``P_i -= +- (A_i W)(A_i W)^T`` (the same for ``C_ij``),
 ``O(r^2 b + candidates · r b)`` per pose (the exchange: ``+ candidates · N b^2``)
 instead of ``O(candidates · r^2)``. Every ``REFRESH_STEPS`` updates (and after a
-removal with ``S`` near singular) ``M^-1`` is recomputed by Cholesky and every
-block from it, which bounds the rounding drift. The greedy build-up starts from
+removal with ``S`` near singular) the blocks are recomputed exactly from the
+Cholesky factor ``M = L L^T``: ``X = L^-1 A^T`` (one triangular solve),
+``P_i = X_i^T X_i``, ``C_ij = X_i^T X_j``, ``M^-1`` by LAPACK's ``potri``; this
+bounds the rounding drift (below ``1e-10`` relative after 120 updates by Woodbury
+alone on the 200-joint chain of issue 23). The greedy build-up starts from
 the exact blocks of ``M = delta I`` (``A_i A_i^T / delta``). An exchange is an
 addition followed by a removal (so that ``M`` stays positive definite in
-between); the cross blocks of the new design pose are then computed anew. The
+between), made with one pass over the candidates' rows and one over the cross
+blocks for both, the cross blocks of the new design pose coming from the same
+product (:meth:`_Blocks.exchange`). The pairs are scored a few candidates at a
+time (``_PAIR_BLOCK`` pairs), so that the temporaries of the 3 x 3 determinants
+stay in the processor's cache. All of it runs with OpenBLAS on one thread
+(:func:`~kinerr.analysis.calibration.identifiability.one_blas_thread`): the
+products are thin and bound by memory, and on a loaded machine the threads'
+waiting made them several times slower. The
 cross blocks are kept when they fit in ``CROSS_BLOCK_BYTES`` (``8 · M b^2 N``
 bytes for ``M`` candidates); else they are recomputed at each exchange, one chunk
 at a time (``O(candidates · r N b)``).
@@ -97,12 +107,15 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
+import scipy.linalg.blas
+import scipy.linalg.lapack
 
 from kinerr import _html
 from kinerr.errors import KinerrError
 
 from .cell import CellConstraints, CellReport, cell_filter, range_limits
-from .identifiability import analyse_jacobian
+from .identifiability import analyse_jacobian, one_blas_thread
 from .model import measurement_model
 from .setup import MeasurementSetup
 from .simulate import random_poses
@@ -275,13 +288,24 @@ def _logdet(M: np.ndarray) -> float:
     return float(value) if sign > 0 else -math.inf
 
 
-def _inverse(M: np.ndarray) -> np.ndarray | None:
+def _factor(M: np.ndarray):
+    """``(M^-1, L)`` with ``M = L L^T`` (Cholesky; the inverse from it by LAPACK's ``potri``), or
+    None if ``M`` is not positive definite."""
     try:
         L = np.linalg.cholesky(M)
     except np.linalg.LinAlgError:
         return None
-    Linv = np.linalg.solve(L, np.eye(M.shape[0]))
-    return Linv.T @ Linv
+    lower, info = scipy.linalg.lapack.dpotri(L, lower=1)
+    if info != 0:
+        return None
+    Minv = np.ascontiguousarray(np.tril(lower))
+    Minv += np.tril(Minv, -1).T
+    return Minv, L
+
+
+def _inverse(M: np.ndarray) -> np.ndarray | None:
+    factor = _factor(M)
+    return None if factor is None else factor[0]
 
 
 _PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
@@ -322,6 +346,13 @@ class _Pool:
         B = self.A[design].reshape(-1, self.r)
         return B.T @ B
 
+    def factor_blocks(self, rows: np.ndarray, c: int, L: np.ndarray):
+        """``X = L^-1 A^T`` of a chunk's rows (r, b c) and the blocks ``A_i M^-1 A_i^T = X_i^T X_i``
+        (c, b, b) for ``M = L L^T``: half the work of :meth:`blocks` (a triangular solve)."""
+        X = scipy.linalg.solve_triangular(L, rows.T, lower=True, check_finite=False)
+        R = X.reshape(self.r, self.b, c).transpose(2, 1, 0)  # (c, b, r)
+        return X, R @ R.transpose(0, 2, 1)
+
     def blocks(self, rows: np.ndarray, c: int, Minv: np.ndarray) -> np.ndarray:
         """``A_i M^-1 A_i^T`` of the ``c`` candidates of a chunk, (c, b, b)."""
         b = self.b
@@ -331,11 +362,26 @@ class _Pool:
 
 
 #: Block updates between two exact recomputations of ``M^-1`` (Cholesky) and of every ``Q_c``.
-REFRESH_STEPS = 25
+REFRESH_STEPS = 100
+
+#: Entries (candidate, design pose) scored at once by the exchange, and entries of the cross blocks
+#: updated at once: blocks small enough for the temporaries to stay in the processor's cache.
+_PAIR_BLOCK = 16384
+_ROW_BLOCK = 65536
 
 #: Largest size (bytes) of the cross blocks ``A_i M^-1 A_j^T`` (every candidate ``i``, design pose ``j``)
 #: that the exchange keeps and updates; above it they are recomputed at each exchange, chunk by chunk.
 CROSS_BLOCK_BYTES = 2**28
+
+
+def _add_gram(S: np.ndarray, X: np.ndarray, alpha: float) -> None:
+    """``S += alpha · X X^T`` in place (``S`` square, C-contiguous; ``X`` (r, b)): one BLAS ``gemm``
+    with ``beta = 1`` on the transposed view (``X X^T`` is symmetric), no r x r temporary."""
+    if S.flags.c_contiguous and S.dtype == np.float64:
+        out = scipy.linalg.blas.dgemm(alpha, X, X, beta=1.0, c=S.T, trans_b=1, overwrite_c=1)
+        if np.shares_memory(out, S):
+            return
+    S += alpha * (X @ X.T)  # not in place by BLAS: the plain way
 
 
 class _Blocks:
@@ -359,22 +405,26 @@ class _Blocks:
         design: np.ndarray | None = None,
     ):
         self.pool = pool
-        self.M = M
-        self.Minv = Minv
-        self.Q = [pool.blocks(rows, c, Minv) for _, c, rows in pool.chunks] if Q is None else Q
+        self.M = np.array(M, dtype=float, order="C")  # own copies, updated in place
+        self.Minv = None if Minv is None else np.array(Minv, dtype=float, order="C")
         self.refresh_steps = int(refresh)
         self.since = 0
         self.design = None if design is None else np.array(design)
+        self.rows_d = None if design is None else self._design_rows()
+        self.keep_cross = self.design is not None and 8 * pool.size * self.design.size * pool.b**2 <= CROSS_BLOCK_BYTES
         self.C = None
-        if self.design is not None and 8 * pool.size * self.design.size * pool.b**2 <= CROSS_BLOCK_BYTES:
-            self.C = list(self._cross_chunks())
+        self.Q = Q
+        if Q is None and not self.refresh():  # M not positive definite: the blocks from the Minv given
+            self.Q = [pool.blocks(rows, c, self.Minv) for _, c, rows in pool.chunks]
+            if self.keep_cross:
+                self.C = list(self._cross_chunks())
 
     def _design_rows(self) -> np.ndarray:
         """The design's rows as (b N, r), row ``e N + j`` = row ``e`` of design pose ``j``."""
         return self.pool.A[self.design].transpose(1, 0, 2).reshape(-1, self.pool.r)
 
     def _cross_chunks(self):
-        Y = self.Minv @ self._design_rows().T  # (r, b N)
+        Y = self.Minv @ self.rows_d.T  # (r, b N)
         for _, _, rows in self.pool.chunks:
             yield rows @ Y
 
@@ -387,21 +437,87 @@ class _Blocks:
         """Design position ``j`` now holds candidate ``i`` (after :meth:`update` added it and removed
         the one it held): its cross blocks ``A_c M^-1 A_i^T`` computed anew."""
         self.design[j] = i
+        N = self.design.size
+        self.rows_d[j::N] = self.pool.A[i]
         if self.C is not None:
-            N = self.design.size
             column = self.Minv @ self.pool.A[i].T  # (r, b)
             for (_, _, rows), C in zip(self.pool.chunks, self.C):
                 C[:, j::N] = rows @ column
 
+    def exchange(self, i: int, j: int) -> bool:
+        """Design position ``j`` takes candidate ``i`` instead of the pose ``k`` it held: the addition
+        of ``i`` and the removal of ``k`` (:meth:`update` twice, in that order, so that ``M`` stays
+        positive definite in between) and the new cross blocks (:meth:`replace`), with one pass over
+        the candidates' rows and one over the cross blocks for all three: with ``W_1`` and ``W_2`` the
+        factors of the addition and of the removal, ``Q_c -= (A_c W_1)(A_c W_1)^T - (A_c W_2)(A_c W_2)^T``,
+        ``C_cl -= (A_c W_1)(A_l W_1)^T - (A_c W_2)(A_l W_2)^T`` and ``C_cj = A_c M^-1 A_i^T`` from the
+        same product ``A_c [W_1, W_2, M^-1 A_i^T]``. False: ``M`` not positive definite."""
+        pool, b = self.pool, self.pool.b
+        N = self.design.size
+        Ai, Ak = pool.A[i], pool.A[self.design[j]]
+        _add_gram(self.M, Ai.T, 1.0)
+        _add_gram(self.M, Ak.T, -1.0)
+        self.since += 2
+        eye = np.eye(b)
+        gi = self.Minv @ Ai.T  # (r, b)
+        S1 = eye + Ai @ gi
+        L1 = np.linalg.cholesky(0.5 * (S1 + S1.T))  # S1 >= I
+        W1 = np.linalg.solve(L1, gi.T).T
+        gk = self.Minv @ Ak.T - W1 @ (W1.T @ Ak.T)  # M^-1 A_k^T after the addition
+        S2 = eye - Ak @ gk
+        try:
+            L2 = np.linalg.cholesky(0.5 * (S2 + S2.T))
+        except np.linalg.LinAlgError:
+            L2 = None
+        if L2 is None or self.since >= self.refresh_steps or np.diag(L2).min() < 1e-3:
+            self.design[j] = i
+            self.rows_d[j::N] = Ai
+            return self.refresh()
+        W2 = np.linalg.solve(L2, gk.T).T
+        _add_gram(self.Minv, W1, -1.0)
+        _add_gram(self.Minv, W2, 1.0)
+        keep = self.C is not None
+        V = np.concatenate([W1, W2, gi] if keep else [W1, W2], axis=1)
+        if keep:
+            Ud = self.rows_d @ V[:, : 2 * b]  # (b N, 2b): A_l [W_1, W_2]
+            Ud[:, b:] *= -1.0
+            UdT = np.ascontiguousarray(Ud.T)
+            # C_cj = A_c M'^-1 A_i^T = A_c M^-1 A_i^T - (A_c W_1)(A_i W_1)^T + (A_c W_2)(A_i W_2)^T
+            Vi = np.concatenate([-(Ai @ W1).T, (Ai @ W2).T, eye])  # (3b, b)
+            step = max(1, _ROW_BLOCK // UdT.shape[1])
+            out = np.empty((step, UdT.shape[1]))
+        for k, (_, c, rows) in enumerate(pool.chunks):
+            UV = rows @ V  # (b c, 2b or 3b)
+            U1 = UV[:, :b].reshape(b, c, b).transpose(1, 0, 2)  # (c, b, b): A_c W_1
+            U2 = UV[:, b : 2 * b].reshape(b, c, b).transpose(1, 0, 2)
+            self.Q[k] = self.Q[k] - U1 @ U1.transpose(0, 2, 1) + U2 @ U2.transpose(0, 2, 1)
+            if keep:
+                C = self.C[k]
+                U = UV[:, : 2 * b]
+                for s in range(0, C.shape[0], step):
+                    e = min(C.shape[0], s + step)
+                    C[s:e] -= np.matmul(U[s:e], UdT, out=out[: e - s])
+                C[:, j::N] = UV @ Vi
+        self.design[j] = i
+        self.rows_d[j::N] = Ai
+        return True
+
     def refresh(self) -> bool:
         """``M^-1`` and every ``Q_c`` recomputed from ``M``; False if ``M`` is not positive definite."""
-        Minv = _inverse(self.M)
-        if Minv is None:
+        factor = _factor(self.M)
+        if factor is None:
             return False
-        self.Minv = Minv
-        self.Q = [self.pool.blocks(rows, c, Minv) for _, c, rows in self.pool.chunks]
-        if self.C is not None:
-            self.C = list(self._cross_chunks())
+        self.Minv, L = factor
+        Xd = None  # L^-1 A_j^T of the design poses, (r, b N): C_ij = X_i^T Xd_j
+        if self.keep_cross:
+            Xd = scipy.linalg.solve_triangular(L, self.rows_d.T, lower=True, check_finite=False)
+        self.Q, C = [], []
+        for _, c, rows in self.pool.chunks:
+            X, Q = self.pool.factor_blocks(rows, c, L)
+            self.Q.append(Q)
+            if Xd is not None:
+                C.append(X.T @ Xd)
+        self.C = C if Xd is not None else None
         self.since = 0
         return True
 
@@ -409,7 +525,7 @@ class _Blocks:
         """``M += sign · A_i^T A_i`` (``sign`` +1: add pose ``i``; -1: remove it), ``M^-1`` and the
         ``Q_c`` with it: ``g = M^-1 A_i^T``, ``S = I + sign · A_i g = L L^T``, ``W = g L^-T``,
         ``M^-1 -= sign · W W^T``, ``Q_c -= sign · (A_c W)(A_c W)^T``. False: ``M`` not positive definite."""
-        self.M = self.M + sign * (Ai.T @ Ai)
+        _add_gram(self.M, Ai.T, sign)
         self.since += 1
         g = self.Minv @ Ai.T  # (r, b)
         S = np.eye(self.pool.b) + sign * (Ai @ g)
@@ -421,16 +537,25 @@ class _Blocks:
         if self.since >= self.refresh_steps or (sign < 0 and np.diag(L).min() < 1e-3):
             return self.refresh()
         W = np.linalg.solve(L, g.T).T  # g L^-T
-        self.Minv = self.Minv - sign * (W @ W.T)
+        _add_gram(self.Minv, W, -sign)
         b = self.pool.b
         if self.C is not None:
-            Ud = self._design_rows() @ W  # (b N, b): A_j W
+            UdT = (self.rows_d @ W).T  # (b, b N): (A_j W)^T
+            step = max(1, _ROW_BLOCK // UdT.shape[1])
+            out = np.empty((step, UdT.shape[1]))
         for k, (_, c, rows) in enumerate(self.pool.chunks):
             UW = rows @ W  # (b c, b)
             U = UW.reshape(b, c, b).transpose(1, 0, 2)  # (c, b, b): A_c W
             self.Q[k] = self.Q[k] - sign * (U @ U.transpose(0, 2, 1))
-            if self.C is not None:
-                self.C[k] -= sign * (UW @ Ud.T)
+            if self.C is not None:  # C -= sign · (A_c W)(A_j W)^T, a block of rows at a time, in place
+                C = self.C[k]
+                for s in range(0, C.shape[0], step):
+                    e = min(C.shape[0], s + step)
+                    t = np.matmul(UW[s:e], UdT, out=out[: e - s])
+                    if sign > 0:
+                        C[s:e] -= t
+                    else:
+                        C[s:e] += t
         return True
 
 
@@ -482,30 +607,36 @@ def _best_exchange(pool: _Pool, in_design: np.ndarray, state: _Blocks):
     if nb != 3:
         log_removal = np.log(np.where(ok, removal, 1.0))
     best = (-np.inf, -1, -1)
+    step = max(1, _PAIR_BLOCK // N) if nb == 3 else None
     for (start, c, _), P_chunk, C in zip(pool.chunks, state.Q, state.cross_blocks()):
         C = C.reshape(nb, c, nb, N)  # C[a, i, e, j] = (C_ij)_ae
-        if nb == 3:  # the 3 x 3 determinants written out; gain = det M' / det M
-            P = tuple(P_chunk[:, a, e] for a, e in _PAIRS)
-            E = np.empty_like(C)  # E[a, i, f, j] = (E_ij)_af = sum_e (C_ij)_ae (L_j)_ef
-            for f in range(3):
-                np.multiply(C[:, :, 0, :], L[:, 0, f], out=E[:, :, f, :])
-                E[:, :, f, :] += C[:, :, 1, :] * L[:, 1, f]
-                E[:, :, f, :] += C[:, :, 2, :] * L[:, 2, f]
-            q = []
-            for (a, b), p in zip(_PAIRS, P):
-                q.append(E[a, :, 0] * E[b, :, 0] + E[a, :, 1] * E[b, :, 1] + E[a, :, 2] * E[b, :, 2] + p[:, None])
-            gain = _sym_det(q) * removal
-        else:  # stacks of b x b matrices; gain = log(det M' / det M)
-            E = np.matmul(C.transpose(1, 3, 0, 2), L)  # E[i, j] = E_ij (b x b)
-            Q = E @ E.transpose(0, 1, 3, 2)
-            Q += (eye + P_chunk)[:, None]
-            gain = _spd_logdet(Q) + log_removal
-        gain[in_design[start : start + c]] = -np.inf
-        gain[:, ~ok] = -np.inf
-        flat = int(np.argmax(gain))
-        value = float(gain.flat[flat])
-        if value > best[0]:
-            best = (value, start + flat // N, flat % N)
+        # the candidates a block at a time (the 3 x 3 case: the temporaries stay in cache); the first
+        # largest gain in (candidate, position) order, as one argmax over the chunk would give
+        for s in range(0, c, step or c):
+            e = min(c, s + (step or c))
+            if nb == 3:  # the 3 x 3 determinants written out; gain = det M' / det M
+                Cs = C[:, s:e]
+                P = tuple(P_chunk[s:e, a, f] for a, f in _PAIRS)
+                E = np.empty_like(Cs)  # E[a, i, f, j] = (E_ij)_af = sum_e (C_ij)_ae (L_j)_ef
+                for f in range(3):
+                    np.multiply(Cs[:, :, 0, :], L[:, 0, f], out=E[:, :, f, :])
+                    E[:, :, f, :] += Cs[:, :, 1, :] * L[:, 1, f]
+                    E[:, :, f, :] += Cs[:, :, 2, :] * L[:, 2, f]
+                q = []
+                for (a, b), p in zip(_PAIRS, P):
+                    q.append(E[a, :, 0] * E[b, :, 0] + E[a, :, 1] * E[b, :, 1] + E[a, :, 2] * E[b, :, 2] + p[:, None])
+                gain = _sym_det(q) * removal
+            else:  # stacks of b x b matrices; gain = log(det M' / det M)
+                E = np.matmul(C.transpose(1, 3, 0, 2), L)  # E[i, j] = E_ij (b x b)
+                Q = E @ E.transpose(0, 1, 3, 2)
+                Q += (eye + P_chunk)[:, None]
+                gain = _spd_logdet(Q) + log_removal
+            gain[in_design[start + s : start + e]] = -np.inf
+            gain[:, ~ok] = -np.inf
+            flat = int(np.argmax(gain))
+            value = float(gain.flat[flat])
+            if value > best[0]:
+                best = (value, start + s + flat // N, flat % N)
     value, i, j = best
     if nb == 3:
         value = math.log(value) if value > 0.0 else -math.inf
@@ -611,10 +742,8 @@ def _exchange(pool_rows: _Pool, design: np.ndarray, Minv: np.ndarray, options: P
         logdet += log_gain
         trace.append(logdet)
         iterations += 1
-        # add first, then remove: M stays positive definite in between
-        if not (state.update(pool_rows.A[i], 1.0) and state.update(pool_rows.A[removed], -1.0)):
+        if not state.exchange(i, j):  # add first, then remove: M stays positive definite in between
             break  # cannot happen with gain > 0; kept as a guard
-        state.replace(j, i)
     return design, trace, iterations, converged
 
 
@@ -705,6 +834,11 @@ def plan_poses(
         a sub-range outside the limits; fewer than ``count`` candidates that
         meet the cell constraints (saying which constraint removed the most).
     """
+    with one_blas_thread():  # thin products and factorisations, bound by memory: see identifiability.one_blas_thread
+        return _plan_poses(model, count, candidates, setup, limits, seed, errors, parameters, options, cell)
+
+
+def _plan_poses(model, count, candidates, setup, limits, seed, errors, parameters, options, cell) -> PosePlan:
     setup = MeasurementSetup() if setup is None else setup
     if setup.visible is not None:  # a planned pose sees every marker
         setup = setup.replace(visible=None)
