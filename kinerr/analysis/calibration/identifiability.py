@@ -11,6 +11,7 @@ import scipy.linalg
 import scipy.linalg.blas
 
 from kinerr import _html
+from kinerr._blas import one_blas_thread
 from kinerr.errors import KinerrError
 
 from .model import measurement_model
@@ -121,21 +122,6 @@ class Identifiability:
 TIE = 1e-8
 
 
-def one_blas_thread():
-    """The BLAS libraries of this process (NumPy's and SciPy's OpenBLAS, each with a pool of its
-    own) on one thread inside the block, their thread counts restored after it
-    (:func:`threadpoolctl.threadpool_limits`).
-
-    The pivoting below and the pose planner's block updates are long sequences of matrix-vector
-    and thin matrix products, bound by memory, not by arithmetic: threads do not speed them up, and
-    on a loaded machine (more busy processes than cores) their waiting made them several times
-    slower (issue 23: the pivoting of a 200-joint chain's pool took 17 s with two threads, 0.17 s
-    on one). Use as ``with one_blas_thread(): ...``."""
-    from threadpoolctl import threadpool_limits  # only where the analysis runs (start-up)
-
-    return threadpool_limits(limits=1, user_api="blas")  # set now, restored when the block ends
-
-
 #: Pivots between two compactions of the working copy in :func:`_pivot` (the chosen columns dropped).
 _COMPACT = 32
 
@@ -198,7 +184,7 @@ def analyse_jacobian(
     KinerrError
         A ``known`` name that is not one of ``names``.
     """
-    with one_blas_thread():  # QR, pivoting and SVD: see one_blas_thread
+    with one_blas_thread():  # QR, pivoting and SVD: see kinerr._blas
         return _analysis(J, names, units, m, tolerance, zero_tolerance, coefficient_tolerance, known)
 
 

@@ -93,7 +93,7 @@ blocks for both, the cross blocks of the new design pose coming from the same
 product (:meth:`_Blocks.exchange`). The pairs are scored a few candidates at a
 time (``_PAIR_BLOCK`` pairs), so that the temporaries of the 3 x 3 determinants
 stay in the processor's cache. All of it runs with OpenBLAS on one thread
-(:func:`~kinerr.analysis.calibration.identifiability.one_blas_thread`): the
+(:func:`kinerr._blas.one_blas_thread`): the
 products are thin and bound by memory, and on a loaded machine the threads'
 waiting made them several times slower. The
 cross blocks are kept when they fit in ``CROSS_BLOCK_BYTES`` (``8 · M b^2 N``
@@ -112,10 +112,11 @@ import scipy.linalg.blas
 import scipy.linalg.lapack
 
 from kinerr import _html
+from kinerr._blas import one_blas_thread
 from kinerr.errors import KinerrError
 
 from .cell import CellConstraints, CellReport, cell_filter, range_limits
-from .identifiability import analyse_jacobian, one_blas_thread
+from .identifiability import analyse_jacobian
 from .model import measurement_model
 from .setup import MeasurementSetup
 from .simulate import random_poses
@@ -834,7 +835,7 @@ def plan_poses(
         a sub-range outside the limits; fewer than ``count`` candidates that
         meet the cell constraints (saying which constraint removed the most).
     """
-    with one_blas_thread():  # thin products and factorisations, bound by memory: see identifiability.one_blas_thread
+    with one_blas_thread():  # thin products and factorisations, bound by memory: see kinerr._blas
         return _plan_poses(model, count, candidates, setup, limits, seed, errors, parameters, options, cell)
 
 

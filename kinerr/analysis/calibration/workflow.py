@@ -25,6 +25,7 @@ from functools import partial
 
 import numpy as np
 
+from kinerr._blas import on_one_blas_thread
 from kinerr.errors import KinerrError
 from kinerr.units import DEG
 
@@ -439,6 +440,7 @@ class CalibrationOptions:
     select: str | None = None
 
 
+@on_one_blas_thread  # small QR and SVD: threads cost more than they give (kinerr._blas)
 def calibrate(
     model,
     fit: Measurements,

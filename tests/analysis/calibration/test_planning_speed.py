@@ -314,7 +314,7 @@ def test_one_blas_thread_sets_one_thread_and_restores_the_counts():
     import scipy.linalg  # noqa: F401  (SciPy's OpenBLAS loaded, beside NumPy's)
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    from kinerr.analysis.calibration.identifiability import one_blas_thread
+    from kinerr._blas import one_blas_thread
 
     def counts():
         return [info["num_threads"] for info in threadpool_info() if info["user_api"] == "blas"]
@@ -349,3 +349,22 @@ def test_add_gram_in_place(order):
     planning._add_gram(S, X, -2.5)
     assert S.__array_interface__["data"][0] == before
     np.testing.assert_allclose(S, expected, rtol=0, atol=1e-13 * np.abs(expected).max())
+
+
+def test_calibrate_runs_on_one_blas_thread():
+    """The calibration's fit (small QR and SVD) runs inside one_blas_thread, as the planner does."""
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from kinerr._blas import on_one_blas_thread
+    from kinerr.analysis.calibration import workflow
+
+    def counts():
+        return [info["num_threads"] for info in threadpool_info() if info["user_api"] == "blas"]
+
+    assert workflow.calibrate.__wrapped__.__name__ == "calibrate"  # the decorated function
+    with threadpool_limits(limits=2, user_api="blas"):
+        inside = on_one_blas_thread(counts)()
+        assert inside == [1] * len(inside)
+        assert inside
+        assert set(counts()) == {2}
