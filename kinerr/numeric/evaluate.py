@@ -280,7 +280,10 @@ class Evaluator:
             raise KinerrError(f"unknown evaluation backend {backend!r} (use llvm, numpy or lambda)")
         self.backend = backend
         if large:  # the model's program: its C kernel once that has paid (kinerr.numeric.program_kernel)
-            self._function = program_function(program_of(self.args, outputs))
+            # until then the NumPy route of the graph (its blocks of rows larger than the program's
+            # registers allow: 0.97 against 1.13 s for 20,000 rows of a 200-joint chain)
+            args = self.args
+            self._function = program_function(program_of(args, outputs), numpy=lambda: numpy_function(args, outputs))
         elif backend == "numpy":
             self._function = numpy_function(self.args, outputs)
         else:

@@ -451,7 +451,9 @@ class Program:
         SymEngine's order of the arguments."""
         n_registers, columns, constants, operations, results = self._operations()
         n_inputs, n_outputs = len(self.inputs), len(self.outputs)
-        block = max(16, BLOCK_NUMBERS // max(n_registers, 1))
+        # rows a block: the registers that hold arrays (not the input columns, views of the rows, nor
+        # the constants, numbers) below BLOCK_NUMBERS numbers
+        block = max(16, BLOCK_NUMBERS // max(n_registers - len(columns) - len(constants), 1))
 
         def run(rows, out):
             values = [None] * n_registers

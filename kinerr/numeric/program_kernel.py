@@ -190,8 +190,9 @@ class ProgramFunction:
     (:attr:`route` ``"optimised"`` or ``"quick"``) or on NumPy columns (``"numpy"``). Made by
     :func:`program_function`."""
 
-    def __init__(self, program, policy: str | None = None):  # program: kinerr.numeric.program.Program
+    def __init__(self, program, policy: str | None = None, numpy=None):  # program: kinerr.numeric.program.Program
         self.program = program
+        self._numpy_of = numpy or program.numpy_function
         self.policy = _policy(policy)
         self.operations = program.operations()
         self._numpy = None  # the NumPy function, made on first need (0.56 s for 99,715 operations)
@@ -272,7 +273,7 @@ class ProgramFunction:
             result = self._kernel(arguments, out=out)
         else:
             if self._numpy is None:
-                self._numpy = self.program.numpy_function()
+                self._numpy = self._numpy_of()
             result = self._numpy(arguments, out)
         if self._spent_file is not None:
             spent = time.thread_time() - start
@@ -285,14 +286,16 @@ class ProgramFunction:
         return result
 
 
-def program_function(program, policy: str | None = None) -> ProgramFunction:
+def program_function(program, policy: str | None = None, numpy=None) -> ProgramFunction:
     """``program`` as a function of argument rows (:class:`ProgramFunction`): its best compiled build
     in the disk cache, or the best build whose estimated compilation the time spent on the program
     has paid for (in all processes that kept it in the cache), compiled now, or with ``policy``
     ``"now"`` the best build there is; else NumPy columns (the time they take added up).
-    ``policy``: see :data:`POLICIES`.
+    ``policy``: see :data:`POLICIES`. ``numpy``: a function giving the NumPy route's function of the
+    same outputs (made on first need; default the program's,
+    :meth:`~kinerr.numeric.program.Program.numpy_function`).
     """
-    return ProgramFunction(program, policy)
+    return ProgramFunction(program, policy, numpy)
 
 
 __all__ = [
