@@ -204,7 +204,7 @@ def _configurations(model, evaluator, n: int, seed: int = 0):
 def bench_nominal(name: str, sizes: list[int], repeats: int, cores: int) -> list[dict]:
     """The ``--nominal`` figures of one robot (module docstring)."""
     from kinerr.numeric import BatchEvaluator, evaluate_batch
-    from kinerr.numeric.batch import _aligned_columns
+    from kinerr.numeric.compiled import aligned_columns as _aligned_columns
     from kinerr.numeric.kernel_source import c_source
 
     robot = load_robot(name)
