@@ -167,7 +167,7 @@ def test_input_and_output_layouts_give_the_same_bits(name):
     n = 5 * BLOCK_ROWS + 37  # several blocks per thread and a short last one
     q, qd, qdd, errors = random_batch(model, n, seed=31)
     reference = evaluate_batch(model, q, qd, qdd, errors, evaluator=batch, kernel=True, workers=1)
-    # new blocks: Fortran order, each on a 64-byte boundary (batch._aligned_columns)
+    # new blocks: Fortran order, each on a 64-byte boundary (compiled.aligned_columns)
     assert all(block.flags.f_contiguous and block.ctypes.data % 64 == 0 for block in reference.blocks.values())
     agree(reference, evaluate_batch(model, q, qd, qdd, errors, evaluator=batch, kernel=False), name)
     arrays = {"q": q, "qd": qd, "qdd": qdd, "errors": errors}
