@@ -16,6 +16,8 @@ import warnings
 from kinerr._version import __version__
 from kinerr.errors import KinerrError, KinerrNote, one_line
 
+from ._process import keep_freed_memory
+
 #: The subcommands and their modules (``kinerr.cli.<module>``), in the order ``kinerr --help``
 #: lists them. A run imports only its own command's module (and so only what that command
 #: needs): ``kinerr --version`` and ``kinerr robots`` start in a fraction of a second.
@@ -116,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     declared: list = []
     try:
         args = _parser_for(argv).parse_args(_join_vector_values(argv))
+        keep_freed_memory()  # before NumPy allocates anything (kinerr.cli._process)
         import numpy as np  # after the parse: kinerr --version does without it
 
         # No Python or NumPy warning is printed: what is printed or saved is checked
