@@ -218,9 +218,12 @@ class ProgramFunction:
             return
         loaded = len(tiers)  # the place in ``tiers`` of the build loaded from the cache
         for k, (name, *_) in enumerate(tiers):
-            if plans[name]["target"].is_file() and self._load(name, plans[name]):
-                loaded = k
-                break
+            target = plans[name]["target"]
+            if target.is_file():
+                if self._load(name, plans[name]):
+                    loaded = k
+                    break
+                target.unlink(missing_ok=True)  # a damaged file: compiled again when it pays
         spent = None
         if self.policy == "auto" and all(p["private"] is None for p in plans.values()):
             self._spent_file = spent_path(source)  # a cache that lasts: the time spent is kept there

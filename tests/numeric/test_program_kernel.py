@@ -237,3 +237,18 @@ def test_a_large_models_kinematics_on_the_program_kernel(tmp_path, kernel_cache,
     a, b = default._function(rows), plain._function(rows)
     scale = np.abs(b).max(axis=1, keepdims=True)
     assert np.all(np.abs(a - b) <= 1e-13 * scale)
+
+
+def test_a_damaged_build_in_the_cache_is_removed_and_made_again(kernel_cache, monkeypatch):
+    program = _small_program(0.875)
+    target = _target(program, pk.FLAGS)  # never loaded in this process (a loaded library must not be overwritten)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_bytes(b"not a library")
+    monkeypatch.setitem(pk._state, "warned", False)
+    with pytest.warns(Warning, match="does not load"):
+        damaged = pk.program_function(program)
+    assert damaged.route == "numpy"
+    assert not target.exists()
+    again = pk.program_function(program, "now")
+    assert again.route == "optimised"
+    assert np.allclose(again(np.array([[0.5, 2.0]])), [[math.sin(0.5) * 2 + 0.875, math.cos(2.0) * 0.25]])
