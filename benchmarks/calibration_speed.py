@@ -12,12 +12,15 @@ What is timed (medians of ``--repeat`` runs, with min and max):
   and 50 measurements from ``kinerr simulate-measurements --errors full
   --poses 50 --seed 1``, then ``kinerr calibrate r.toml m.csv --errors full``
   in a fresh process with an empty cache folder (``KINERR_CACHE_DIR``): the
-  whole command, Python's start and kinerr's imports included, with the
-  compilation of the identification Jacobian (SymEngine's LLVM backend).
-  Target <= 3 s.
+  whole command, Python's start and kinerr's imports included. The chain's
+  Jacobian is a straight-line program (its tool pose is over
+  ``PROGRAM_FRAME_NODES``), evaluated on NumPy until compiling it has paid
+  (:mod:`kinerr.numeric.program_kernel`). Target <= 3 s.
 * **8-joint chain, fresh process afterwards**: the same command again, a new
-  process, the cache folder kept: the Jacobian is loaded from the disk cache
-  (:mod:`kinerr.numeric.llvm_cache`), not compiled. Target <= 1 s.
+  process, the cache folder kept, after one untimed run with
+  ``KINERR_PROGRAM_KERNEL=now`` (the program compiled into the cache, as after
+  enough runs): the Jacobian's kernel is loaded from the disk cache, not
+  compiled. Target <= 1 s.
 * the parts: ``python -c "import kinerr.cli"`` (the imports alone), and, in
   this process, building the ``MeasurementModel`` with an empty cache and
   from the cache.
@@ -142,10 +145,15 @@ def chain_case(folder: Path, poses: int, repeat: int) -> dict:
         elapsed, out = run_timed(calibrate, env, folder, cpu["first"])
         first.append(elapsed)
         outputs.append(out)
-    for _ in range(repeat):  # the last cache folder is filled: fresh processes load from it
+    # the last cache folder as after enough runs: the chain's Jacobian program compiled into it
+    # (KINERR_PROGRAM_KERNEL=now, untimed; by default it is compiled once the time spent on NumPy
+    # has paid for it, kinerr.numeric.program_kernel), then fresh processes load from it
+    run_timed(calibrate, {**env, "KINERR_PROGRAM_KERNEL": "now"}, folder)
+    cached_outputs = []
+    for _ in range(repeat):
         elapsed, out = run_timed(calibrate, env, folder, cpu["cached"])
         cached.append(elapsed)
-        outputs.append(out)
+        cached_outputs.append(out)
     imports = [
         run_timed([sys.executable, "-c", "import kinerr.cli"], env, folder, cpu["imports"])[0] for _ in range(repeat)
     ]
@@ -154,7 +162,8 @@ def chain_case(folder: Path, poses: int, repeat: int) -> dict:
         "first": spread(first, cpu["first"]),
         "cached": spread(cached, cpu["cached"]),
         "imports": spread(imports, cpu["imports"]),
-        "same_output": all(o == outputs[0] for o in outputs),
+        # within each group (the compiled program's numbers may differ from NumPy's in the last bits)
+        "same_output": all(o == outputs[0] for o in outputs) and all(o == cached_outputs[0] for o in cached_outputs),
         "summary": header,
         "command": "kinerr " + " ".join(calibrate[3:]),
     }
@@ -245,7 +254,7 @@ def print_report(report: dict) -> None:
     print(header)
     print("  " + "-" * (len(header) - 2))
     rows = [
-        ("8-joint chain, first run (empty cache, compiles)", chain["first"], f"<= {TARGETS['first']:g} s"),
+        ("8-joint chain, first run (empty cache)", chain["first"], f"<= {TARGETS['first']:g} s"),
         ("8-joint chain, fresh process afterwards (cache)", chain["cached"], f"<= {TARGETS['cached']:g} s"),
         ("  of which: python -c 'import kinerr.cli'", chain["imports"], ""),
         (f"PUMA 560 dh, {puma['poses']:,} poses, after compilation", puma, f"<= {TARGETS['puma']:g} s"),
