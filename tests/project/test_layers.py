@@ -23,7 +23,15 @@ PACKAGE = Path(kinerr.__file__).parent
 #: layer and the layers before it. ``kinerr`` itself (the user-facing API),
 #: ``kinerr.calibration`` (its calibration part) and ``kinerr.__main__`` stand above them all.
 LAYERS = (
-    ("kinerr.errors", "kinerr._version", "kinerr.limits", "kinerr.units", "kinerr._html", "kinerr._lazy", "kinerr._blas"),
+    (
+        "kinerr.errors",
+        "kinerr._version",
+        "kinerr.limits",
+        "kinerr.units",
+        "kinerr._html",
+        "kinerr._lazy",
+        "kinerr._blas",
+    ),
     ("kinerr.robot",),
     ("kinerr.symbolic",),
     ("kinerr.numeric",),
