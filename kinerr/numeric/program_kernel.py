@@ -28,7 +28,8 @@ machine, loaded:
   every temporary in memory, about as fast as NumPy per row (271 rows of the
   200-joint chain's Jacobian: 214 ms against 299 ms, one call each), so it
   pays only where the calls are small and NumPy's cost is its per-call
-  overhead (50 rows of the 8-joint chain: 0.33 ms against 11 ms).
+  overhead (the 8-joint chain's Jacobian: 6.6 us a row on 2,000 rows, one core;
+  NumPy took 11 ms a call of 50 rows in ``kinerr calibrate``).
 
 When it is compiled, the rule of renting skis: the CPU time this thread
 spends evaluating the program on NumPy (and on the quick kernel) is added up,
