@@ -54,8 +54,10 @@ COMMANDS = (
 )
 
 
-def dh_toml(n: int, seed: int = 0) -> str:
-    """A random revolute DH chain of ``n`` joints, dh error model (the generator of the issue's table)."""
+def dh_toml(n: int, seed: int = 0, inertial: bool = False) -> str:
+    """A random revolute DH chain of ``n`` joints, dh error model (the generator of the issue's table;
+    the tests' chains too, ``tests/helpers/chains.py``), with the same masses on every link if
+    ``inertial``."""
     r = random.Random(seed)
     lines = [f'name = "rand-{n}"', 'errors = "dh"', ""]
     for _ in range(n):
@@ -68,6 +70,8 @@ def dh_toml(n: int, seed: int = 0) -> str:
             "limits = [-170, 170]",
             "",
         ]
+        if inertial:
+            lines += ["[dh.inertial]", "mass = 2.5", "com = [-20, 5, 30]", "inertia = [0.02, 0.03, 0.01, 0, 0, 0]", ""]
     return "\n".join(lines)
 
 

@@ -1,24 +1,25 @@
-"""Random revolute DH chains (the chains of ``benchmarks/growth.py``), for the tests of large models."""
+"""Random revolute DH chains for the tests of large models: the generator of ``benchmarks/growth.py``
+(loaded from its file, as ``tests/symbolic/test_long_chains.py`` loads its benchmark), so that the
+tests and the growth table use the same chains."""
 
 from __future__ import annotations
 
-import random
+import importlib.util
+from pathlib import Path
+
+_GROWTH = Path(__file__).resolve().parents[2] / "benchmarks" / "growth.py"
+
+
+def _growth_module():
+    spec = importlib.util.spec_from_file_location("kinerr_benchmark_growth", _GROWTH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_dh_toml = _growth_module().dh_toml
 
 
 def chain_toml(n: int, inertial: bool = False, seed: int = 0) -> str:
-    """A random revolute DH chain of ``n`` joints (as ``benchmarks/growth.py``), optionally with masses."""
-    r = random.Random(seed)
-    lines = [f'name = "rand-{n}"', 'errors = "dh"', ""]
-    for _ in range(n):
-        lines += [
-            "[[dh]]",
-            f"theta = {r.choice([0, 90, -90])}",
-            f"d = {r.randint(0, 200)}",
-            f"a = {r.randint(50, 300)}",
-            f"alpha = {r.choice([0, 90, -90])}",
-            "limits = [-170, 170]",
-            "",
-        ]
-        if inertial:
-            lines += ["[dh.inertial]", "mass = 2.5", "com = [-20, 5, 30]", "inertia = [0.02, 0.03, 0.01, 0, 0, 0]", ""]
-    return "\n".join(lines)
+    """A random revolute DH chain of ``n`` joints, dh error model, optionally with masses."""
+    return _dh_toml(n, seed=seed, inertial=inertial)
