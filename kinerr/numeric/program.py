@@ -225,10 +225,8 @@ class Program:
                     continue
                 partial = self._named(statements, partial, name)
                 for j, d in grad[s].items():
-                    terms.setdefault(j, []).append(d if partial == _ONE else (partial if d == _ONE else partial * d))
-            grad[symbol] = {
-                j: self._named(statements, t[0] if len(t) == 1 else se.Add(*t), name) for j, t in terms.items()
-            }
+                    terms.setdefault(j, []).append(_times(partial, d))
+            grad[symbol] = {j: self._named(statements, _sum(t), name) for j, t in terms.items()}
         jacobian = []
         for output in self.outputs:
             g = grad.get(output, {})
@@ -270,15 +268,15 @@ class Program:
             terms = contributions.pop(symbol, None)
             if terms is None:
                 continue
-            adjoint = {k: self._named(statements, t[0] if len(t) == 1 else se.Add(*t), name) for k, t in terms.items()}
+            adjoint = {k: self._named(statements, _sum(t), name) for k, t in terms.items()}
             for s, partial in partials[symbol]:
                 into = contributions.setdefault(s, {})
                 for k, a in adjoint.items():
-                    into.setdefault(k, []).append(a if partial == _ONE else (partial if a == _ONE else partial * a))
+                    into.setdefault(k, []).append(_times(partial, a))
         jacobian = [[_ZERO] * len(variables) for _ in self.outputs]
         for j, v in enumerate(variables):
             for k, t in contributions.get(self.inputs[v], {}).items():
-                jacobian[k][j] = self._named(statements, t[0] if len(t) == 1 else se.Add(*t), name)
+                jacobian[k][j] = self._named(statements, _sum(t), name)
         return written.program(self), jacobian
 
     def atomic(self) -> Program:
@@ -534,6 +532,18 @@ class _Written:
         """The written statements with ``program``'s outputs (at zero with ``at_zero``)."""
         outputs = [self.known.get(o, o) for o in program.outputs] if self.at_zero else program.outputs
         return Program(program.inputs, self.statements, outputs, self.free_of, program.generation + 1)
+
+
+def _times(partial, factor):
+    """``partial * factor`` of the chain rule, without a product by one."""
+    if partial == _ONE:
+        return factor
+    return partial if factor == _ONE else partial * factor
+
+
+def _sum(terms: list):
+    """The sum of the chain rule's ``terms`` (the term itself if there is one)."""
+    return terms[0] if len(terms) == 1 else se.Add(*terms)
 
 
 def _as_number(v):
