@@ -35,7 +35,7 @@ from .inputs import Inputs
 from .lambdify import lambdify
 from .numpy_route import numpy_function
 from .program import program_of
-from .program_kernel import program_function
+from .program_kernel import program_function, resolved_policy
 
 _SHAPES = {"position": (3,), "rotation": (3, 3), "v": (3,), "omega": (3,), "v_dot": (3,), "omega_dot": (3,)}
 _ANGULAR = ("omega", "omega_dot")
@@ -279,7 +279,7 @@ class Evaluator:
         if backend not in ("llvm", "numpy", "lambda"):
             raise KinerrError(f"unknown evaluation backend {backend!r} (use llvm, numpy or lambda)")
         self.backend = backend
-        if large:  # the model's program: its C kernel once that has paid (kinerr.numeric.program_kernel)
+        if large and resolved_policy() != "never":  # its program's C kernel once that has paid
             # until then the NumPy route of the graph (its blocks of rows larger than the program's
             # registers allow: 0.97 against 1.13 s for 20,000 rows of a 200-joint chain)
             args = self.args

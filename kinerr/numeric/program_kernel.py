@@ -140,7 +140,8 @@ def program_source(program: Program, vector_math: bool | None = None) -> str:
     return _driver(body, groups, len(program.inputs), vector_math)
 
 
-def _policy(policy: str | None) -> str:
+def resolved_policy(policy: str | None = None) -> str:
+    """``policy``, else ``$KINERR_PROGRAM_KERNEL``, else ``"auto"`` (checked: :data:`POLICIES`)."""
     chosen = policy or os.environ.get(POLICY_ENV, "").strip() or "auto"
     if chosen not in POLICIES:
         raise KinerrError(f"{POLICY_ENV} must be one of {', '.join(POLICIES)}, not {chosen!r}")
@@ -194,8 +195,8 @@ class ProgramFunction:
     def __init__(self, program, policy: str | None = None, numpy=None):  # program: kinerr.numeric.program.Program
         self.program = program
         self._numpy_of = numpy or program.numpy_function
-        self.policy = _policy(policy)
-        self.operations = program.operations()
+        self.policy = resolved_policy(policy)
+        self.operations = None if self.policy == "never" else program.operations()
         self._numpy = None  # the NumPy function, made on first need (0.56 s for 99,715 operations)
         self._kernel: ColumnKernel | None = None
         self.route = "numpy"
@@ -314,5 +315,6 @@ __all__ = [
     "program_function",
     "program_source",
     "read_spent",
+    "resolved_policy",
     "spent_path",
 ]

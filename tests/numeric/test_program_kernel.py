@@ -233,6 +233,8 @@ def test_a_large_models_kinematics_on_the_program_kernel(tmp_path, kernel_cache,
     plain = Evaluator(model, backend="numpy")
     assert default.backend == plain.backend == "numpy"
     assert default._function.small.route == "optimised"
+    monkeypatch.setenv(pk.POLICY_ENV, "never")  # no program made: the graph walk itself
+    assert not isinstance(Evaluator(model)._function.small, pk.ProgramFunction)
     rows = np.random.default_rng(5).uniform(-1.0, 1.0, (64, len(default.args)))
     a, b = default._function(rows), plain._function(rows)
     scale = np.abs(b).max(axis=1, keepdims=True)
