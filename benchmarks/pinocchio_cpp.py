@@ -417,14 +417,9 @@ def bench_robot(name: str, args, tools: dict, programs: dict, work: Path) -> dic
 
 
 def machine(tools: dict) -> dict:
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    import speed
+
+    cpu = speed.cpu_model()
     import kinerr
 
     return {

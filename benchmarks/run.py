@@ -346,14 +346,7 @@ print(inputs, kept, hwm(), t_kept, time.perf_counter() - t)
 
 
 def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = speed.cpu_model()
     versions = {}
     for module in ("numpy", "sympy", "symengine", "pinocchio"):
         try:

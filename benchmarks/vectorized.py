@@ -58,7 +58,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -69,6 +68,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import c_reference
+import speed
 
 from kinerr.numeric import Evaluator
 from kinerr.numeric.compiled import compile_columns
@@ -87,14 +87,7 @@ def load_average() -> str:
 
 def measure(function, repeats: int, rows: np.ndarray, out: np.ndarray, options: dict) -> tuple[float, float]:
     """Median wall time and median CPU time of this thread (s) of ``function(rows, out=out, **options)``."""
-    function(rows, out=out, **options)  # warm: the output's pages touched, the code loaded
-    walls, cpus = [], []
-    for _ in range(repeats):
-        cpu, wall = time.thread_time(), time.perf_counter()
-        function(rows, out=out, **options)
-        walls.append(time.perf_counter() - wall)
-        cpus.append(time.thread_time() - cpu)
-    return statistics.median(walls), statistics.median(cpus)
+    return _median_cpu(lambda: function(rows, out=out, **options), repeats)  # the warm-up call touches out's pages
 
 
 def argument_rows(evaluator: Evaluator, n_configs: int, seed: int = 0) -> np.ndarray:
@@ -183,15 +176,9 @@ def bench(name: str, sizes: list[int], repeats: int, cores: int) -> list[dict]:
 
 
 def _median_cpu(function, repeats: int) -> tuple[float, float]:
-    """Median wall and calling-thread CPU time (s) of ``function()`` after a warm-up call."""
-    function()
-    walls, cpus = [], []
-    for _ in range(repeats):
-        cpu, wall = time.thread_time(), time.perf_counter()
-        function()
-        walls.append(time.perf_counter() - wall)
-        cpus.append(time.thread_time() - cpu)
-    return statistics.median(walls), statistics.median(cpus)
+    """Median wall and calling-thread CPU time (s) of ``function()`` after a warm-up call (:func:`speed.measure`)."""
+    timed = speed.measure(function, repeats)
+    return timed["wall"], timed["cpu"]
 
 
 def _configurations(model, evaluator, n: int, seed: int = 0):
